@@ -1,0 +1,64 @@
+"""atvsim's co-simulation master, built on FMPy's low-level FMU classes.
+
+The parts follow libcosim: a :class:`~cosim.slave.Slave` is one FMU instance; the
+:class:`~cosim.algorithm.FixedStepAlgorithm` moves values along connections and steps
+the slaves; observers (:mod:`cosim.observers`) only read; manipulators
+(:mod:`cosim.manipulators`) only write inputs; the :class:`~cosim.execution.Execution`
+owns them all.
+
+Quick use::
+
+    import cosim
+    result = cosim.simulate("scenarios/demo/decay.toml", outdir="out/demo")
+    print(result.status, result["integrator.y"][-1])
+"""
+
+from .errors import (
+    AtvsimError,
+    ConditionError,
+    FmuCallError,
+    InvalidSystemError,
+    Problem,
+    StepFailedError,
+    SystemFileError,
+)
+from .execution import Execution, RunResult, RunStatus, simulate
+from .system import (
+    Algorithm,
+    ComponentSpec,
+    Connection,
+    Extrapolation,
+    InputProfile,
+    Interpolation,
+    RecordSpec,
+    SimulationSpec,
+    SystemSpec,
+    load_system,
+)
+from .validation import ResolvedSystem, validate_system
+
+__all__ = [
+    "Algorithm",
+    "AtvsimError",
+    "ComponentSpec",
+    "ConditionError",
+    "Connection",
+    "Execution",
+    "Extrapolation",
+    "FmuCallError",
+    "InputProfile",
+    "Interpolation",
+    "InvalidSystemError",
+    "Problem",
+    "RecordSpec",
+    "ResolvedSystem",
+    "RunResult",
+    "RunStatus",
+    "SimulationSpec",
+    "StepFailedError",
+    "SystemFileError",
+    "SystemSpec",
+    "load_system",
+    "simulate",
+    "validate_system",
+]

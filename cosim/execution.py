@@ -1,0 +1,279 @@
+"""The execution owns the slaves, the algorithm, the observers and the manipulators.
+
+Call order::
+
+    ex = Execution(resolved, outdir)      # validated system (cosim.validation)
+    result = ex.run()                     # initialize, step to the end, close
+
+or, stepping by hand: ``ex.initialize()``, ``ex.step()`` while ``not ex.done``,
+``ex.close()``. ``simulate(spec_or_path, outdir)`` does all of it from a spec or a file.
+
+Whatever happens, ``close`` writes the results up to the last completed step, the
+event log and ``summary.json`` into ``outdir``. On failure the raised error carries the
+partial :class:`RunResult` as ``err.result``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .algorithm import FixedStepAlgorithm
+from .errors import AtvsimError, FmuCallError, StepFailedError
+from .manipulators import Manipulator, ProfileDriver
+from .observers import EventKind, EventLog, Observer, Progress, Recorder, atomic_write
+from .slave import Slave, Status
+from .system import SystemSpec, load_system, split_ref
+from .validation import ResolvedSystem, validate_system
+
+log = logging.getLogger("atvsim")
+
+
+class RunStatus(StrEnum):
+    COMPLETED = "completed"  #: reached the stop time
+    STOPPED = "stopped"  #: a stop condition was met
+    TERMINATED = "terminated"  #: a component requested termination
+    FAILED = "failed"  #: an FMU call failed; results up to the last completed step are kept
+
+
+@dataclass
+class RunResult:
+    """The outcome of a run. ``data`` maps ``time`` and each recorded name to an array."""
+
+    status: RunStatus
+    end_time: float
+    steps: int
+    reason: str = ""
+    data: dict[str, np.ndarray] = field(default_factory=dict)
+    events: list = field(default_factory=list)
+    files: dict[str, Path] = field(default_factory=dict)
+    wall_time: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+
+class _StopConditions:
+    """Reads the variables of every stop condition once per step and evaluates them."""
+
+    def __init__(self, resolved: ResolvedSystem, slaves: dict[str, Slave]) -> None:
+        self.conditions = resolved.conditions
+        names = sorted({n for c in self.conditions for n in c.names})
+        by_comp: dict[str, list[str]] = {}
+        for ref in names:
+            comp, var = split_ref(ref)
+            by_comp.setdefault(comp, []).append(var)
+        self._readers = [(comp, vars_, slaves[comp].accessor(vars_)) for comp, vars_ in by_comp.items()]
+
+    def first_met(self) -> str | None:
+        if not self.conditions:
+            return None
+        values: dict[str, Any] = {}
+        for comp, vars_, accessor in self._readers:
+            values.update({f"{comp}.{v}": x for v, x in zip(vars_, accessor.get(), strict=True)})
+        for cond in self.conditions:
+            if cond.evaluate([values[n] for n in cond.names]):
+                return cond.text
+        return None
+
+
+class Execution:
+    """One run of a validated system; see the module docstring for the call order."""
+
+    def __init__(
+        self,
+        resolved: ResolvedSystem,
+        outdir: Path | str | None = None,
+        progress: bool = False,
+        extra_observers: list[Observer] | None = None,
+    ) -> None:
+        self.resolved = resolved
+        self.spec: SystemSpec = resolved.spec
+        sim = self.spec.simulation
+        self.t0, self.h, self.n_steps = sim.start, sim.step, resolved.n_steps
+        self.outdir = Path(outdir) if outdir is not None else None
+        self.k = 0
+        self.events = EventLog(
+            echo=lambda e: log.log(
+                logging.WARNING if e.kind in (EventKind.WARNING, EventKind.ERROR) else logging.INFO,
+                "t=%s %s%s: %s",
+                "-" if e.time is None else f"{e.time:.6g}",
+                e.kind.value,
+                f" [{e.component}]" if e.component else "",
+                e.message,
+            )
+        )
+        self.recorder = Recorder(resolved.recorded, resolved.record_every, self.outdir)
+        self.observers: list[Observer] = [self.recorder, *(extra_observers or [])]
+        if progress:
+            self.observers.append(Progress())
+        self.manipulators: list[Manipulator] = [ProfileDriver(p) for p in self.spec.inputs]
+        self.slaves: dict[str, Slave] = {}
+        self.status: RunStatus | None = None
+        self.reason = ""
+        self._started = False
+        self._wall0 = time.monotonic()
+
+    @property
+    def time(self) -> float:
+        """Simulation time [s] of the current communication point: t0 + k*h."""
+        return self.t0 + self.k * self.h
+
+    @property
+    def done(self) -> bool:
+        return self.status is not None
+
+    def _on_log(self, component: str, status: int, category: str, message: str) -> None:
+        if status >= Status.WARNING:
+            kind = EventKind.WARNING if status <= Status.DISCARD else EventKind.ERROR
+            self.events.add(self.time, kind, component, message)
+
+    def initialize(self) -> None:
+        """Instantiate every slave, set start values, initialize, start the observers."""
+        sim = self.spec.simulation
+        for comp in self.spec.components:
+            slave = Slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
+            self.slaves[comp.name] = slave
+            slave.instantiate()
+            slave.enter_initialization(self.t0, sim.stop)
+            values = {**comp.parameters, **comp.start}
+            if values:
+                slave.accessor(list(values)).set(list(values.values()))
+        self.algorithm = FixedStepAlgorithm(
+            self.slaves,
+            self.resolved.factors,
+            self.resolved.order,
+            self.spec.connections,
+            self.t0,
+            self.h,
+            sim.algorithm,
+            sim.extrapolation,
+        )
+        for m in self.manipulators:
+            m.start(self)
+        self.algorithm.initialize()
+        for slave in self.slaves.values():
+            slave.exit_initialization()
+        self.algorithm.after_initialization()
+        self._stop = _StopConditions(self.resolved, self.slaves)
+        for o in self.observers:
+            o.start(self)
+        self._started = True
+
+    def step(self) -> None:
+        """One macro step k -> k+1: manipulators, algorithm, observers, stop checks."""
+        t = self.time
+        for m in self.manipulators:
+            m.before_step(self.k, t)
+        outcome = self.algorithm.do_step(self.k)
+        self.k += 1
+        for o in self.observers:
+            o.after_step(self.k, self.time)
+        if outcome.terminated:
+            self._end(
+                RunStatus.TERMINATED,
+                f"termination requested by {', '.join(outcome.terminated)}",
+                EventKind.TERMINATED,
+                outcome.terminated[0],
+            )
+        elif (met := self._stop.first_met()) is not None:
+            self._end(RunStatus.STOPPED, f"stop condition met: {met}", EventKind.STOP_CONDITION)
+        elif self.k >= self.n_steps:
+            self._end(RunStatus.COMPLETED, "reached the stop time", EventKind.COMPLETED)
+
+    def _end(self, status: RunStatus, reason: str, kind: EventKind, component: str | None = None) -> None:
+        self.status, self.reason = status, reason
+        self.events.add(self.time, kind, component, reason)
+
+    def run(self) -> RunResult:
+        """Initialize, step until done, close; return the result or raise with ``err.result``."""
+        try:
+            self.initialize()
+            while not self.done:
+                self.step()
+        except AtvsimError as err:
+            self._fail(err)
+            err.result = self.close()
+            raise
+        return self.close()
+
+    def _fail(self, err: AtvsimError) -> None:
+        self.status, self.reason = RunStatus.FAILED, str(err)
+        failures = (
+            err.failures
+            if isinstance(err, StepFailedError)
+            else [err]
+            if isinstance(err, FmuCallError)
+            else []
+        )
+        for f in failures:
+            self.events.add(f.time, EventKind.ERROR, f.component, str(f).splitlines()[0])
+        if not failures:
+            self.events.add(self.time, EventKind.ERROR, None, str(err))
+
+    def close(self) -> RunResult:
+        """Finish observers, write results, free the slaves. Safe after any failure."""
+        result = RunResult(self.status or RunStatus.FAILED, self.time, self.k, self.reason)
+        try:
+            if self._started:
+                for o in self.observers:
+                    o.finish(result)
+        finally:
+            self._free()
+        result.data = self.recorder.columns() if self._started else {}
+        result.files = dict(self.recorder.files)
+        result.events = list(self.events.events)
+        result.wall_time = time.monotonic() - self._wall0
+        if self.outdir is not None:
+            self._write_summary(result)
+        return result
+
+    def _free(self) -> None:
+        failed = {getattr(e, "component", None) for e in self.events.events if e.kind is EventKind.ERROR}
+        for name, slave in self.slaves.items():
+            try:
+                if self.status is not RunStatus.FAILED or name not in failed:
+                    slave.terminate()
+            except AtvsimError as err:
+                self.events.add(self.time, EventKind.WARNING, name, f"terminate failed: {err}")
+            finally:
+                slave.free()
+
+    def _write_summary(self, result: RunResult) -> None:
+        self.events.write(self.outdir / "events.jsonl")
+        result.files["events"] = self.outdir / "events.jsonl"
+        summary = {
+            "system": self.spec.source,
+            "status": result.status.value,
+            "reason": result.reason,
+            "end_time": result.end_time,
+            "steps": result.steps,
+            "wall_time_s": result.wall_time,
+            "rows": len(self.recorder.rows),
+            "files": {k: p.name for k, p in result.files.items()},
+            "notes": result.notes,
+        }
+        with atomic_write(self.outdir / "summary.json") as f:
+            json.dump(summary, f, indent=2)
+        result.files["summary"] = self.outdir / "summary.json"
+
+
+def simulate(
+    system: SystemSpec | Path | str, outdir: Path | str | None = None, progress: bool = False
+) -> RunResult:
+    """Validate and run ``system`` (a spec or a TOML path); write results into ``outdir``.
+
+    Raises:
+        SystemFileError, InvalidSystemError: before anything runs.
+        StepFailedError, FmuCallError: the run failed; ``err.result`` holds the partial result.
+    """
+    spec = system if isinstance(system, SystemSpec) else load_system(system)
+    return Execution(validate_system(spec), outdir, progress=progress).run()

@@ -1,0 +1,230 @@
+"""Open an FMU archive safely and describe its variables.
+
+Call order: ``open_fmu(path, where) -> FmuPackage``. It never extracts a member whose path
+would leave the extraction folder (zip-slip), and it reports *every* problem it finds in
+one :class:`~cosim.errors.InvalidSystemError`.
+
+The archive is extracted once per process and per file content into a private temporary
+folder, which is removed at interpreter exit.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+from typing import Literal
+
+from fmpy import platform, platform_tuple
+from fmpy.model_description import ModelDescription, ModelVariable, ValidationError
+from fmpy.model_description import read_model_description as _fmpy_read
+
+from .errors import InvalidSystemError, Problem
+
+ValueKind = Literal["real", "int", "bool", "string"]
+
+#: FMI type name -> the kind of value the master moves for it.
+TYPE_KINDS: dict[str, ValueKind] = {
+    "Real": "real",
+    "Float64": "real",
+    "Float32": "real",
+    "Integer": "int",
+    "Enumeration": "int",
+    **{f"{s}Int{n}": "int" for s in ("", "U") for n in (8, 16, 32, 64)},
+    "Boolean": "bool",
+    "String": "string",
+}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar variable of an FMU, as the master needs it.
+
+    ``type`` is the FMI type name (``Real``, ``Float64``, ``Integer``...), ``kind`` the
+    value kind the master moves, ``unit`` the declared unit or None.
+    """
+
+    name: str
+    value_reference: int
+    type: str
+    kind: ValueKind | None
+    causality: str
+    variability: str
+    initial: str | None
+    unit: str | None
+    start: object
+
+    @staticmethod
+    def from_fmpy(v: ModelVariable, md: ModelDescription) -> Variable:
+        unit = v.unit
+        if unit is None and v.declaredType is not None:
+            unit = getattr(v.declaredType, "unit", None)
+        default_var = "continuous" if v.type in ("Real", "Float64", "Float32") else "discrete"
+        return Variable(
+            name=v.name,
+            value_reference=v.valueReference,
+            type=v.type,
+            kind=TYPE_KINDS.get(v.type),
+            causality=v.causality or "local",
+            variability=v.variability or default_var,
+            initial=v.initial,
+            unit=unit,
+            start=v.start,
+        )
+
+
+@dataclass
+class FmuPackage:
+    """An extracted, validated FMU.
+
+    Attributes:
+        path: the archive.
+        unzip_dir: the folder it was extracted into.
+        model_description: FMPy's parsed model description.
+        variables: name -> :class:`Variable`.
+        feedthrough: output name -> names of the inputs it depends on directly
+            (all inputs where the FMU does not declare its dependencies).
+    """
+
+    path: Path
+    unzip_dir: Path
+    model_description: ModelDescription
+    variables: dict[str, Variable]
+    feedthrough: dict[str, frozenset[str]] = field(default_factory=dict)
+
+    @property
+    def fmi_major(self) -> int:
+        return int(self.model_description.fmiVersion.split(".")[0])
+
+    @property
+    def model_identifier(self) -> str:
+        return self.model_description.coSimulation.modelIdentifier
+
+    def inputs(self) -> list[Variable]:
+        return [v for v in self.variables.values() if v.causality == "input"]
+
+    def outputs(self) -> list[Variable]:
+        return [v for v in self.variables.values() if v.causality == "output"]
+
+
+_EXTRACTED: dict[str, Path] = {}
+_TMP_ROOT: Path | None = None
+
+
+def _tmp_root() -> Path:
+    global _TMP_ROOT
+    if _TMP_ROOT is None:
+        _TMP_ROOT = Path(tempfile.mkdtemp(prefix="atvsim_fmus_"))
+        atexit.register(shutil.rmtree, _TMP_ROOT, True)
+    return _TMP_ROOT
+
+
+def unsafe_members(names: list[str]) -> list[str]:
+    """Return the archive member names that would escape the extraction folder."""
+    bad = []
+    for name in names:
+        p = PurePosixPath(name.replace("\\", "/"))
+        if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
+            bad.append(name)
+    return bad
+
+
+def _extract(path: Path, where: str) -> tuple[Path | None, list[Problem]]:
+    """Extract ``path`` once per content hash; return the folder and any problems."""
+    if not path.is_file():
+        return None, [Problem(where, f"FMU file '{path}' does not exist (expected a .fmu file)")]
+    if not zipfile.is_zipfile(path):
+        return None, [Problem(where, f"'{path}' is not a zip archive: an FMU is a zip file")]
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if digest in _EXTRACTED:
+        return _EXTRACTED[digest], []
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            bad = unsafe_members(names)
+            if bad:
+                shown = ", ".join(repr(b) for b in bad[:5])
+                return None, [
+                    Problem(
+                        where,
+                        f"'{path}' has members whose paths escape the "
+                        f"extraction folder ({shown}); nothing was extracted",
+                    )
+                ]
+            broken = z.testzip()
+            if broken is not None:
+                return None, [Problem(where, f"'{path}' is corrupt: member '{broken}' fails its CRC check")]
+            target = _tmp_root() / digest[:16]
+            z.extractall(target)
+    except (zipfile.BadZipFile, OSError, EOFError) as err:
+        return None, [Problem(where, f"'{path}' is a damaged or truncated zip archive: {err}")]
+    _EXTRACTED[digest] = target
+    return target, []
+
+
+def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str) -> Problem | None:
+    ident = md.coSimulation.modelIdentifier
+    sharedlib = {"linux": ".so", "darwin": ".dylib", "win32": ".dll"}
+    suffix = next((s for key, s in sharedlib.items() if platform.startswith(key[:3])), ".so")
+    folder = platform if md.fmiVersion.startswith("2") else platform_tuple
+    binary = unzip_dir / "binaries" / folder / f"{ident}{suffix}"
+    if binary.is_file():
+        return None
+    return Problem(
+        where, f"no binary for this platform: expected 'binaries/{folder}/{ident}{suffix}' inside the FMU"
+    )
+
+
+def _feedthrough(md: ModelDescription) -> dict[str, frozenset[str]]:
+    inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
+    result = {}
+    for unknown in md.outputs:
+        deps = unknown.dependencies
+        if deps is None:
+            result[unknown.variable.name] = inputs
+        else:
+            result[unknown.variable.name] = frozenset(d.name for d in deps if d.name in inputs)
+    for v in md.modelVariables:  # outputs missing from ModelStructure: assume all inputs
+        if v.causality == "output" and v.name not in result:
+            result[v.name] = inputs
+    return result
+
+
+def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | None, list[Problem]]:
+    """Open and check ``path``; return the package (None if unusable) and all problems."""
+    path = Path(path)
+    where = where or str(path)
+    unzip_dir, problems = _extract(path, where)
+    if unzip_dir is None:
+        return None, problems
+    if not (unzip_dir / "modelDescription.xml").is_file():
+        return None, [Problem(where, "the archive has no modelDescription.xml at its root")]
+    try:
+        md = _fmpy_read(str(unzip_dir), validate=True)
+    except ValidationError as err:
+        return None, [Problem(where, f"invalid modelDescription.xml: {p}") for p in err.problems]
+    except Exception as err:  # lxml syntax errors and FMPy's own checks
+        return None, [Problem(where, f"invalid modelDescription.xml: {err}")]
+    if md.fmiVersion not in ("2.0", "3.0"):
+        problems.append(Problem(where, f"FMI version {md.fmiVersion} is not supported (valid: 2.0, 3.0)"))
+    if md.coSimulation is None:
+        problems.append(Problem(where, "the FMU has no co-simulation interface (only model exchange)"))
+    if problems:
+        return None, problems
+    binary = _binary_problem(md, unzip_dir, where)
+    if binary is not None:
+        return None, [binary]
+    variables = {v.name: Variable.from_fmpy(v, md) for v in md.modelVariables}
+    return FmuPackage(path, unzip_dir, md, variables, _feedthrough(md)), []
+
+
+def open_fmu(path: Path | str, where: str | None = None) -> FmuPackage:
+    """Open ``path`` or raise :class:`InvalidSystemError` listing every problem."""
+    package, problems = check_fmu(path, where)
+    if package is None:
+        raise InvalidSystemError(problems, str(path))
+    return package

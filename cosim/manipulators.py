@@ -1,0 +1,60 @@
+"""Manipulators only write: they set inputs before a macro step.
+
+Manipulator protocol, called by the execution::
+
+    1. start(execution)        after the slaves are instantiated, before initialization ends
+    2. before_step(k, t)       before every macro step k, at t = t(k)
+"""
+
+from __future__ import annotations
+
+import bisect
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from .system import InputProfile, Interpolation, split_ref
+
+if TYPE_CHECKING:
+    from .execution import Execution
+
+
+class Manipulator(Protocol):
+    def start(self, execution: Execution) -> None: ...
+    def before_step(self, k: int, t: float) -> None: ...
+
+
+class ProfileDriver:
+    """Drives one input from an :class:`~cosim.system.InputProfile` time table.
+
+    Before the first point the first value holds, after the last the last value.
+    The input is set only at the macro steps where its component steps.
+    """
+
+    def __init__(self, profile: InputProfile) -> None:
+        self.profile = profile
+        self._times = list(profile.times)
+        self._values = np.asarray(profile.values, dtype=float)
+
+    def value(self, t: float) -> float:
+        """The profile's value at ``t`` [s]."""
+        p = self.profile
+        if p.interpolation is Interpolation.PREVIOUS:
+            i = bisect.bisect_right(self._times, t + 1e-12) - 1
+            return float(self._values[max(i, 0)])
+        return float(np.interp(t, self._times, self._values))
+
+    def start(self, execution: Execution) -> None:
+        comp, var = split_ref(self.profile.target)
+        self._factor = execution.resolved.factors[comp]
+        self._accessor = execution.slaves[comp].accessor([var])
+        self._integer = execution.slaves[comp].package.variables[var].kind == "int"
+        self._set(execution.time)
+
+    def _set(self, t: float) -> None:
+        v = self.value(t)
+        self._accessor.set([round(v) if self._integer else v])
+
+    def before_step(self, k: int, t: float) -> None:
+        if k % self._factor == 0:
+            self._set(t)

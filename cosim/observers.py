@@ -1,0 +1,203 @@
+"""Observers only read: the recorder, the progress bar and the event log.
+
+Observer protocol, called by the execution in this order::
+
+    1. start(execution)            after initialization, at t0
+    2. after_step(k, t)            after every completed macro step k -> k+1 (t = t(k+1))
+    3. finish(result)              once, after the last completed step, also on failure
+
+Files are written atomically (a temporary file in the same folder, then ``os.replace``),
+so a killed run never leaves a half-written result that looks whole.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .system import split_ref
+
+if TYPE_CHECKING:
+    from .execution import Execution, RunResult
+
+
+class Observer(Protocol):
+    def start(self, execution: Execution) -> None: ...
+    def after_step(self, k: int, t: float) -> None: ...
+    def finish(self, result: RunResult) -> None: ...
+
+
+@contextmanager
+def atomic_write(path: Path, mode: str = "w") -> Iterator[Any]:
+    """Open a temporary file beside ``path``; move it onto ``path`` only on success."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **({"newline": ""} if "b" not in mode else {})) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class EventKind(StrEnum):
+    STOP_CONDITION = "stop_condition"
+    TERMINATED = "terminated"
+    WARNING = "warning"
+    ERROR = "error"
+    COMPLETED = "completed"
+
+
+@dataclass(frozen=True)
+class Event:
+    """One entry of the event log; ``time`` [s] is simulation time."""
+
+    time: float | None
+    kind: EventKind
+    component: str | None
+    message: str
+
+
+class EventLog:
+    """Collects events: stop conditions met, FMU warnings and errors, terminations."""
+
+    def __init__(self, echo: Callable[[Event], None] | None = None) -> None:
+        self.events: list[Event] = []
+        self.echo = echo
+
+    def add(self, time: float | None, kind: EventKind, component: str | None, message: str) -> None:
+        event = Event(time, kind, component, message)
+        self.events.append(event)
+        if self.echo is not None:
+            self.echo(event)
+
+    def write(self, path: Path) -> None:
+        with atomic_write(path) as f:
+            for e in self.events:
+                f.write(json.dumps({**asdict(e), "kind": e.kind.value}) + "\n")
+
+
+class Recorder:
+    """Records the chosen variables every ``every`` macro steps, plus the last step.
+
+    Columns: ``time`` then the recorded ``component.variable`` names. ``finish`` writes
+    ``results.csv`` and ``results.parquet`` into ``outdir`` when one is given.
+    """
+
+    def __init__(self, names: list[str], every: int, outdir: Path | None = None) -> None:
+        self.names = names
+        self.every = every
+        self.outdir = outdir
+        self.rows: list[list[Any]] = []
+        self._readers: list[tuple[Any, list[int]]] = []
+        self._last_k = -1
+        self.files: dict[str, Path] = {}
+
+    def start(self, execution: Execution) -> None:
+        by_comp: dict[str, list[tuple[int, str]]] = {}
+        for col, ref in enumerate(self.names):
+            comp, var = split_ref(ref)
+            by_comp.setdefault(comp, []).append((col, var))
+        self._readers = [
+            (execution.slaves[c].accessor([v for _, v in items]), [i for i, _ in items])
+            for c, items in by_comp.items()
+        ]
+        self._execution = execution
+        self._sample(0, execution.time)
+
+    def _sample(self, k: int, t: float) -> None:
+        row: list[Any] = [None] * (len(self.names) + 1)
+        row[0] = t
+        for accessor, cols in self._readers:
+            for col, value in zip(cols, accessor.get(), strict=True):
+                row[col + 1] = value
+        self.rows.append(row)
+        self._last_k = k
+
+    def after_step(self, k: int, t: float) -> None:
+        if k % self.every == 0:
+            self._sample(k, t)
+
+    def finish(self, result: RunResult) -> None:
+        k = self._execution.k
+        if k != self._last_k and result.steps > 0:
+            try:  # the last completed step, when it falls between two samples
+                self._sample(k, self._execution.time)
+            except Exception as err:  # a failed FMU may not answer any more
+                result.notes.append(f"the final state could not be recorded: {err}")
+        if self.outdir is not None and self.names is not None:
+            self.files = self.write(self.outdir)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The recording as NumPy arrays, ``time`` first."""
+        cols = ["time", *self.names]
+        if not self.rows:
+            return {c: np.array([]) for c in cols}
+        return {c: np.array([r[i] for r in self.rows]) for i, c in enumerate(cols)}
+
+    def write(self, outdir: Path) -> dict[str, Path]:
+        outdir.mkdir(parents=True, exist_ok=True)
+        csv_path, pq_path = outdir / "results.csv", outdir / "results.parquet"
+        with atomic_write(csv_path) as f:
+            w = csv.writer(f)
+            w.writerow(["time", *self.names])
+            w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
+        table = pa.table({name: pa.array(values) for name, values in self.columns().items()})
+        with atomic_write(pq_path, "wb") as f:
+            pq.write_table(table, f)
+        return {"csv": csv_path, "parquet": pq_path}
+
+
+class Progress:
+    """A progress bar (tqdm, on stderr) shown once a run has lasted ``after`` seconds."""
+
+    def __init__(self, after: float = 2.0) -> None:
+        self.after = after
+        self._bar = None
+
+    def start(self, execution: Execution) -> None:
+        self._total = execution.n_steps
+        self._t0 = time.monotonic()
+        self._done = 0
+
+    def after_step(self, k: int, t: float) -> None:
+        if k % 50:
+            return
+        if self._bar is None:
+            if time.monotonic() - self._t0 < self.after:
+                return
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=self._total,
+                unit="step",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                desc="simulating",
+                initial=self._done,
+            )
+        self._bar.update(k - self._done)
+        self._bar.set_postfix_str(f"t={t:.3f} s", refresh=False)
+        self._done = k
+
+    def finish(self, result: RunResult) -> None:
+        if self._bar is not None:
+            self._bar.update(result.steps - self._done)
+            self._bar.close()

@@ -1,0 +1,417 @@
+"""The system description: typed records, and their TOML form.
+
+A system is components (FMU instances), connections between their variables, input
+profiles, a simulation setup (algorithm, step, start, stop, stop conditions) and a
+recording setup. Build one in Python::
+
+    from cosim import ComponentSpec, Connection, SimulationSpec, SystemSpec
+
+    spec = SystemSpec(
+        components=[ComponentSpec("integ", "integrator.fmu", parameters={"x0": 1.0}),
+                    ComponentSpec("gain", "gain.fmu", parameters={"k": -1.0})],
+        connections=[Connection.parse("integ.y -> gain.u"), Connection.parse("gain.y -> integ.u")],
+        simulation=SimulationSpec(step=0.01, stop=5.0, algorithm="gauss-seidel"),
+    )
+
+or load the same from TOML with :func:`load_system` (see ``docs/system-format.md``).
+Loading checks the file's shape and reports every problem at once; checking against the
+FMUs themselves is :func:`cosim.validation.validate_system`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum, StrEnum
+from pathlib import Path
+from typing import Any
+
+from .errors import InvalidSystemError, Problem, SystemFileError
+
+StartValue = float | int | bool | str
+
+
+class Algorithm(StrEnum):
+    """How the slaves of one macro step see each other's outputs."""
+
+    JACOBI = "jacobi"  #: every slave uses the outputs of the previous communication point
+    GAUSS_SEIDEL = "gauss-seidel"  #: slaves step in dependency order, using fresh outputs
+
+
+class Extrapolation(StrEnum):
+    """How an input is held between the communication points of a slower source."""
+
+    HOLD = "hold"  #: zero-order hold of the last published value
+    LINEAR = "linear"  #: linear extrapolation from the last two published values
+
+
+class Interpolation(StrEnum):
+    """How an input profile is evaluated between its points."""
+
+    LINEAR = "linear"
+    PREVIOUS = "previous"  #: piecewise constant, the value of the last point passed
+
+
+def split_ref(ref: str) -> tuple[str, str]:
+    """Split ``"component.variable"`` at the first dot (variables may contain dots)."""
+    comp, dot, var = ref.strip().partition(".")
+    if not dot or not comp or not var:
+        raise ValueError(f"'{ref}' is not of the form 'component.variable'")
+    return comp, var
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One FMU instance.
+
+    Attributes:
+        name: the instance name, unique in the system.
+        fmu: path of the ``.fmu`` archive (relative paths are taken from the current
+            folder in Python, from the system file's folder in TOML).
+        parameters: values for variables of causality ``parameter``, set before
+            initialisation.
+        start: start values for other settable variables (inputs, states, locals
+            with ``initial`` exact or approx).
+        step: the component's communication step [s]; an integer multiple of the
+            system's base step. None means the base step.
+    """
+
+    name: str
+    fmu: Path | str
+    parameters: Mapping[str, StartValue] = field(default_factory=dict)
+    start: Mapping[str, StartValue] = field(default_factory=dict)
+    step: float | None = None
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` (an output) feeds ``target`` (an input): target = gain*source + offset.
+
+    ``delay=True`` declares an explicit one-step delay: the target sees the source's value
+    of the previous communication point even under Gauss-Seidel, which breaks an
+    algebraic loop through this connection.
+    """
+
+    source: str
+    target: str
+    gain: float = 1.0
+    offset: float = 0.0
+    delay: bool = False
+
+    @property
+    def has_transform(self) -> bool:
+        return self.gain != 1.0 or self.offset != 0.0
+
+    @staticmethod
+    def parse(text: str, **kwargs: Any) -> Connection:
+        """Build a connection from ``"a.y -> b.u"``."""
+        src, arrow, dst = text.partition("->")
+        if not arrow:
+            raise ValueError(f"connection '{text}' is not of the form 'a.y -> b.u'")
+        return Connection(src.strip(), dst.strip(), **kwargs)
+
+    def __str__(self) -> str:
+        return f"{self.source} -> {self.target}"
+
+
+@dataclass(frozen=True)
+class InputProfile:
+    """A time table driving one input: ``target`` takes ``values`` at ``times`` [s]."""
+
+    target: str
+    times: tuple[float, ...]
+    values: tuple[float, ...]
+    interpolation: Interpolation = Interpolation.LINEAR
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """The master's setup: base step [s], start and stop time [s], algorithm.
+
+    ``stop_when`` holds stop conditions such as ``"abs(plant.LLT) >= 1"``; the run
+    stops cleanly after the first communication step at which any is true.
+    """
+
+    step: float
+    stop: float
+    start: float = 0.0
+    algorithm: Algorithm = Algorithm.JACOBI
+    extrapolation: Extrapolation = Extrapolation.HOLD
+    stop_when: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RecordSpec:
+    """Which variables to record and how often.
+
+    ``variables`` are glob patterns over ``component.variable``. A pattern with a
+    wildcard matches outputs only; a pattern without one names any variable exactly
+    (an input, a parameter, a local). The default records every output. ``interval``
+    [s] must be a multiple of the base step; None records every base step.
+    """
+
+    variables: tuple[str, ...] = ("*",)
+    interval: float | None = None
+
+
+@dataclass(frozen=True)
+class SystemSpec:
+    """A whole system. ``source`` names the file it came from, for messages."""
+
+    components: Sequence[ComponentSpec]
+    simulation: SimulationSpec
+    connections: Sequence[Connection] = ()
+    inputs: Sequence[InputProfile] = ()
+    record: RecordSpec = RecordSpec()
+    source: str | None = None
+
+    def component(self, name: str) -> ComponentSpec:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+
+# --------------------------------------------------------------------------- TOML
+
+_TOP_KEYS = {"simulation", "components", "connections", "inputs", "record", "description"}
+_SIM_KEYS = {"step", "start", "stop", "algorithm", "extrapolation", "stop_when"}
+_COMP_KEYS = {"fmu", "parameters", "start", "step"}
+_CONN_KEYS = {"from", "to", "gain", "offset", "delay"}
+_INPUT_KEYS = {"target", "times", "values", "interpolation"}
+_RECORD_KEYS = {"variables", "interval"}
+
+
+class _Reader:
+    """Collects problems while reading a TOML document into records."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.problems: list[Problem] = []
+
+    def problem(self, key: str, what: str) -> None:
+        self.problems.append(Problem(f"{self.source}: {key}", what))
+
+    def keys(self, table: Mapping[str, Any], allowed: set[str], key: str) -> None:
+        for k in table:
+            if k not in allowed:
+                self.problem(
+                    f"{key}.{k}" if key else k, f"unknown key; valid keys: {', '.join(sorted(allowed))}"
+                )
+
+    def number(
+        self, table: Mapping[str, Any], k: str, key: str, default: Any = None, positive: bool = False
+    ) -> Any:
+        value = table.get(k, default)
+        if value is None:
+            if default is None and k in table:
+                self.problem(f"{key}.{k}", "must be a number")
+            return default
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            self.problem(f"{key}.{k}", f"must be a finite number, got {value!r}")
+            return default
+        if positive and value <= 0:
+            self.problem(f"{key}.{k}", f"must be > 0, got {value!r}")
+            return default
+        return float(value)
+
+    def enum(self, table: Mapping[str, Any], k: str, key: str, cls: type[Enum], default: Enum) -> Any:
+        value = table.get(k, default.value)
+        try:
+            return cls(value)
+        except ValueError:
+            valid = ", ".join(repr(m.value) for m in cls)
+            self.problem(f"{key}.{k}", f"{value!r} is not valid; valid values: {valid}")
+            return default
+
+    def strings(self, table: Mapping[str, Any], k: str, key: str, default: tuple[str, ...]) -> tuple:
+        value = table.get(k, default)
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            self.problem(f"{key}.{k}", "must be a list of strings")
+            return default
+        return tuple(value)
+
+
+def _read_simulation(r: _Reader, doc: Mapping[str, Any]) -> SimulationSpec:
+    sim = doc.get("simulation")
+    if not isinstance(sim, dict):
+        r.problem("simulation", "missing table [simulation] with at least 'step' and 'stop'")
+        return SimulationSpec(step=1.0, stop=0.0)
+    r.keys(sim, _SIM_KEYS, "simulation")
+    step = r.number(sim, "step", "simulation", positive=True)
+    stop = r.number(sim, "stop", "simulation")
+    for k, v in (("step", step), ("stop", stop)):
+        if v is None and k not in sim:
+            r.problem(f"simulation.{k}", "missing; it is required (a number of seconds)")
+    return SimulationSpec(
+        step=step or 1.0,
+        stop=stop if stop is not None else 0.0,
+        start=r.number(sim, "start", "simulation", default=0.0),
+        algorithm=r.enum(sim, "algorithm", "simulation", Algorithm, Algorithm.JACOBI),
+        extrapolation=r.enum(sim, "extrapolation", "simulation", Extrapolation, Extrapolation.HOLD),
+        stop_when=r.strings(sim, "stop_when", "simulation", ()),
+    )
+
+
+def _read_values(r: _Reader, table: Any, key: str) -> dict[str, StartValue]:
+    if table is None:
+        return {}
+    if not isinstance(table, dict):
+        r.problem(key, "must be a table of variable = value")
+        return {}
+    out = {}
+    for name, value in table.items():
+        if isinstance(value, bool | int | float | str):
+            out[name] = value
+        else:
+            r.problem(f"{key}.{name}", f"must be a number, boolean or string, got {value!r}")
+    return out
+
+
+def _read_components(r: _Reader, doc: Mapping[str, Any], base: Path) -> list[ComponentSpec]:
+    comps = doc.get("components")
+    if not isinstance(comps, dict) or not comps:
+        r.problem("components", "missing: declare each FMU instance as [components.NAME] with 'fmu'")
+        return []
+    result = []
+    for name, table in comps.items():
+        key = f"components.{name}"
+        if not isinstance(table, dict):
+            r.problem(key, "must be a table with at least 'fmu'")
+            continue
+        r.keys(table, _COMP_KEYS, key)
+        fmu = table.get("fmu")
+        if not isinstance(fmu, str):
+            r.problem(f"{key}.fmu", "missing: the path of the .fmu file, relative to this file")
+            continue
+        result.append(
+            ComponentSpec(
+                name=name,
+                fmu=(base / fmu) if not Path(fmu).is_absolute() else Path(fmu),
+                parameters=_read_values(r, table.get("parameters"), f"{key}.parameters"),
+                start=_read_values(r, table.get("start"), f"{key}.start"),
+                step=r.number(table, "step", key, positive=True),
+            )
+        )
+    return result
+
+
+def _read_connection(r: _Reader, item: Any, key: str) -> Connection | None:
+    if isinstance(item, str):
+        try:
+            return Connection.parse(item)
+        except ValueError as err:
+            r.problem(key, str(err))
+            return None
+    if not isinstance(item, dict) or "from" not in item or "to" not in item:
+        r.problem(key, "must be 'a.y -> b.u' or a table with 'from' and 'to'")
+        return None
+    r.keys(item, _CONN_KEYS, key)
+    delay = item.get("delay", False)
+    if not isinstance(delay, bool):
+        r.problem(f"{key}.delay", "must be true or false")
+        delay = False
+    return Connection(
+        str(item["from"]),
+        str(item["to"]),
+        gain=r.number(item, "gain", key, default=1.0),
+        offset=r.number(item, "offset", key, default=0.0),
+        delay=delay,
+    )
+
+
+def _read_inputs(r: _Reader, doc: Mapping[str, Any]) -> list[InputProfile]:
+    result = []
+    for i, item in enumerate(doc.get("inputs", [])):
+        key = f"inputs[{i}]"
+        if not isinstance(item, dict):
+            r.problem(key, "must be a table with 'target', 'times' and 'values'")
+            continue
+        r.keys(item, _INPUT_KEYS, key)
+        times, values = item.get("times"), item.get("values")
+        ok = all(
+            isinstance(x, list)
+            and x
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in x)
+            for x in (times, values)
+        )
+        if not ok or len(times) != len(values):
+            r.problem(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
+            continue
+        if any(b < a for a, b in itertools.pairwise(times)):
+            r.problem(f"{key}.times", "must not decrease")
+            continue
+        if not isinstance(item.get("target"), str):
+            r.problem(f"{key}.target", "missing: the input to drive, 'component.variable'")
+            continue
+        interp = r.enum(item, "interpolation", key, Interpolation, Interpolation.LINEAR)
+        result.append(
+            InputProfile(item["target"], tuple(map(float, times)), tuple(map(float, values)), interp)
+        )
+    return result
+
+
+def _read_record(r: _Reader, doc: Mapping[str, Any]) -> RecordSpec:
+    rec = doc.get("record", {})
+    if not isinstance(rec, dict):
+        r.problem("record", "must be a table with 'variables' and 'interval'")
+        return RecordSpec()
+    r.keys(rec, _RECORD_KEYS, "record")
+    return RecordSpec(
+        variables=r.strings(rec, "variables", "record", ("*",)),
+        interval=r.number(rec, "interval", "record", positive=True),
+    )
+
+
+def system_from_dict(doc: Mapping[str, Any], source: str = "<dict>", base: Path | None = None) -> SystemSpec:
+    """Build a :class:`SystemSpec` from a parsed TOML document; report every problem."""
+    r = _Reader(source)
+    r.keys(doc, _TOP_KEYS, "")
+    base = base or Path.cwd()
+    components = _read_components(r, doc, base)
+    raw_conns = doc.get("connections", [])
+    if not isinstance(raw_conns, list):
+        r.problem("connections", "must be a list of 'a.y -> b.u' strings or [[connections]] tables")
+        raw_conns = []
+    connections = [
+        c
+        for i, item in enumerate(raw_conns)
+        if (c := _read_connection(r, item, f"connections[{i}]")) is not None
+    ]
+    spec = SystemSpec(
+        components=components,
+        simulation=_read_simulation(r, doc),
+        connections=connections,
+        inputs=_read_inputs(r, doc),
+        record=_read_record(r, doc),
+        source=source,
+    )
+    if r.problems:
+        raise InvalidSystemError(r.problems, source)
+    return spec
+
+
+def load_system(path: Path | str) -> SystemSpec:
+    """Read a system TOML file. FMU paths are taken relative to the file's folder.
+
+    Raises:
+        SystemFileError: the file is missing or not valid TOML.
+        InvalidSystemError: the file's content is malformed (every problem listed).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as err:
+        raise SystemFileError(f"{path}: no such system file") from err
+    except OSError as err:
+        raise SystemFileError(f"{path}: cannot be read: {err}") from err
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+    return system_from_dict(doc, source=str(path), base=path.parent)

@@ -1,0 +1,308 @@
+"""Check a system against its FMUs before anything is instantiated.
+
+Call order: ``validate_system(spec) -> ResolvedSystem``; it raises one
+:class:`~cosim.errors.InvalidSystemError` listing *every* problem found, each naming the
+file, component and variable. Nothing is instantiated here: FMUs are only opened and
+their model descriptions read.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .conditions import Condition
+from .errors import ConditionError, InvalidSystemError, Problem
+from .fmu import FmuPackage, Variable, check_fmu
+from .graph import algebraic_loops, stable_topological_order
+from .system import Connection, SystemSpec, split_ref
+
+_STEP_TOL = 1e-9
+
+
+@dataclass
+class ResolvedSystem:
+    """A validated system: the spec plus what the master derives from the FMUs.
+
+    Attributes:
+        packages: component name -> opened FMU.
+        factors: component name -> its step as a multiple of the base step.
+        n_steps: base steps from start to stop.
+        record_every: base steps between two recorded rows.
+        order: the Gauss-Seidel order of the components.
+        recorded: the ``component.variable`` names to record, in column order.
+        conditions: the parsed stop conditions.
+    """
+
+    spec: SystemSpec
+    packages: dict[str, FmuPackage]
+    factors: dict[str, int]
+    n_steps: int
+    record_every: int
+    order: list[str]
+    recorded: list[str]
+    conditions: list[Condition] = field(default_factory=list)
+
+    def variable(self, ref: str) -> Variable:
+        comp, var = split_ref(ref)
+        return self.packages[comp].variables[var]
+
+
+class _Checker:
+    def __init__(self, spec: SystemSpec) -> None:
+        self.spec = spec
+        self.source = spec.source or "<system>"
+        self.problems: list[Problem] = []
+        self.packages: dict[str, FmuPackage] = {}
+
+    def add(self, where: str, what: str) -> None:
+        self.problems.append(Problem(f"{self.source}: {where}", what))
+
+    def multiple(self, value: float, what: str, where: str) -> int:
+        base = self.spec.simulation.step
+        ratio = value / base
+        n = round(ratio)
+        if n < 1 or abs(ratio - n) > _STEP_TOL * max(1.0, ratio):
+            self.add(where, f"{what} {value:g} s is not an integer multiple of the base step {base:g} s")
+            return max(n, 1)
+        return n
+
+    def resolve(self, ref: str, where: str) -> tuple[str, Variable] | None:
+        try:
+            comp, var = split_ref(ref)
+        except ValueError as err:
+            self.add(where, str(err))
+            return None
+        if comp not in self.packages:
+            known = {c.name for c in self.spec.components}
+            if comp not in known:
+                self.add(where, f"component '{comp}' does not exist (components: {', '.join(sorted(known))})")
+            return None  # an unusable FMU was reported already
+        variables = self.packages[comp].variables
+        if var not in variables:
+            close = fnmatch.filter(variables, f"*{var[:3]}*")[:5]
+            hint = f"; similar: {', '.join(close)}" if close else ""
+            self.add(where, f"component '{comp}' has no variable '{var}'{hint}")
+            return None
+        return comp, variables[var]
+
+    # ----------------------------------------------------------------- components
+    def components(self) -> dict[str, int]:
+        factors: dict[str, int] = {}
+        seen: set[str] = set()
+        for c in self.spec.components:
+            where = f"component '{c.name}'"
+            if c.name in seen:
+                self.add(where, "the name is used twice; component names must be unique")
+            seen.add(c.name)
+            if not c.name or "." in c.name:
+                self.add(where, "a component name must be non-empty and contain no '.'")
+            package, problems = check_fmu(Path(c.fmu), f"{self.source}: {where}")
+            self.problems.extend(problems)
+            if package is not None:
+                self.packages[c.name] = package
+                self.start_values(c.name, package, c.parameters, parameters=True)
+                self.start_values(c.name, package, c.start, parameters=False)
+            factors[c.name] = 1 if c.step is None else self.multiple(c.step, "the step", where)
+        return factors
+
+    def start_values(self, comp: str, package: FmuPackage, values: dict, parameters: bool) -> None:
+        table = "parameters" if parameters else "start"
+        for name, value in values.items():
+            where = f"component '{comp}', {table}.{name}"
+            var = package.variables.get(name)
+            if var is None:
+                self.add(where, f"the FMU '{package.path.name}' has no variable '{name}'")
+                continue
+            if not _value_fits(var, value):
+                self.add(where, f"{value!r} does not fit the variable's type {var.type}")
+            if parameters and var.causality != "parameter":
+                self.add(
+                    where,
+                    f"'{name}' has causality '{var.causality}', not 'parameter'; "
+                    "set it under 'start' if it is settable",
+                )
+            elif not parameters and not _start_settable(var):
+                self.add(
+                    where,
+                    f"'{name}' (causality '{var.causality}', variability "
+                    f"'{var.variability}', initial '{var.initial}') cannot be given a "
+                    "start value; settable are inputs and variables with initial exact or approx",
+                )
+
+    # ----------------------------------------------------------------- simulation
+    def simulation(self) -> tuple[int, int]:
+        sim = self.spec.simulation
+        if sim.stop <= sim.start:
+            self.add("simulation.stop", f"stop time {sim.stop:g} s must be after start time {sim.start:g} s")
+            return 0, 1
+        n_steps = self.multiple(sim.stop - sim.start, "the duration (stop - start)", "simulation.stop")
+        interval = self.spec.record.interval
+        every = 1 if interval is None else self.multiple(interval, "the record interval", "record.interval")
+        return n_steps, every
+
+    # ----------------------------------------------------------------- connections
+    def connections(self) -> None:
+        sources: dict[str, list[str]] = defaultdict(list)
+        for i, conn in enumerate(self.spec.connections):
+            where = f"connections[{i}] '{conn}'"
+            src = self.resolve(conn.source, where)
+            dst = self.resolve(conn.target, where)
+            sources[conn.target].append(f"connection '{conn}'")
+            if src is not None and dst is not None:
+                self.connection_types(conn, src[1], dst[1], where)
+        for i, profile in enumerate(self.spec.inputs):
+            where = f"inputs[{i}] '{profile.target}'"
+            dst = self.resolve(profile.target, where)
+            sources[profile.target].append(f"input profile inputs[{i}]")
+            if dst is not None:
+                if dst[1].causality != "input":
+                    self.add(
+                        where,
+                        f"'{profile.target}' has causality '{dst[1].causality}'; "
+                        "an input profile must drive an input",
+                    )
+                if dst[1].kind not in ("real", "int"):
+                    self.add(where, f"'{profile.target}' is {dst[1].type}; profiles drive numeric inputs")
+        for target, srcs in sources.items():
+            if len(srcs) > 1:
+                self.add(
+                    f"input '{target}'",
+                    f"has {len(srcs)} sources ({'; '.join(srcs)}); an input takes exactly one",
+                )
+
+    def connection_types(self, conn: Connection, src: Variable, dst: Variable, where: str) -> None:
+        if src.causality != "output":
+            self.add(
+                where,
+                f"source '{conn.source}' has causality '{src.causality}'; "
+                "a connection must start at an output",
+            )
+        if dst.causality != "input":
+            self.add(
+                where,
+                f"target '{conn.target}' has causality '{dst.causality}'; a connection must end at an input",
+            )
+        if src.kind is None or dst.kind is None or (src.kind == "string" and dst.kind != "string"):
+            if src.kind != dst.kind:
+                self.add(where, f"type mismatch: {src.type} -> {dst.type}")
+            return
+        if conn.has_transform:
+            if src.kind not in ("real", "int") or dst.kind != "real":
+                self.add(
+                    where,
+                    f"a gain/offset needs a numeric source and a Real target, not {src.type} -> {dst.type}",
+                )
+        else:
+            if src.kind != dst.kind:
+                self.add(
+                    where,
+                    f"type mismatch: {src.type} -> {dst.type}; connect equal types "
+                    "or add a gain to convert a number to Real",
+                )
+            if src.unit and dst.unit and src.unit != dst.unit:
+                self.add(
+                    where,
+                    f"unit mismatch: '{src.unit}' -> '{dst.unit}'; add gain/offset "
+                    "to convert (any transform accepts the units as given)",
+                )
+
+    # ----------------------------------------------------------------- structure
+    def loops_and_order(self) -> list[str]:
+        names = [c.name for c in self.spec.components if c.name in self.packages]
+        var_edges: dict[str, list[str]] = defaultdict(list)
+        comp_edges: dict[str, set[str]] = defaultdict(set)
+        for comp in names:
+            for out, ins in self.packages[comp].feedthrough.items():
+                for i in ins:
+                    var_edges[f"{comp}.{i}"].append(f"{comp}.{out}")
+        for conn in self.spec.connections:
+            if conn.delay:
+                continue
+            try:
+                (sc, _), (dc, dv) = split_ref(conn.source), split_ref(conn.target)
+            except ValueError:
+                continue
+            if sc not in self.packages or dc not in self.packages:
+                continue
+            var_edges[conn.source].append(conn.target)
+            if any(dv in ins for ins in self.packages[dc].feedthrough.values()):
+                comp_edges[sc].add(dc)
+        nodes = sorted(set(var_edges) | {n for v in var_edges.values() for n in v})
+        for cycle in algebraic_loops(nodes, var_edges):
+            self.add(
+                "connections",
+                f"algebraic loop: {' -> '.join(cycle)}; break it with "
+                "'delay = true' on one of its connections",
+            )
+        return stable_topological_order(names, comp_edges)
+
+    def recorded(self) -> list[str]:
+        out: list[str] = []
+        for pattern in self.spec.record.variables:
+            wildcard = any(ch in pattern for ch in "*?[")
+            hits = []
+            for comp in (c.name for c in self.spec.components if c.name in self.packages):
+                for var in self.packages[comp].variables.values():
+                    ref = f"{comp}.{var.name}"
+                    if var.kind is None or (wildcard and var.causality != "output"):
+                        continue
+                    if fnmatch.fnmatchcase(ref, pattern) or (pattern == "*" and wildcard):
+                        hits.append(ref)
+            if not hits and len(self.packages) == len(self.spec.components):
+                self.add(
+                    f"record.variables '{pattern}'",
+                    "matches no variable (wildcards match outputs; name other variables exactly)",
+                )
+            out.extend(h for h in hits if h not in out)
+        return out
+
+    def conditions(self) -> list[Condition]:
+        result = []
+        for i, text in enumerate(self.spec.simulation.stop_when):
+            where = f"simulation.stop_when[{i}]"
+            try:
+                cond = Condition.parse(text)
+            except ConditionError as err:
+                self.add(where, str(err))
+                continue
+            for name in cond.names:
+                self.resolve(name, f"{where} '{text}'")
+            result.append(cond)
+        return result
+
+
+def _value_fits(var: Variable, value: object) -> bool:
+    if var.kind == "real":
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if var.kind == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if var.kind == "bool":
+        return isinstance(value, bool)
+    if var.kind == "string":
+        return isinstance(value, str)
+    return False
+
+
+def _start_settable(var: Variable) -> bool:
+    if var.variability == "constant" or var.causality in ("independent", "calculatedParameter"):
+        return False
+    if var.causality in ("input", "parameter"):
+        return True
+    return var.initial in ("exact", "approx")
+
+
+def validate_system(spec: SystemSpec) -> ResolvedSystem:
+    """Check ``spec`` against its FMUs; raise one error listing every problem."""
+    checker = _Checker(spec)
+    factors = checker.components()
+    n_steps, every = checker.simulation()
+    checker.connections()
+    order = checker.loops_and_order()
+    recorded = checker.recorded()
+    conditions = checker.conditions()
+    if checker.problems:
+        raise InvalidSystemError(checker.problems, spec.source)
+    return ResolvedSystem(spec, checker.packages, factors, n_steps, every, order, recorded, conditions)

@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""The project's two commands (and a few more), each in its own reusable environment.
+
+    python3 dev.py demo     # the main job: build the FMUs and run the demo system
+    python3 dev.py test     # lint and run the test suite
+    python3 dev.py bench    # run the benchmarks (installs the comparison masters)
+
+The environment is ``.venv`` beside this file. It is created on first use and
+reinstalled when ``pyproject.toml`` changes. Only Python >= 3.11 with venv and pip and a
+C compiler are needed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+PY = BIN / "python"
+
+
+def _run(*cmd: str | Path, **kw) -> int:
+    print("+", " ".join(str(c) for c in cmd), flush=True)
+    return subprocess.call([str(c) for c in cmd], cwd=ROOT, **kw)
+
+
+def ensure_env(extras: str) -> None:
+    """Create or refresh .venv with ``pip install -e .[extras]``."""
+    if sys.version_info < (3, 11):  # noqa: UP036 - dev.py may be started by an older python3
+        sys.exit(f"atvsim needs Python >= 3.11, this is {sys.version.split()[0]}")
+    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + extras.encode()).hexdigest()
+    stamp = VENV / f".atvsim-{extras.replace(',', '-')}"
+    if stamp.is_file() and stamp.read_text() == digest and PY.is_file():
+        return
+    if not PY.is_file():
+        print(f"creating {VENV.name}/", flush=True)
+        try:
+            venv.create(VENV, with_pip=True)
+        except Exception as err:  # e.g. Debian without python3-venv
+            sys.exit(f"cannot create a virtual environment ({err}); install python3-venv")
+    if _run(PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip") or _run(
+        PY, "-m", "pip", "install", "--quiet", "-e", f".[{extras}]"
+    ):
+        sys.exit("installing atvsim into .venv failed (see pip's message above)")
+    stamp.write_text(digest)
+
+
+def demo() -> int:
+    ensure_env("test")
+    atvsim = BIN / "atvsim"
+    return _run(atvsim, "build-fmus") or _run(atvsim, "run", "scenarios/demo/decay.toml", "-o", "out/demo")
+
+
+def test(pytest_args: list[str]) -> int:
+    ensure_env("test")
+    if _run(BIN / "ruff", "check", "."):
+        return 1
+    return _run(PY, "-m", "pytest", *pytest_args)
+
+
+def bench(args: list[str]) -> int:
+    ensure_env("test,bench")
+    return _run(PY, "benchmarks/bench_master.py", *args)
+
+
+def main() -> int:
+    if len(sys.argv) < 2 or sys.argv[1] not in ("demo", "test", "bench"):
+        print(__doc__)
+        return 2
+    cmd, rest = sys.argv[1], sys.argv[2:]
+    if cmd == "demo":
+        return demo()
+    if cmd == "test":
+        return test(rest)
+    return bench(rest)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

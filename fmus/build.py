@@ -1,0 +1,173 @@
+"""Build pythonfmu FMUs and annotate their model descriptions.
+
+pythonfmu writes no units and declares every output as depending on every input
+(a missing ``dependencies`` attribute means "all" in FMI 2.0). A Gauss-Seidel master
+needs the real dependencies to order components and to find algebraic loops, and unit
+checks need the units. So an FMU script may declare two class attributes, read here at
+build time and ignored at run time:
+
+- ``atvsim_units: dict[str, str]``: variable name -> unit (e.g. ``{"v": "m/s"}``);
+- ``atvsim_output_dependencies: dict[str, list[str]]``: output name -> the names of
+  the inputs it depends on directly (``[]`` for none).
+
+Call order: ``build_python_fmu(script, dest_dir) -> Path`` of the ``.fmu`` written
+(atomically) into ``dest_dir``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import inspect
+import os
+import sys
+import tempfile
+import zipfile
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.builder import FmuBuilder
+
+EXAMPLES_DIR = Path(__file__).parent / "examples"
+#: The example FMUs used by the demo system and the test suite.
+EXAMPLE_SCRIPTS = (
+    "atvsim_gain.py",
+    "atvsim_integrator.py",
+    "atvsim_fail.py",
+    "atvsim_terminator.py",
+)
+
+
+class FmuBuildError(RuntimeError):
+    """An FMU could not be built; the message names the script and the cause."""
+
+
+def _slave_class(script: Path) -> type[Fmi2Slave]:
+    """Import ``script`` under a private module name and return its Fmi2Slave class."""
+    spec = importlib.util.spec_from_file_location(f"_atvsim_build_{script.stem}", script)
+    if spec is None or spec.loader is None:
+        raise FmuBuildError(f"{script}: not an importable Python file")
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(script.parent))
+    try:
+        spec.loader.exec_module(module)
+    except Exception as err:
+        raise FmuBuildError(f"{script}: importing it failed: {err}") from err
+    finally:
+        sys.path.remove(str(script.parent))
+    for obj in vars(module).values():
+        if inspect.isclass(obj) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave:
+            return obj
+    raise FmuBuildError(f"{script}: no subclass of pythonfmu.Fmi2Slave found")
+
+
+def annotate_model_description(
+    xml_text: bytes,
+    units: Mapping[str, str],
+    dependencies: Mapping[str, Sequence[str]],
+) -> bytes:
+    """Return ``xml_text`` with units and output dependencies added (FMI 2.0)."""
+    root = ET.fromstring(xml_text)
+    variables = root.find("ModelVariables")
+    if variables is None:
+        raise FmuBuildError("modelDescription.xml has no ModelVariables")
+    svs = list(variables)
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
+    unknown = sorted((set(units) | set(dependencies)) - set(index))
+    if unknown:
+        raise FmuBuildError(f"annotations name unknown variables: {', '.join(unknown)}")
+    for name, unit in units.items():
+        typ = svs[index[name] - 1].find("Real")
+        if typ is None:
+            raise FmuBuildError(f"variable '{name}' has a unit but is not Real")
+        typ.set("unit", unit)
+    if units:
+        unit_defs = ET.Element("UnitDefinitions")
+        for unit in sorted(set(units.values())):
+            ET.SubElement(unit_defs, "Unit", name=unit)
+        pos = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(pos, unit_defs)
+    outputs = root.find("ModelStructure/Outputs")
+    for unknown_el in [] if outputs is None else outputs:
+        name = svs[int(unknown_el.get("index")) - 1].get("name")
+        if name in dependencies:
+            deps = [str(index[d]) for d in dependencies[name]]
+            unknown_el.set("dependencies", " ".join(deps))
+            unknown_el.set("dependenciesKind", " ".join("dependent" for _ in deps))
+    _add_initial_unknowns(root, svs)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+def _add_initial_unknowns(root: ET.Element, svs: list[ET.Element]) -> None:
+    """List the outputs computed at initialisation (FMI 2.0 section 2.2.8)."""
+    structure = root.find("ModelStructure")
+    if structure is None or structure.find("InitialUnknowns") is not None:
+        return
+    outputs = [
+        i + 1
+        for i, sv in enumerate(svs)
+        if sv.get("causality") == "output" and sv.get("initial", "calculated") == "calculated"
+    ]
+    if outputs:
+        initial = ET.Element("InitialUnknowns")
+        for i in outputs:
+            ET.SubElement(initial, "Unknown", index=str(i))
+        pos = 1 if structure.find("Outputs") is not None else 0
+        structure.insert(pos, initial)
+
+
+def _rewrite_zip(src: Path, dest: Path, replacements: Mapping[str, bytes]) -> None:
+    """Copy the zip ``src`` to ``dest`` atomically, replacing some members."""
+    fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                data = replacements.get(info.filename)
+                zout.writestr(info, zin.read(info) if data is None else data)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def build_python_fmu(
+    script: Path | str,
+    dest_dir: Path | str,
+    project_files: Iterable[Path] = (),
+    handle_state: bool = False,
+) -> Path:
+    """Build the pythonfmu FMU of ``script`` into ``dest_dir`` and return its path.
+
+    Args:
+        script: the Python file holding one ``pythonfmu.Fmi2Slave`` subclass. Its file
+            name becomes the module name inside the FMU: keep it unique to the FMU
+            (pythonfmu issue #228).
+        dest_dir: the folder to write ``<modelIdentifier>.fmu`` into (created).
+        project_files: further files the script needs at run time.
+        handle_state: declare ``canGetAndSetFMUstate``.
+    """
+    script, dest_dir = Path(script).resolve(), Path(dest_dir)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    cls = _slave_class(script)
+    units = getattr(cls, "atvsim_units", {})
+    dependencies = getattr(cls, "atvsim_output_dependencies", {})
+    options = {"canGetAndSetFMUstate": True} if handle_state else {}
+    with tempfile.TemporaryDirectory(prefix="atvsim_fmu_") as tmp:
+        try:
+            built = FmuBuilder.build_FMU(script, dest=tmp, project_files=set(project_files), **options)
+        except Exception as err:
+            raise FmuBuildError(f"{script}: pythonfmu build failed: {err}") from err
+        built = Path(built)
+        with zipfile.ZipFile(built) as z:
+            xml_text = z.read("modelDescription.xml")
+        annotated = annotate_model_description(xml_text, units, dependencies)
+        dest = dest_dir / built.name
+        _rewrite_zip(built, dest, {"modelDescription.xml": annotated})
+    return dest
+
+
+def build_examples(dest_dir: Path | str) -> list[Path]:
+    """Build every example FMU (``fmus/examples``) into ``dest_dir``."""
+    return [build_python_fmu(EXAMPLES_DIR / name, dest_dir) for name in EXAMPLE_SCRIPTS]
