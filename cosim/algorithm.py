@@ -90,7 +90,9 @@ class FixedStepAlgorithm:
             if sv not in out_names[s]:
                 out_names[s].append(sv)
             in_names[d].append(dv)
-            link = (len(in_names[d]) - 1, s, out_names[s].index(sv), conn.gain, conn.offset, conn.delay)
+            gain = 1.0 if conn.gain is None else conn.gain
+            offset = 0.0 if conn.offset is None else conn.offset
+            link = (len(in_names[d]) - 1, s, out_names[s].index(sv), gain, offset, conn.delay)
             self.nodes[d].links.append(link)
             src_var = slaves[sc].package.variables[sv]
             self.nodes[d].linear.append(extrapolation == Extrapolation.LINEAR and src_var.kind == "real")

@@ -18,6 +18,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Literal
+from xml.etree import ElementTree
 
 from fmpy import platform, platform_tuple
 from fmpy.model_description import ModelDescription, ModelVariable, ValidationError
@@ -201,20 +202,26 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
     unzip_dir, problems = _extract(path, where)
     if unzip_dir is None:
         return None, problems
-    if not (unzip_dir / "modelDescription.xml").is_file():
+    xml_path = unzip_dir / "modelDescription.xml"
+    if not xml_path.is_file():
         return None, [Problem(where, "the archive has no modelDescription.xml at its root")]
+    try:
+        root = ElementTree.parse(xml_path).getroot()
+    except ElementTree.ParseError as err:
+        return None, [Problem(where, f"modelDescription.xml is not well-formed XML: {err}")]
+    version = root.get("fmiVersion")
+    if version not in ("2.0", "3.0"):
+        return None, [Problem(where, f"FMI version {version!r} is not supported (valid: '2.0', '3.0')")]
+    if root.find("CoSimulation") is None:
+        kinds = [el.tag for el in root if el.tag in ("ModelExchange", "ScheduledExecution")]
+        return None, [Problem(where, "the FMU has no co-simulation interface"
+                                     f"{' (only ' + ', '.join(kinds) + ')' if kinds else ''}")]
     try:
         md = _fmpy_read(str(unzip_dir), validate=True)
     except ValidationError as err:
         return None, [Problem(where, f"invalid modelDescription.xml: {p}") for p in err.problems]
-    except Exception as err:  # lxml syntax errors and FMPy's own checks
+    except Exception as err:  # lxml schema errors and FMPy's own checks
         return None, [Problem(where, f"invalid modelDescription.xml: {err}")]
-    if md.fmiVersion not in ("2.0", "3.0"):
-        problems.append(Problem(where, f"FMI version {md.fmiVersion} is not supported (valid: 2.0, 3.0)"))
-    if md.coSimulation is None:
-        problems.append(Problem(where, "the FMU has no co-simulation interface (only model exchange)"))
-    if problems:
-        return None, problems
     binary = _binary_problem(md, unzip_dir, where)
     if binary is not None:
         return None, [binary]

@@ -90,6 +90,9 @@ class ComponentSpec:
 class Connection:
     """``source`` (an output) feeds ``target`` (an input): target = gain*source + offset.
 
+    Giving ``gain`` or ``offset`` (even 1 and 0) declares a transform: it converts a
+    number to Real and accepts differing units as converted.
+
     ``delay=True`` declares an explicit one-step delay: the target sees the source's value
     of the previous communication point even under Gauss-Seidel, which breaks an
     algebraic loop through this connection.
@@ -97,13 +100,13 @@ class Connection:
 
     source: str
     target: str
-    gain: float = 1.0
-    offset: float = 0.0
+    gain: float | None = None
+    offset: float | None = None
     delay: bool = False
 
     @property
     def has_transform(self) -> bool:
-        return self.gain != 1.0 or self.offset != 0.0
+        return self.gain is not None or self.offset is not None
 
     @staticmethod
     def parse(text: str, **kwargs: Any) -> Connection:
@@ -285,19 +288,15 @@ def _read_components(r: _Reader, doc: Mapping[str, Any], base: Path) -> list[Com
             r.problem(key, "must be a table with at least 'fmu'")
             continue
         r.keys(table, _COMP_KEYS, key)
+        parameters = _read_values(r, table.get("parameters"), f"{key}.parameters")
+        start = _read_values(r, table.get("start"), f"{key}.start")
+        step = r.number(table, "step", key, positive=True)
         fmu = table.get("fmu")
         if not isinstance(fmu, str):
             r.problem(f"{key}.fmu", "missing: the path of the .fmu file, relative to this file")
             continue
-        result.append(
-            ComponentSpec(
-                name=name,
-                fmu=(base / fmu) if not Path(fmu).is_absolute() else Path(fmu),
-                parameters=_read_values(r, table.get("parameters"), f"{key}.parameters"),
-                start=_read_values(r, table.get("start"), f"{key}.start"),
-                step=r.number(table, "step", key, positive=True),
-            )
-        )
+        path = (base / fmu) if not Path(fmu).is_absolute() else Path(fmu)
+        result.append(ComponentSpec(name, path, parameters=parameters, start=start, step=step))
     return result
 
 
@@ -319,8 +318,8 @@ def _read_connection(r: _Reader, item: Any, key: str) -> Connection | None:
     return Connection(
         str(item["from"]),
         str(item["to"]),
-        gain=r.number(item, "gain", key, default=1.0),
-        offset=r.number(item, "offset", key, default=0.0),
+        gain=r.number(item, "gain", key),
+        offset=r.number(item, "offset", key),
         delay=delay,
     )
 

@@ -1,0 +1,33 @@
+"""Helpers that damage FMUs in precise ways, for the validation tests."""
+
+from __future__ import annotations
+
+import zipfile
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+
+
+def rezip(
+    src: Path,
+    dest: Path,
+    drop: Callable[[str], bool] = lambda name: False,
+    replace: Mapping[str, bytes] | None = None,
+    add: Iterable[tuple[str, bytes]] = (),
+) -> Path:
+    """Copy the FMU ``src`` to ``dest`` without members for which ``drop`` is true,
+    with some members replaced and others added (names are written as given)."""
+    replace = dict(replace or {})
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for info in zin.infolist():
+            if drop(info.filename):
+                continue
+            zout.writestr(info, replace.pop(info.filename, None) or zin.read(info))
+        for name, data in add:
+            zout.writestr(zipfile.ZipInfo(name), data)
+    return dest
+
+
+def edit_model_description(src: Path, dest: Path, edit: Callable[[str], str]) -> Path:
+    with zipfile.ZipFile(src) as z:
+        xml = z.read("modelDescription.xml").decode()
+    return rezip(src, dest, replace={"modelDescription.xml": edit(xml).encode()})
