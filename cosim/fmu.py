@@ -214,8 +214,13 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
         return None, [Problem(where, f"FMI version {version!r} is not supported (valid: '2.0', '3.0')")]
     if root.find("CoSimulation") is None:
         kinds = [el.tag for el in root if el.tag in ("ModelExchange", "ScheduledExecution")]
-        return None, [Problem(where, "the FMU has no co-simulation interface"
-                                     f"{' (only ' + ', '.join(kinds) + ')' if kinds else ''}")]
+        return None, [
+            Problem(
+                where,
+                "the FMU has no co-simulation interface"
+                f"{' (only ' + ', '.join(kinds) + ')' if kinds else ''}",
+            )
+        ]
     try:
         md = _fmpy_read(str(unzip_dir), validate=True)
     except ValidationError as err:

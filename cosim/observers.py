@@ -67,7 +67,11 @@ class EventKind(StrEnum):
 
 @dataclass(frozen=True)
 class Event:
-    """One entry of the event log; ``time`` [s] is simulation time."""
+    """One entry of the event log.
+
+    ``time`` [s] is simulation time: for an FMU's log message, the communication point
+    at the start of the step (or of initialization) during which the FMU logged it.
+    """
 
     time: float | None
     kind: EventKind

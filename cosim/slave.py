@@ -190,6 +190,9 @@ class Slave:
         self.handle: Any = None
         self._fns = self.fmu._functions
         self._instantiated = False
+        #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
+        #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
+        self.fatal = False
 
     # ------------------------------------------------------------------ logging
     def _logger(self, status: int, category: str, message: str) -> None:
@@ -210,13 +213,18 @@ class Slave:
         if status == Status.WARNING:
             self._logger(Status.WARNING, "atvsim", f"{function} returned Warning")
             return
-        raise FmuCallError(self.name, function, status, self.time, self.log)
+        raise self._error(function, status)
+
+    def _error(self, function: str, status: int | None, detail: str = "") -> FmuCallError:
+        if status == Status.FATAL:
+            self.fatal = True
+        return FmuCallError(self.name, function, status, self.time, self.log, detail=detail)
 
     def _call(self, function: str, call: Callable[[], Any]) -> Any:
         try:
             return call()
         except FMICallException as err:
-            raise FmuCallError(self.name, function, err.status, self.time, self.log) from err
+            raise self._error(function, err.status) from err
         except FmuCallError:
             raise
         except Exception as err:
@@ -296,14 +304,8 @@ class Slave:
                 return StepResult.OK
             if status == Status.DISCARD and self._terminated():
                 return StepResult.TERMINATE
-            raise FmuCallError(
-                self.name,
-                "fmi2DoStep",
-                status,
-                t,
-                self.log,
-                detail="Discard without a termination request" if status == 2 else "",
-            )
+            detail = "Discard without a termination request" if status == Status.DISCARD else ""
+            raise self._error("fmi2DoStep", status, detail)
         _event, terminate, _early, _last = self._call("fmi3DoStep", lambda: self.fmu.doStep(t, h))
         return StepResult.TERMINATE if terminate else StepResult.OK
 
@@ -320,12 +322,16 @@ class Slave:
         self._call("SetFMUstate", lambda: self.fmu.setFMUState(state))
 
     def terminate(self) -> None:
-        if self._instantiated:
+        if self._instantiated and not self.fatal:
             self._call("Terminate", self.fmu.terminate)
 
     def free(self) -> None:
-        """Free the instance; safe to call more than once and after a failure."""
-        if self._instantiated:
+        """Free the instance; safe to call more than once and after a failure.
+
+        After a Fatal status nothing is called (FMI 2.0, section 2.1.3): the instance
+        is left allocated until the process ends.
+        """
+        if self._instantiated and not self.fatal:
             self._instantiated = False
             try:
                 self.fmu.freeInstance()

@@ -13,6 +13,7 @@ Both converge to exp(-t) at first order in h.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -70,7 +71,7 @@ def test_decay_matches_its_recurrence_exactly(fmus, algorithm):
 def test_decay_converges_at_first_order(fmus, algorithm):
     steps = [0.1, 0.05, 0.025, 0.0125]
     errors = [abs(simulate(decay_system(fmus, h, algorithm))["integ.y"][-1] - math.exp(-1.0)) for h in steps]
-    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:], strict=False)]
+    orders = [math.log2(a / b) for a, b in itertools.pairwise(errors)]
     # First order: halving h halves the error; the last ratio is the asymptotic one.
     assert all(0.85 < p < 1.15 for p in orders), (errors, orders)
     assert errors[-1] < 0.02

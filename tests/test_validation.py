@@ -55,8 +55,11 @@ def test_not_a_zip(tmp_path):
 
 
 def test_zip_slip_is_refused_and_nothing_is_extracted(fmus, tmp_path):
-    evil = rezip(fmus["gain"], tmp_path / "evil.fmu",
-                 add=[("../escaped.txt", b"x"), ("/tmp/absolute-escape.txt", b"y")])
+    evil = rezip(
+        fmus["gain"],
+        tmp_path / "evil.fmu",
+        add=[("../escaped.txt", b"x"), ("/tmp/absolute-escape.txt", b"y")],
+    )
     (msg,) = fmu_problems(evil)
     assert "escape the extraction folder" in msg and "../escaped.txt" in msg
     assert not (tmp_path / "escaped.txt").exists()
@@ -94,15 +97,19 @@ def test_malformed_model_description(fmus, tmp_path):
 
 
 def test_schema_invalid_model_description(fmus, tmp_path):
-    bad = edit_model_description(fmus["gain"], tmp_path / "schema.fmu",
-                                 lambda x: x.replace('causality="input"', 'causality="sideways"'))
+    bad = edit_model_description(
+        fmus["gain"],
+        tmp_path / "schema.fmu",
+        lambda x: x.replace('causality="input"', 'causality="sideways"'),
+    )
     msgs = fmu_problems(bad)
     assert any("invalid modelDescription.xml" in m for m in msgs)
 
 
 def test_unsupported_fmi_version(fmus, tmp_path):
-    bad = edit_model_description(fmus["gain"], tmp_path / "v1.fmu",
-                                 lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
+    bad = edit_model_description(
+        fmus["gain"], tmp_path / "v1.fmu", lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"')
+    )
     (msg,) = fmu_problems(bad)
     assert "FMI version '1.0' is not supported" in msg
 
@@ -127,9 +134,9 @@ def test_no_binary_for_this_platform(fmus, tmp_path):
 
 
 def test_start_value_problems(fmus):
-    spec = one(fmus["integrator"],
-               parameters={"nope": 1.0, "x0": "one", "y": 2.0},
-               start={"y": 0.5, "u": True})
+    spec = one(
+        fmus["integrator"], parameters={"nope": 1.0, "x0": "one", "y": 2.0}, start={"y": 0.5, "u": True}
+    )
     msgs = problems_of(spec)
     assert len(msgs) == 5, msgs
     assert any("parameters.nope" in m and "no variable 'nope'" in m for m in msgs)
@@ -144,16 +151,21 @@ def test_start_value_problems(fmus):
 
 def two(fmus, connections, **sim) -> SystemSpec:
     return SystemSpec(
-        [ComponentSpec("a", fmus["integrator"]), ComponentSpec("b", fmus["integrator"]),
-         ComponentSpec("g", fmus["gain"]), ComponentSpec("t", fmus["terminator"])],
+        [
+            ComponentSpec("a", fmus["integrator"]),
+            ComponentSpec("b", fmus["integrator"]),
+            ComponentSpec("g", fmus["gain"]),
+            ComponentSpec("t", fmus["terminator"]),
+        ],
         SimulationSpec(**({"step": 0.1, "stop": 1.0} | sim)),
         connections,
     )
 
 
 def test_connection_endpoints_must_exist(fmus):
-    msgs = problems_of(two(fmus, [Connection("zz.y", "g.u"), Connection("a.nope", "g.u"),
-                                  Connection("a.y", "g.nope")]))
+    msgs = problems_of(
+        two(fmus, [Connection("zz.y", "g.u"), Connection("a.nope", "g.u"), Connection("a.y", "g.nope")])
+    )
     assert any("component 'zz' does not exist" in m for m in msgs)
     assert any("no variable 'nope'" in m and "connections[1]" in m for m in msgs)
     assert any("no variable 'nope'" in m and "connections[2]" in m for m in msgs)
@@ -186,17 +198,21 @@ def test_an_input_with_two_sources(fmus):
 
 
 def test_steps_must_be_multiples_of_the_base_step(fmus):
-    spec = SystemSpec([ComponentSpec("a", fmus["integrator"], step=0.25)],
-                      SimulationSpec(step=0.1, stop=1.05))
+    spec = SystemSpec(
+        [ComponentSpec("a", fmus["integrator"], step=0.25)], SimulationSpec(step=0.1, stop=1.05)
+    )
     msgs = problems_of(spec)
-    assert any("component 'a'" in m and "0.25 s is not an integer multiple of the base step 0.1" in m
-               for m in msgs)
+    assert any(
+        "component 'a'" in m and "0.25 s is not an integer multiple of the base step 0.1" in m for m in msgs
+    )
     assert any("simulation.stop" in m and "not an integer multiple" in m for m in msgs)
 
 
 def test_algebraic_loop_is_named_and_a_delay_breaks_it(fmus, tmp_path):
-    comps = [ComponentSpec("p", fmus["gain"], parameters={"k": 0.5}),
-             ComponentSpec("q", fmus["gain"], parameters={"k": 0.5})]
+    comps = [
+        ComponentSpec("p", fmus["gain"], parameters={"k": 0.5}),
+        ComponentSpec("q", fmus["gain"], parameters={"k": 0.5}),
+    ]
     loop = [Connection("p.y", "q.u"), Connection("q.y", "p.u")]
     msgs = problems_of(SystemSpec(comps, SimulationSpec(step=0.1, stop=1.0), loop))
     (msg,) = [m for m in msgs if "algebraic loop" in m]
@@ -207,8 +223,10 @@ def test_algebraic_loop_is_named_and_a_delay_breaks_it(fmus, tmp_path):
 
 def test_every_problem_is_reported_at_once(fmus, tmp_path):
     spec = SystemSpec(
-        [ComponentSpec("a", fmus["integrator"], parameters={"bogus": 1.0}),
-         ComponentSpec("m", tmp_path / "missing.fmu")],
+        [
+            ComponentSpec("a", fmus["integrator"], parameters={"bogus": 1.0}),
+            ComponentSpec("m", tmp_path / "missing.fmu"),
+        ],
         SimulationSpec(step=0.1, stop=1.0, stop_when=("a.nothing > 1",)),
         [Connection("a.y", "a.zz", gain=1.0)],
     )
@@ -240,7 +258,9 @@ def test_toml_syntax_error_names_the_file(tmp_path):
 
 
 def test_malformed_system_file_lists_every_problem(tmp_path):
-    path = write(tmp_path, """
+    path = write(
+        tmp_path,
+        """
 [simulation]
 stpe = 0.1
 stop = "later"
@@ -248,7 +268,8 @@ algorithm = "newton"
 
 [components.a]
 parameters = { x0 = [1, 2] }
-""")
+""",
+    )
     with pytest.raises(InvalidSystemError) as info:
         load_system(path)
     msgs = [str(p) for p in info.value.problems]
@@ -262,18 +283,21 @@ parameters = { x0 = [1, 2] }
 
 
 def test_system_file_with_an_input_profile_runs(fmus, tmp_path):
-    path = write(tmp_path, f"""
+    path = write(
+        tmp_path,
+        f"""
 [simulation]
 step = 0.1
 stop = 0.3
 
 [components.g]
-fmu = "{fmus['gain'].as_posix()}"
+fmu = "{fmus["gain"].as_posix()}"
 
 [[inputs]]
 target = "g.u"
 times = [0.0, 1.0]
 values = [0.0, 1.0]
-""")
+""",
+    )
     r = simulate(path)
     assert r["g.y"][-1] == pytest.approx(0.2)
