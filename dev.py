@@ -64,8 +64,22 @@ def test(pytest_args: list[str]) -> int:
     return _run(PY, "-m", "pytest", *pytest_args)
 
 
+def ensure_libtbb() -> None:
+    """ecospy's library links Debian's libtbb.so.12; install it if root and missing."""
+    found = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True).stdout
+    if "libtbb.so.12" in found:
+        return
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        _run("apt-get", "install", "-y", "-q", "libtbb12") and (
+            _run("apt-get", "update", "-q") or _run("apt-get", "install", "-y", "-q", "libtbb12")
+        )
+    else:
+        print("note: ecospy needs libtbb12 (apt-get install libtbb12); it is reported n/a without it")
+
+
 def bench(args: list[str]) -> int:
     ensure_env("test,bench")
+    ensure_libtbb()
     return _run(PY, "benchmarks/bench_master.py", *args)
 
 

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from .errors import FmuCallError, StepFailedError
-from .slave import Accessor, Slave, StepResult
+from .slave import Accessor, Slave
 from .system import Algorithm, Connection, Extrapolation, split_ref
 
 
@@ -46,6 +46,9 @@ class _Node:
     at_start: list = field(default_factory=list)
     pending: list | None = None
     pending_k: int = 0
+    #: (source node, position) per input when no link has a delay, a transform or
+    #: extrapolation: the hot path copies values without arithmetic.
+    plain_links: list[tuple[_Node, int]] | None = None
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,9 @@ class StepOutcome:
     """What one macro step produced: the components that asked to terminate."""
 
     terminated: tuple[str, ...] = ()
+
+
+_NO_TERMINATION = StepOutcome()
 
 
 class FixedStepAlgorithm:
@@ -99,12 +105,20 @@ class FixedStepAlgorithm:
         for node, ins, outs in zip(self.nodes, in_names, out_names, strict=True):
             node.inputs = node.slave.accessor(ins) if ins else None
             node.outputs = node.slave.accessor(outs) if outs else None
+        for node in self.nodes:
+            if not any(
+                lin or g != 1.0 or o != 0.0 or dl
+                for (_, _, _, g, o, dl), lin in zip(node.links, node.linear, strict=True)
+            ):
+                node.plain_links = [(self.nodes[s], pos) for _, s, pos, *_ in node.links]
 
     def time(self, k: int) -> float:
         """The time [s] of macro step ``k``: always from the counter, never accumulated."""
         return self.t0 + k * self.h
 
     def _input_values(self, node: _Node, k: int) -> list:
+        if node.plain_links is not None:
+            return [src.published[pos] for src, pos in node.plain_links]
         nodes = self.nodes
         values = []
         for (_, s, pos, gain, offset, delayed), linear in zip(node.links, node.linear, strict=True):
@@ -152,22 +166,24 @@ class FixedStepAlgorithm:
             node.at_start = node.published
         failures: list[FmuCallError] = []
         terminated: list[str] = []
+        gauss_seidel, h = self.gauss_seidel, self.h
         for node in self.nodes:
-            if k % node.factor:
+            factor = node.factor
+            if factor != 1 and k % factor:
                 continue
             try:
                 if node.inputs is not None:
                     node.inputs.set(self._input_values(node, k))
-                if node.slave.do_step(t, node.factor * self.h) is StepResult.TERMINATE:
+                if node.slave.do_step(t, factor * h):
                     terminated.append(node.slave.name)
                 if node.outputs is not None:
                     values = node.outputs.get()
-                    if self.gauss_seidel and node.factor == 1:
+                    if gauss_seidel and factor == 1:
                         self._publish(node, values, k + 1)
                     else:
-                        node.pending, node.pending_k = values, k + node.factor
+                        node.pending, node.pending_k = values, k + factor
             except FmuCallError as err:
                 failures.append(err)
         if failures:
             raise StepFailedError(t, failures)
-        return StepOutcome(tuple(terminated))
+        return StepOutcome(tuple(terminated)) if terminated else _NO_TERMINATION

@@ -88,6 +88,27 @@ class Accessor:
         self.groups = slave._groups(variables)
         self._plain = len(self.groups) == 1 and self.groups[0].positions == list(range(len(variables)))
         self._out: list[Any] = [None] * len(variables)
+        if self._plain and slave.fmi2 and self.groups[0].convert_out is None:
+            self.get, self.set = self._fast_plain(self.groups[0])  # type: ignore[method-assign]
+
+    def _fast_plain(self, g: _Group) -> tuple[Callable[[], list], Callable[[Sequence], None]]:
+        """Closures for the hot path: one FMI 2.0 type, in order, no conversion."""
+        getter, setter, handle, vrs, n, values = g.getter, g.setter, self.slave.handle, g.vrs, g.n, g.values
+        slave, get_name, set_name = self.slave, g.name.replace("X", "Get"), g.name.replace("X", "Set")
+
+        def get() -> list:
+            status = getter(handle, vrs, n, values)
+            if status:
+                slave._status(status, get_name)
+            return values[:]
+
+        def set_(new: Sequence) -> None:
+            values[:] = new
+            status = setter(handle, vrs, n, values)
+            if status:
+                slave._status(status, set_name)
+
+        return get, set_
 
     def get(self) -> list[Any]:
         slave = self.slave
@@ -189,6 +210,7 @@ class Slave:
             raise FmuCallError(name, "load shared library", None, None, detail=str(err)) from err
         self.handle: Any = None
         self._fns = self.fmu._functions
+        self._fmi2_do_step = self._fns.get("fmi2DoStep")
         self._instantiated = False
         #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
         #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
@@ -296,7 +318,7 @@ class Slave:
         """Step from ``t`` to ``t + h`` [s]. Raises FmuCallError on Error/Fatal."""
         self.time = t
         if self.fmi2:
-            status = self._fns["fmi2DoStep"](self.handle, t, h, 1)
+            status = self._fmi2_do_step(self.handle, t, h, 1)
             if status == Status.OK:
                 return StepResult.OK
             if status == Status.WARNING:
