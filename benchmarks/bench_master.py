@@ -71,8 +71,11 @@ Master = Callable[[Sequence[Path], int, float], "MasterRun | float"]
 # --------------------------------------------------------------------------
 # atvsim's own master -- TO BE FILLED IN by the author of cosim/
 # --------------------------------------------------------------------------
-def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float) -> MasterRun:
+def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float, use_kernel: bool = True) -> MasterRun:
     """atvsim's master (``cosim.Execution``) on the chain, Jacobi coupling.
+
+    ``use_kernel=False`` forces the Python macro step (``atvsim-py``), to show what
+    the C kernel (``cosim/_kernel.c``) buys.
 
     Only the last block's ``y`` is recorded, at the start and the end (the record
     interval is the whole run), so the timed loop is the master's own step loop:
@@ -85,6 +88,7 @@ def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float) -> MasterRu
         RecordSpec,
         SimulationSpec,
         SystemSpec,
+        kernel,
         validate_system,
     )
 
@@ -95,9 +99,15 @@ def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float) -> MasterRu
         simulation=SimulationSpec(step=step, stop=n_steps * step),
         record=RecordSpec(variables=(f"b{n - 1}.{Y}",), interval=n_steps * step),
     )
-    execution = Execution(validate_system(spec))
+    library = kernel.library
+    if not use_kernel:
+        kernel.library = lambda: None
     try:
+        execution = Execution(validate_system(spec))
         execution.initialize()
+    finally:
+        kernel.library = library
+    try:
 
         def loop() -> None:
             while not execution.done:
@@ -258,6 +268,7 @@ MASTERS: dict[str, Master] = {
     "libcosimpy": run_libcosimpy,
     "ecospy": run_ecospy,
     "atvsim": run_atvsim,
+    "atvsim-py": lambda paths, n, h: run_atvsim(paths, n, h, use_kernel=False),
 }
 BASELINE = "fmpy"
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from . import kernel
 from .errors import FmuCallError, StepFailedError
 from .slave import Accessor, Slave
 from .system import Algorithm, Connection, Extrapolation, split_ref
@@ -105,6 +106,16 @@ class FixedStepAlgorithm:
         for node, ins, outs in zip(self.nodes, in_names, out_names, strict=True):
             node.inputs = node.slave.accessor(ins) if ins else None
             node.outputs = node.slave.accessor(outs) if outs else None
+        self._kernel_ok = (
+            all(n.slave.fmi2 for n in self.nodes)
+            and not any(any(n.linear) for n in self.nodes)
+            and all(
+                acc is None or all(g.name.endswith("Real") for g in acc.groups)
+                for n in self.nodes
+                for acc in (n.inputs, n.outputs)
+            )
+        )
+        self.plan: kernel.KernelPlan | None = None
         for node in self.nodes:
             if not any(
                 lin or g != 1.0 or o != 0.0 or dl
@@ -139,6 +150,7 @@ class FixedStepAlgorithm:
         for node in self.nodes:
             if node.outputs is not None:
                 node.published, node.published_k = node.outputs.get(), k
+            node.at_start = node.published
         for node in self.nodes:
             if node.inputs is not None:
                 node.inputs.set(self._input_values(node, k))
@@ -155,9 +167,14 @@ class FixedStepAlgorithm:
         self._propagate(0)
         for node in self.nodes:
             node.at_start = node.published
+        lib = kernel.library() if self._kernel_ok else None
+        if lib is not None:
+            self._lib, self.plan = lib, kernel.KernelPlan(self.nodes)
 
     def do_step(self, k: int) -> StepOutcome:
         """Step every slave due at macro step ``k`` from t(k); gather every failure."""
+        if self.plan is not None:
+            return self._kernel_step(k)
         t = self.t0 + k * self.h
         for node in self.nodes:
             if node.pending is not None and node.pending_k <= k:
@@ -184,6 +201,34 @@ class FixedStepAlgorithm:
                         node.pending, node.pending_k = values, k + factor
             except FmuCallError as err:
                 failures.append(err)
+        if failures:
+            raise StepFailedError(t, failures)
+        return StepOutcome(tuple(terminated)) if terminated else _NO_TERMINATION
+
+    def _kernel_step(self, k: int) -> StepOutcome:
+        """The same macro step in C (``_kernel.c``); statuses are handled here."""
+        plan = self.plan
+        worst = self._lib.atv_step(plan.nodes, plan.count, k, self.t0, self.h, self.gauss_seidel)
+        if worst == 0:
+            return _NO_TERMINATION
+        t = self.t0 + k * self.h
+        failures: list[FmuCallError] = []
+        terminated: list[str] = []
+        for cnode, node in zip(plan.nodes, self.nodes, strict=True):
+            status = cnode.status
+            if status == 0:
+                continue
+            slave = node.slave
+            slave.time = t
+            function = kernel.CALL_NAMES.get(cnode.failed_call, "fmi2DoStep")
+            if status == 1:
+                slave._status(status, function)  # logs the Warning
+            elif status == 2 and function == "fmi2DoStep" and slave._terminated():
+                terminated.append(slave.name)
+            elif status == 2:
+                failures.append(slave._error(function, status, "Discard without a termination request"))
+            else:
+                failures.append(slave._error(function, status))
         if failures:
             raise StepFailedError(t, failures)
         return StepOutcome(tuple(terminated)) if terminated else _NO_TERMINATION

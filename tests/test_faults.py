@@ -101,3 +101,16 @@ def test_failure_at_initialization_keeps_the_cause(fmus, tmp_path):
         simulate(failing_system(fmus, fail_times=(-1.0,)), outdir=tmp_path)
     assert info.value.result.steps == 0
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "results.csv").is_file()
+
+
+def test_progress_bar_is_drawn_on_stderr(fmus, capsys):
+    from cosim import Execution, validate_system
+    from cosim.observers import Progress
+
+    spec = SystemSpec(
+        [ComponentSpec("t", fmus["terminator"], parameters={"stop_time": 10.0})],
+        SimulationSpec(step=0.01, stop=2.0),
+    )
+    Execution(validate_system(spec), extra_observers=[Progress(after=0.0)]).run()
+    err = capsys.readouterr().err
+    assert "simulating" in err and "200/200" in err

@@ -55,3 +55,17 @@ def test_a_compile_error_is_reported_with_the_compiler_output(tmp_path):
         build_c_fmu("bad", [bad], xml, tmp_path)
     assert "bad.c" in str(info.value)
     assert not (tmp_path / "bad.fmu").exists()
+
+
+def test_an_error_status_stops_the_run_with_the_fmus_log(block, tmp_path):
+    from cosim import FmuCallError, RunStatus
+
+    spec = SystemSpec(
+        [ComponentSpec("lag", block, parameters={"T": -1.0})], SimulationSpec(step=0.1, stop=1.0)
+    )
+    with pytest.raises(FmuCallError) as info:
+        simulate(spec, outdir=tmp_path)
+    err = info.value
+    assert err.component == "lag" and err.function == "fmi2SetReal" and err.status == 3
+    assert "Error" in str(err) and err.log, "the FMU's own log lines are carried"
+    assert err.result.status is RunStatus.FAILED and (tmp_path / "summary.json").is_file()

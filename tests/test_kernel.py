@@ -1,0 +1,119 @@
+"""The C macro step (cosim/_kernel.c) against the Python path: identical results.
+
+Each system runs twice, once on each path; the recorded trajectories must be equal to
+the last bit, and the kernel must really have been used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import (
+    Algorithm,
+    ComponentSpec,
+    Connection,
+    Execution,
+    RecordSpec,
+    RunStatus,
+    SimulationSpec,
+    StepFailedError,
+    SystemSpec,
+    validate_system,
+)
+from cosim import kernel as kernel_mod
+from fmus.native import build_bench_block
+
+
+def run(spec: SystemSpec, use_kernel: bool, monkeypatch) -> tuple:
+    with monkeypatch.context() as m:
+        if not use_kernel:
+            m.setattr(kernel_mod, "library", lambda: None)
+        ex = Execution(validate_system(spec))
+        try:
+            result = ex.run()
+        except StepFailedError as err:
+            result = err.result
+        assert (ex.algorithm.plan is not None) is use_kernel
+        return result
+
+
+def systems(fmus, block):
+    gains = [
+        ComponentSpec("p", fmus["gain"], parameters={"k": 0.5}),
+        ComponentSpec("q", fmus["gain"], parameters={"k": -0.9}),
+    ]
+    for alg in Algorithm:
+        yield (
+            f"decay-{alg.value}",
+            SystemSpec(
+                [
+                    ComponentSpec("integ", fmus["integrator"], parameters={"x0": 1.0}),
+                    ComponentSpec("gain", fmus["gain"], parameters={"k": -1.0}),
+                ],
+                SimulationSpec(step=0.05, stop=2.0, algorithm=alg),
+                [Connection("integ.y", "gain.u", gain=1.0), Connection("gain.y", "integ.u")],
+            ),
+        )
+        yield (
+            f"delayed-loop-with-transforms-{alg.value}",
+            SystemSpec(
+                [*gains, ComponentSpec("src", fmus["terminator"], parameters={"stop_time": 99.0})],
+                SimulationSpec(step=0.1, stop=3.0, algorithm=alg),
+                [Connection("p.y", "q.u", gain=2.0, offset=0.25), Connection("q.y", "p.u", delay=True)],
+                record=RecordSpec(("p.y", "q.y", "src.time")),
+            ),
+        )
+        yield (
+            f"multirate-c-chain-{alg.value}",
+            SystemSpec(
+                [
+                    ComponentSpec("a", block, parameters={"T": 0.3}),
+                    ComponentSpec("b", block, step=0.03),
+                    ComponentSpec("c", block, step=0.02),
+                ],
+                SimulationSpec(step=0.01, stop=1.2, algorithm=alg),
+                [Connection("a.y", "b.u"), Connection("b.y", "c.u", gain=3.0)],
+            ),
+        )
+
+
+@pytest.fixture(scope="module")
+def block(tmp_path_factory):
+    return build_bench_block(tmp_path_factory.mktemp("kernel"))
+
+
+def test_kernel_and_python_paths_agree_bit_for_bit(fmus, block, monkeypatch):
+    if kernel_mod.library() is None:
+        pytest.skip("no C compiler: the kernel is unavailable (the Python path runs)")
+    for name, spec in systems(fmus, block):
+        fast, slow = run(spec, True, monkeypatch), run(spec, False, monkeypatch)
+        assert fast.status is slow.status is RunStatus.COMPLETED, name
+        assert list(fast.data) == list(slow.data)
+        for col in fast.data:
+            np.testing.assert_array_equal(fast[col], slow[col], err_msg=f"{name}: {col}")
+
+
+def test_kernel_reports_failures_and_terminations_like_the_python_path(fmus, monkeypatch):
+    if kernel_mod.library() is None:
+        pytest.skip("no C compiler")
+    spec = SystemSpec(
+        [
+            ComponentSpec("t", fmus["terminator"], parameters={"stop_time": 0.6}),
+            ComponentSpec("bad", fmus["fail"], parameters={"fail_time": 0.35}),
+            ComponentSpec("bad2", fmus["fail"], parameters={"fail_time": 0.35}),
+        ],
+        SimulationSpec(step=0.1, stop=1.0),
+        [Connection("t.time", "bad.u"), Connection("t.time", "bad2.u")],
+    )
+    fast, slow = run(spec, True, monkeypatch), run(spec, False, monkeypatch)
+    assert fast.status is slow.status is RunStatus.FAILED
+    assert fast.steps == slow.steps == 3
+    assert fast.reason == slow.reason and "2 components failed" in fast.reason
+    spec = SystemSpec(
+        [ComponentSpec("t", fmus["terminator"], parameters={"stop_time": 0.6})],
+        SimulationSpec(step=0.1, stop=1.0),
+    )
+    fast, slow = run(spec, True, monkeypatch), run(spec, False, monkeypatch)
+    assert fast.status is slow.status is RunStatus.TERMINATED
+    assert fast.steps == slow.steps == 6
