@@ -143,10 +143,11 @@ class Execution:
             slave = Slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
             self.slaves[comp.name] = slave
             slave.instantiate()
-            slave.enter_initialization(self.t0, sim.stop)
+            slave.setup(self.t0, sim.stop)
             values = {**comp.parameters, **comp.start}
             if values:
                 slave.accessor(list(values)).set(list(values.values()))
+            slave.enter_initialization()
         self.algorithm = FixedStepAlgorithm(
             self.slaves,
             self.resolved.factors,

@@ -4,11 +4,13 @@ Call order::
 
     1. s = Slave(name, package)         # loads the shared library
     2. s.instantiate()
-    3. s.enter_initialization(t0, t_stop)
-    4. s.set(...) / s.get(...)          # start values, initial propagation
-    5. s.exit_initialization()
-    6. s.do_step(t, h) -> StepResult    # repeatedly, t from the master's step counter
-    7. s.terminate(); s.free()
+    3. s.setup(t0, t_stop)
+    4. s.accessor(names).set(values)    # parameters and start values
+    5. s.enter_initialization()
+    6. s.accessor(...).set/get          # inputs, initial propagation
+    7. s.exit_initialization()
+    8. s.do_step(t, h) -> StepResult    # repeatedly, t from the master's step counter
+    9. s.terminate(); s.free()
 
 Values move through :class:`Accessor` objects made once per set of variables
 (``s.accessor(names)``): they hold pre-allocated ctypes arrays and call the FMI
@@ -269,15 +271,22 @@ class Slave:
         self.handle = self.fmu.component
         self._instantiated = True
 
-    def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+    def setup(self, start_time: float, stop_time: float | None) -> None:
+        """Declare the experiment (FMI 2.0 fmi2SetupExperiment; FMI 3.0 takes it later)."""
         self.time = start_time
+        self._experiment = (start_time, stop_time)
         if self.fmi2:
             self._call(
                 "fmi2SetupExperiment",
                 lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time),
             )
+
+    def enter_initialization(self) -> None:
+        """Enter initialization mode; start values are set before, inputs during."""
+        if self.fmi2:
             self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         else:
+            start_time, stop_time = self._experiment
             self._call(
                 "fmi3EnterInitializationMode",
                 lambda: self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time),
@@ -338,10 +347,17 @@ class Slave:
 
     def get_state(self) -> Any:
         """Save the FMU's state (requires canGetAndSetFMUstate)."""
+        self._require_state("GetFMUstate")
         return self._call("GetFMUstate", self.fmu.getFMUState)
 
     def set_state(self, state: Any) -> None:
+        """Restore a state saved by :meth:`get_state` of this instance."""
+        self._require_state("SetFMUstate")
         self._call("SetFMUstate", lambda: self.fmu.setFMUState(state))
+
+    def _require_state(self, function: str) -> None:
+        if not self.package.model_description.coSimulation.canGetAndSetFMUstate:
+            raise self._error(function, None, "the FMU does not declare canGetAndSetFMUstate")
 
     def terminate(self) -> None:
         if self._instantiated and not self.fatal:
