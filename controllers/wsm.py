@@ -1,0 +1,278 @@
+"""The WSM (With Sliding Model) of Bouton et al.: yaw frame with sliding + roll frame.
+
+Pure functions of ``(t, x, u, params)`` in the manner of python-control's
+``NonlinearIOSystem``, written so that each ports line by line to C (the WSM FMU).
+
+Conventions (ISO axes, ``docs/indicator.md``): x forward, y left, z up; yaw rate r > 0 in
+a left turn; steering δ > 0 to the left; roll φ > 0 toward the right side (the outside
+of a left turn); side 1 = left, side 2 = right; LLT = (Fn2 − Fn1)/(Fn2 + Fn1) > 0 in a
+left turn. Slip angles follow the paper's eq. 2 with V_y/V_x at the axle; the lateral
+tire force opposes the slip (eq. 7 with the sign made explicit).
+
+State ``x = [β, r, φ, φ̇]``: global sideslip at O' [rad], yaw rate [rad/s], roll angle
+[rad], roll rate [rad/s]. Input ``u = [v, v̇, δ]``: speed at the rear-axle centre [m/s],
+its derivative [m/s²], front steering angle [rad]. Flat ground (φ_r = 0).
+
+Yaw frame (the standard dynamic bicycle model with a saturated linear tire)::
+
+    α_f = atan((U sinβ + a r)/(U cosβ)) − δ,    α_r = atan((U sinβ − b r)/(U cosβ))
+    F_i = −sgn(α_i) min(C|α_i|, C S)
+    β̇ = (F_f cos(δ − β) + F_r cos β)/(m_yaw U) − r,    ṙ = (a F_f cos δ − b F_r)/I_z_yaw
+    a_y = U̇ sin β + U (β̇ + r) cos β
+
+with U the speed at O', from v cos α_r = U cos β. Roll frame: the paper's eqs. 8–10.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+G = 9.81  #: gravity [m/s²]
+
+
+@dataclass(frozen=True)
+class WsmParams:
+    """What the estimator knows of the vehicle. SI units throughout.
+
+    Attributes:
+        m: suspended mass of the roll frame (eqs. 8–10) [kg].
+        I_x, I_y, I_z: inertias of the suspended mass at G [kg m²].
+        m_yaw: the mass the tire forces accelerate laterally (whole vehicle) [kg].
+        I_z_yaw: yaw inertia of the whole vehicle [kg m²].
+        a, b: distance from O' to the front / rear axle [m].
+        c: track [m].
+        h: distance O'–G (identified by the NSM) [m].
+        k_r: effective roll stiffness (identified) [N m/rad].
+        b_r: effective roll damping (identified) [N m s/rad].
+        C: axle cornering stiffness of the current ground class [N/rad].
+        S: slip-angle threshold of the saturation [rad].
+        u_min: below this speed [m/s] the yaw frame is held (it is singular at 0).
+    """
+
+    m: float
+    I_x: float
+    I_y: float
+    I_z: float
+    m_yaw: float
+    I_z_yaw: float
+    a: float
+    b: float
+    c: float
+    h: float
+    k_r: float
+    b_r: float
+    C: float
+    S: float
+    u_min: float = 0.5
+
+    def problems(self) -> list[str]:
+        """Every invalid value, as messages naming the parameter and the valid range."""
+        out = []
+        for name in ("m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "c", "h", "k_r", "C", "S", "u_min"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                out.append(f"{name} = {value!r}: must be a finite number > 0")
+        for name in ("a", "b", "b_r"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                out.append(f"{name} = {value!r}: must be a finite number >= 0")
+        return out
+
+
+def tire_force(alpha: float, C: float, S: float) -> float:
+    """Lateral axle force [N] of the saturated linear tire (eq. 7); opposes the slip."""
+    mag = min(C * abs(alpha), C * S)
+    return -mag if alpha > 0 else mag if alpha < 0 else 0.0
+
+
+def speed_at_roll_centre(v: float, beta: float, r: float, b: float) -> float:
+    """U at O' from the rear-axle speed v, with v cos α_r = U cos β (fixed point)."""
+    U = v
+    for _ in range(3):
+        if U <= 0.0:
+            return v
+        alpha_r = math.atan((U * math.sin(beta) - b * r) / (U * math.cos(beta)))
+        U = v * math.cos(alpha_r) / math.cos(beta)
+    return U
+
+
+def slip_angles(beta: float, r: float, U: float, delta: float, a: float, b: float) -> tuple[float, float]:
+    """(α_f, α_r) [rad] at speed U > 0 at O'."""
+    vx = U * math.cos(beta)
+    vy = U * math.sin(beta)
+    return math.atan((vy + a * r) / vx) - delta, math.atan((vy - b * r) / vx)
+
+
+def yaw_frame(
+    beta: float, r: float, U: float, delta: float, p: WsmParams
+) -> tuple[float, float, float, float]:
+    """(β̇, ṙ, F_f, F_r) of the yaw frame at U > 0."""
+    alpha_f, alpha_r = slip_angles(beta, r, U, delta, p.a, p.b)
+    F_f = tire_force(alpha_f, p.C, p.S)
+    F_r = tire_force(alpha_r, p.C, p.S)
+    beta_dot = (F_f * math.cos(delta - beta) + F_r * math.cos(beta)) / (p.m_yaw * U) - r
+    r_dot = (p.a * F_f * math.cos(delta) - p.b * F_r) / p.I_z_yaw
+    return beta_dot, r_dot, F_f, F_r
+
+
+def roll_acceleration(phi: float, phi_dot: float, r: float, a_y: float, p: WsmParams) -> float:
+    """φ̈ [rad/s²] from eq. 8, with a_y the group U̇ sinβ + U(β̇ + r)cosβ."""
+    restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
+    num = p.h * phi_dot**2 * math.sin(phi) + p.h * r**2 * math.sin(phi) + a_y - restoring * math.cos(phi)
+    return num / (p.h * math.cos(phi))
+
+
+def normal_forces(phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmParams) -> tuple[float, float]:
+    """(Fn1, Fn2) [N], left and right, from eqs. 9 and 10."""
+    restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
+    total = p.m * (
+        -p.h * phi_ddot * math.sin(phi) - p.h * phi_dot**2 * math.cos(phi) + G - restoring * math.sin(phi)
+    )
+    diff = (2.0 / p.c) * (
+        p.I_x * phi_ddot
+        + (p.I_z - p.I_y) * r**2 * math.cos(phi) * math.sin(phi)
+        - p.h * math.sin(phi) * total
+    )
+    return 0.5 * (total + diff), 0.5 * (total - diff)
+
+
+def load_transfer(Fn1: float, Fn2: float) -> float:
+    """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4); 0 when there is no load."""
+    total = Fn1 + Fn2
+    return (Fn2 - Fn1) / total if total > 0 else 0.0
+
+
+def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[np.ndarray, float]:
+    """(ẋ, a_y) of the WSM; ``f(t, x, u, params)``. Below u_min the yaw frame is held."""
+    beta, r, phi, phi_dot = x
+    v, v_dot, delta = u
+    if v < p.u_min:
+        beta_dot = r_dot = 0.0
+        a_y = 0.0
+    else:
+        U = speed_at_roll_centre(v, beta, r, p.b)
+        beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
+        a_y = v_dot * math.sin(beta) + U * (beta_dot + r) * math.cos(beta)
+    phi_ddot = roll_acceleration(phi, phi_dot, r, a_y, p)
+    return np.array([beta_dot, r_dot, phi_dot, phi_ddot]), a_y
+
+
+def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, float]:
+    """LLT, normal forces, lateral acceleration and the states, at (t, x, u)."""
+    xdot, a_y = derivatives(t, x, u, p)
+    Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p)
+    return {
+        "LLT": load_transfer(Fn1, Fn2),
+        "Fn1": Fn1,
+        "Fn2": Fn2,
+        "a_y": a_y,
+        "beta": float(x[0]),
+        "yaw_rate": float(x[1]),
+        "roll": float(x[2]),
+    }
+
+
+def rk4_step(
+    t: float, x: np.ndarray, u: np.ndarray, dt: float, p: WsmParams, substeps: int = 5
+) -> np.ndarray:
+    """Advance x over dt [s] with ``substeps`` classical RK4 steps, u held."""
+    h = dt / substeps
+    x = np.asarray(x, dtype=float)
+    for i in range(substeps):
+        ti = t + i * h
+        k1, _ = derivatives(ti, x, u, p)
+        k2, _ = derivatives(ti + h / 2, x + h / 2 * k1, u, p)
+        k3, _ = derivatives(ti + h / 2, x + h / 2 * k2, u, p)
+        k4, _ = derivatives(ti + h, x + h * k3, u, p)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+# ----------------------------------------------------------------- steady state
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """The WSM's steady state at constant (v, δ): β̇ = ṙ = φ̇ = φ̈ = 0.
+
+    ``converged`` is False where the yaw frame has no equilibrium (both axles saturated):
+    the state is then the sliding limit, a_y = 2 C S / m_yaw with the sign of δ.
+    """
+
+    beta: float
+    yaw_rate: float
+    roll: float
+    a_y: float
+    LLT: float
+    converged: bool
+
+
+def _yaw_residual(beta: float, r: float, v: float, delta: float, p: WsmParams) -> tuple[float, float]:
+    U = speed_at_roll_centre(v, beta, r, p.b)
+    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
+    return beta_dot, r_dot * p.I_z_yaw / (p.m_yaw * max(U, p.u_min))
+
+
+def solve_yaw(v: float, delta: float, p: WsmParams, iterations: int = 40) -> tuple[float, float, bool]:
+    """Newton on (β, r) for β̇ = ṙ = 0, from the kinematic guess, with step halving."""
+    L = p.a + p.b
+    beta, r = math.atan(p.b * math.tan(delta) / L), v * math.tan(delta) / L
+    eps = 1e-7
+    for _ in range(iterations):
+        f1, f2 = _yaw_residual(beta, r, v, delta, p)
+        norm = math.hypot(f1, f2)
+        if norm < 1e-12:
+            return beta, r, True
+        a1, a2 = _yaw_residual(beta + eps, r, v, delta, p)
+        b1, b2 = _yaw_residual(beta, r + eps, v, delta, p)
+        j11, j21, j12, j22 = (a1 - f1) / eps, (a2 - f2) / eps, (b1 - f1) / eps, (b2 - f2) / eps
+        det = j11 * j22 - j12 * j21
+        if det == 0.0:
+            return beta, r, False
+        d_beta = -(j22 * f1 - j12 * f2) / det
+        d_r = -(-j21 * f1 + j11 * f2) / det
+        lam = 1.0
+        while lam > 1e-3:
+            g1, g2 = _yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, p)
+            if math.hypot(g1, g2) < norm:
+                break
+            lam *= 0.5
+        beta, r = beta + lam * d_beta, r + lam * d_r
+    f1, f2 = _yaw_residual(beta, r, v, delta, p)
+    return beta, r, math.hypot(f1, f2) < 1e-9
+
+
+def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 50) -> float:
+    """φ with k_r φ cos φ = m h (a_y + h r² sin φ) (eq. 8 at rest in roll), by Newton."""
+    phi = p.m * p.h * a_y / p.k_r
+    for _ in range(iterations):
+        f = p.k_r * phi * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
+        df = p.k_r * (math.cos(phi) - phi * math.sin(phi)) - p.m * p.h**2 * r**2 * math.cos(phi)
+        if df == 0.0:
+            break
+        step = f / df
+        phi -= step
+        phi = max(min(phi, 1.4), -1.4)
+        if abs(step) < 1e-14:
+            break
+    return phi
+
+
+def steady_state(v: float, delta: float, p: WsmParams) -> SteadyState:
+    """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve)."""
+    if v < p.u_min:
+        return SteadyState(0.0, 0.0, 0.0, 0.0, 0.0, True)
+    beta, r, ok = solve_yaw(v, delta, p)
+    U = speed_at_roll_centre(v, beta, r, p.b)
+    a_y = U * r * math.cos(beta)
+    if not ok:
+        # No equilibrium: the demand exceeds what both saturated axles can give, and the
+        # vehicle slides at the friction limit. Its lateral acceleration is that limit.
+        a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, delta)
+        beta, r, U = 0.0, a_y / v, v
+    phi = solve_roll(a_y, r, p)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p)
+    return SteadyState(beta, r, phi, a_y, load_transfer(Fn1, Fn2), ok)

@@ -1,0 +1,110 @@
+"""The WSM reference (controllers/wsm.py) against analytic results (tier 2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from controllers import wsm
+
+P = wsm.WsmParams(
+    m=250.0,
+    I_x=17.0,
+    I_y=43.0,
+    I_z=49.0,
+    m_yaw=330.0,
+    I_z_yaw=60.0,
+    a=0.6,
+    b=0.65,
+    c=0.95,
+    h=0.5,
+    k_r=12000.0,
+    b_r=800.0,
+    C=20000.0,
+    S=0.15,
+)
+
+
+def test_tire_force_opposes_slip_and_saturates():
+    assert wsm.tire_force(0.01, 1000.0, 0.1) == pytest.approx(-10.0)
+    assert wsm.tire_force(-0.01, 1000.0, 0.1) == pytest.approx(10.0)
+    assert wsm.tire_force(0.5, 1000.0, 0.1) == pytest.approx(-100.0)
+    assert wsm.tire_force(0.0, 1000.0, 0.1) == 0.0
+
+
+@pytest.mark.parametrize("v", [2.0, 5.0, 8.0])
+def test_linear_steady_yaw_rate_matches_the_bicycle_model(v):
+    # Small steering, no saturation: r = U δ / (L + K U²), K = m (b - a) / (C L).
+    delta = 0.004
+    p = replace(P, S=10.0)
+    ss = wsm.steady_state(v, delta, p)
+    L = p.a + p.b
+    U = wsm.speed_at_roll_centre(v, ss.beta, ss.yaw_rate, p.b)
+    expected = U * delta / (L + p.m_yaw * (p.b - p.a) / (p.C * L) * U**2)
+    assert ss.converged
+    assert ss.yaw_rate == pytest.approx(expected, rel=2e-4)
+    assert ss.yaw_rate > 0 and ss.a_y > 0 and ss.roll > 0 and ss.LLT > 0  # left turn conventions
+
+
+def test_stiff_tires_give_the_kinematic_yaw_rate():
+    v, delta = 3.0, 0.1
+    ss = wsm.steady_state(v, delta, replace(P, C=1e9, S=10.0))
+    assert ss.yaw_rate == pytest.approx(v * math.tan(delta) / (P.a + P.b), rel=1e-4)
+
+
+def test_steady_llt_matches_the_closed_form():
+    # physics-notes: LLT = 2h sinφ/c − 2(Iz − Iy) r² sinφ cosφ/(c ΣFn), ΣFn = m(g − k_r φ sinφ/(m h))
+    ss = wsm.steady_state(6.0, 0.12, P)
+    phi, r = ss.roll, ss.yaw_rate
+    total = P.m * (wsm.G - P.k_r * phi * math.sin(phi) / (P.m * P.h))
+    closed = 2 * P.h * math.sin(phi) / P.c - 2 * (P.I_z - P.I_y) * r**2 * math.sin(phi) * math.cos(phi) / (
+        P.c * total
+    )
+    assert pytest.approx(closed, rel=1e-12) == ss.LLT
+    # and the roll angle balances eq. 8 at rest in roll
+    assert P.k_r * phi * math.cos(phi) == pytest.approx(
+        P.m * P.h * (ss.a_y + P.h * r**2 * math.sin(phi)), rel=1e-10
+    )
+
+
+@pytest.mark.parametrize(("v", "delta"), [(4.0, 0.1), (7.0, 0.15), (6.0, -0.2)])
+def test_the_dynamics_settle_on_the_steady_state(v, delta):
+    x = np.zeros(4)
+    u = np.array([v, 0.0, delta])
+    for k in range(1000):
+        x = wsm.rk4_step(k * 0.01, x, u, 0.01, P)
+    ss = wsm.steady_state(v, delta, P)
+    out = wsm.outputs(10.0, x, u, P)
+    assert out["yaw_rate"] == pytest.approx(ss.yaw_rate, abs=1e-8)
+    assert out["beta"] == pytest.approx(ss.beta, abs=1e-8)
+    assert out["LLT"] == pytest.approx(ss.LLT, abs=1e-7)
+    assert math.copysign(1, out["LLT"]) == math.copysign(1, delta)
+
+
+def test_lateral_acceleration_is_bounded_by_the_saturated_tires():
+    p = replace(P, C=10000.0, S=0.05)  # at most 500 N per axle
+    bound = 2 * p.C * p.S / p.m_yaw
+    for v in (3.0, 6.0, 9.0):
+        for delta in (0.1, 0.2, 0.35):
+            ss = wsm.steady_state(v, delta, p)
+            assert abs(ss.a_y) <= bound * (1 + 1e-6), (v, delta, ss)
+
+
+def test_sliding_lowers_the_llt_at_equal_inputs():
+    high, low = wsm.steady_state(7.0, 0.17, P), wsm.steady_state(7.0, 0.17, replace(P, S=0.04))
+    assert 0 < low.LLT < high.LLT
+
+
+def test_below_the_minimum_speed_the_yaw_frame_is_held():
+    xdot, a_y = wsm.derivatives(0.0, np.array([0.1, 0.2, 0.0, 0.0]), np.array([0.1, 0.0, 0.3]), P)
+    assert xdot[0] == xdot[1] == 0.0 and a_y == 0.0
+
+
+def test_invalid_parameters_are_all_named():
+    bad = replace(P, m=-1.0, C=0.0, a=float("nan"))
+    msgs = bad.problems()
+    assert len(msgs) == 3 and any(m.startswith("m = -1.0") for m in msgs)
+    assert P.problems() == []
