@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 G = 9.81  #: gravity [m/s²]
+PHI_MAX = 1.5  #: roll angle [rad] at which the roll frame is held (tipped over; eq. 8 is singular at π/2)
 
 
 @dataclass(frozen=True)
@@ -140,9 +141,15 @@ def normal_forces(phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmP
 
 
 def load_transfer(Fn1: float, Fn2: float) -> float:
-    """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4); 0 when there is no load."""
+    """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4), within [−1, 1]; 0 when there is no load.
+
+    The model's forces are not clamped, so a side can go negative past lift-off: the
+    LLT is then clamped at ±1 (two wheels of one side off the ground).
+    """
     total = Fn1 + Fn2
-    return (Fn2 - Fn1) / total if total > 0 else 0.0
+    if total <= 0:
+        return 0.0
+    return max(-1.0, min(1.0, (Fn2 - Fn1) / total))
 
 
 def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[np.ndarray, float]:
@@ -157,6 +164,8 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[n
         beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
         a_y = v_dot * math.sin(beta) + U * (beta_dot + r) * math.cos(beta)
     phi_ddot = roll_acceleration(phi, phi_dot, r, a_y, p)
+    if abs(phi) >= PHI_MAX and phi * phi_dot >= 0 and phi * phi_ddot > 0:
+        phi_dot = phi_ddot = 0.0  # tipped over: the roll frame stops at PHI_MAX
     return np.array([beta_dot, r_dot, phi_dot, phi_ddot]), a_y
 
 
@@ -245,20 +254,35 @@ def solve_yaw(v: float, delta: float, p: WsmParams, iterations: int = 40) -> tup
     return beta, r, math.hypot(f1, f2) < 1e-9
 
 
-def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 50) -> float:
-    """φ with k_r φ cos φ = m h (a_y + h r² sin φ) (eq. 8 at rest in roll), by Newton."""
-    phi = p.m * p.h * a_y / p.k_r
+def _roll_residual(phi: float, a_y: float, r: float, p: WsmParams) -> float:
+    return p.k_r * phi * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
+
+
+def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 200) -> float:
+    """The smallest φ (sign of a_y) with k_r φ cos φ = m h (a_y + h r² sin φ), eq. 8 at
+    rest in roll, by bisection; PHI_MAX (with its sign) when there is none (it tips)."""
+    sign = 1.0 if a_y >= 0 else -1.0
+
+    def f(phi: float) -> float:
+        return sign * _roll_residual(sign * phi, a_y, r, p)
+
+    lo, hi, n = 0.0, 0.0, 64
+    for i in range(1, n + 1):  # first sign change of the residual on (0, PHI_MAX]
+        hi = PHI_MAX * i / n
+        if f(hi) >= 0.0:
+            break
+        lo = hi
+    else:
+        return sign * PHI_MAX
     for _ in range(iterations):
-        f = p.k_r * phi * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
-        df = p.k_r * (math.cos(phi) - phi * math.sin(phi)) - p.m * p.h**2 * r**2 * math.cos(phi)
-        if df == 0.0:
+        mid = 0.5 * (lo + hi)
+        if f(mid) >= 0.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-15:
             break
-        step = f / df
-        phi -= step
-        phi = max(min(phi, 1.4), -1.4)
-        if abs(step) < 1e-14:
-            break
-    return phi
+    return sign * 0.5 * (lo + hi)
 
 
 def steady_state(v: float, delta: float, p: WsmParams) -> SteadyState:

@@ -20,9 +20,9 @@ P = wsm.WsmParams(
     a=0.6,
     b=0.65,
     c=0.95,
-    h=0.5,
-    k_r=12000.0,
-    b_r=800.0,
+    h=3.0,
+    k_r=31500.0,
+    b_r=11800.0,
     C=20000.0,
     S=0.15,
 )
@@ -108,3 +108,14 @@ def test_invalid_parameters_are_all_named():
     msgs = bad.problems()
     assert len(msgs) == 3 and any(m.startswith("m = -1.0") for m in msgs)
     assert P.problems() == []
+
+
+def test_past_the_roll_equilibrium_the_model_predicts_rollover():
+    soft = replace(P, k_r=3000.0)  # the roll frame cannot balance 0.6 g any more
+    ss = wsm.steady_state(7.0, 0.2, soft)
+    assert ss.roll == pytest.approx(wsm.PHI_MAX) and ss.LLT == 1.0
+    x = np.zeros(4)
+    for k in range(600):
+        x = wsm.rk4_step(k * 0.01, x, np.array([7.0, 0.0, 0.2]), 0.01, soft)
+    assert np.all(np.isfinite(x)) and x[2] == pytest.approx(wsm.PHI_MAX, abs=0.05)
+    assert wsm.outputs(6.0, x, np.array([7.0, 0.0, 0.2]), soft)["LLT"] == 1.0

@@ -1,0 +1,181 @@
+"""The rollover-risk indicator: ground-class selection and the predictive LLT (paper §4.4–4.5).
+
+A bank of WSMs runs in parallel, one per ground class (its cornering stiffness C and
+slip threshold S). Each is compared with the gyro's yaw rate; the class whose yaw rate
+fits best is selected, with hysteresis and a minimum dwell time so that noise does not
+make the choice chatter. The instantaneous LLT is the selected WSM's. The predicted LLT
+is the selected class's *steady-state* LLT at the inputs extrapolated H seconds ahead
+(eq. 11), and the alarm is raised when it exceeds the threshold.
+
+Derivatives of v and δ come from a first-order "dirty derivative" filter: a low-pass
+y_f with time constant τ (backward Euler, y_f += dt/(τ+dt)·(x − y_f)), whose rate
+(x − y_f)/τ is the derivative estimate, i.e. s/(τs + 1).
+
+Pure functions of (state, inputs, params), as in ``controllers.wsm``:
+``initial_state(params) -> IndicatorState``, then ``step(state, v, delta, yaw_rate, dt,
+params) -> (IndicatorState, IndicatorOutputs)`` once per sample. The C FMU
+(``fmus/wsm``) implements the same step, checked against ``tests/data/wsm_vectors.json``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from . import wsm
+
+
+@dataclass(frozen=True)
+class GroundClass:
+    """One learnt grip condition: cornering stiffness C [N/rad] and threshold S [rad]."""
+
+    name: str
+    C: float
+    S: float
+
+
+@dataclass(frozen=True)
+class IndicatorParams:
+    """Parameters of the indicator.
+
+    Attributes:
+        vehicle: the WSM's vehicle parameters (its C and S are replaced per class).
+        classes: the ground classes, highest grip first (the initial class).
+        horizon: prediction horizon H [s] (eq. 11).
+        threshold: alarm threshold on |LLT| [1].
+        tau_derivative: time constant of the derivative filters of v and δ [s].
+        tau_error: time constant of the yaw-rate error filter [s].
+        hysteresis: a class replaces the selected one only if its error is below
+            (1 − hysteresis) times the selected one's [1].
+        dwell: minimum time between two class changes [s].
+        substeps: RK4 substeps per sample.
+    """
+
+    vehicle: wsm.WsmParams
+    classes: tuple[GroundClass, ...]
+    horizon: float = 2.0
+    threshold: float = 0.8
+    tau_derivative: float = 0.3
+    tau_error: float = 0.3
+    hysteresis: float = 0.3
+    dwell: float = 0.5
+    substeps: int = 5
+
+    def problems(self) -> list[str]:
+        """Every invalid value, naming the parameter and the valid range."""
+        out = self.vehicle.problems()
+        if not self.classes:
+            out.append("classes: the ground-class table is empty; give at least one class")
+        for i, cls in enumerate(self.classes):
+            if not (cls.C > 0 and cls.S > 0):
+                out.append(f"classes[{i}] '{cls.name}': C and S must be > 0 (got {cls.C}, {cls.S})")
+        for name in ("horizon", "tau_derivative", "tau_error", "dwell"):
+            if not getattr(self, name) >= 0:
+                out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
+        if not 0 < self.threshold <= 1:
+            out.append(f"threshold = {self.threshold!r}: must be in (0, 1]")
+        if not 0 <= self.hysteresis < 1:
+            out.append(f"hysteresis = {self.hysteresis!r}: must be in [0, 1)")
+        if self.substeps < 1:
+            out.append(f"substeps = {self.substeps!r}: must be >= 1")
+        return out
+
+    def class_params(self, k: int) -> wsm.WsmParams:
+        return replace(self.vehicle, C=self.classes[k].C, S=self.classes[k].S)
+
+
+@dataclass(frozen=True)
+class IndicatorState:
+    """Everything the indicator remembers between samples."""
+
+    x: tuple[tuple[float, float, float, float], ...]  #: WSM state per class
+    error: tuple[float, ...]  #: filtered squared yaw-rate error per class [rad²/s²]
+    selected: int
+    since_change: float  #: time since the last class change [s]
+    v_filtered: float
+    delta_filtered: float
+    started: bool
+
+
+@dataclass(frozen=True)
+class IndicatorOutputs:
+    """What the indicator outputs after a sample."""
+
+    llt: float  #: instantaneous LLT of the selected class's WSM [1]
+    llt_predicted: float  #: steady-state LLT at the inputs H ahead [1]
+    alarm: bool
+    selected: int
+    C: float  #: cornering stiffness of the selected class [N/rad]
+    yaw_rate: float  #: ψ̇ of the selected WSM [rad/s]
+    beta: float  #: β of the selected WSM [rad]
+    v_dot: float  #: filtered derivative of v [m/s²]
+    delta_dot: float  #: filtered derivative of δ [rad/s]
+
+
+def initial_state(p: IndicatorParams) -> IndicatorState:
+    n = len(p.classes)
+    return IndicatorState(
+        x=((0.0, 0.0, 0.0, 0.0),) * n,
+        error=(0.0,) * n,
+        selected=0,
+        since_change=0.0,
+        v_filtered=0.0,
+        delta_filtered=0.0,
+        started=False,
+    )
+
+
+def _filter(prev: float, x: float, dt: float, tau: float) -> tuple[float, float]:
+    """(new low-pass value, derivative estimate) of the dirty-derivative filter."""
+    if tau <= 0.0:
+        return x, (x - prev) / dt if dt > 0 else 0.0
+    new = prev + dt / (tau + dt) * (x - prev)
+    return new, (x - new) / tau
+
+
+def _select(
+    state: IndicatorState, error: tuple[float, ...], dt: float, p: IndicatorParams
+) -> tuple[int, float]:
+    selected, since = state.selected, state.since_change + dt
+    best = min(range(len(error)), key=lambda i: (error[i], i))
+    if best != selected and since >= p.dwell and error[best] < (1.0 - p.hysteresis) * error[selected]:
+        return best, 0.0
+    return selected, since
+
+
+def step(
+    state: IndicatorState, v: float, delta: float, yaw_rate: float, dt: float, p: IndicatorParams
+) -> tuple[IndicatorState, IndicatorOutputs]:
+    """One sample of dt [s]: inputs v [m/s], δ [rad], measured yaw rate [rad/s]."""
+    if not state.started:
+        vf, df = v, delta
+        v_dot = delta_dot = 0.0
+    else:
+        vf, v_dot = _filter(state.v_filtered, v, dt, p.tau_derivative)
+        df, delta_dot = _filter(state.delta_filtered, delta, dt, p.tau_derivative)
+    u = np.array([v, v_dot, delta])
+    xs, errors = [], []
+    a_err = dt / (p.tau_error + dt)
+    for k in range(len(p.classes)):
+        x = wsm.rk4_step(0.0, np.array(state.x[k]), u, dt, p.class_params(k), p.substeps)
+        xs.append(tuple(float(c) for c in x))
+        errors.append(state.error[k] + a_err * ((x[1] - yaw_rate) ** 2 - state.error[k]))
+    error = tuple(errors)
+    selected, since = _select(state, error, dt, p)
+    cp = p.class_params(selected)
+    out = wsm.outputs(0.0, np.array(xs[selected]), u, cp)
+    future = wsm.steady_state(max(v + p.horizon * v_dot, 0.0), delta + p.horizon * delta_dot, cp)
+    new_state = IndicatorState(tuple(xs), error, selected, since, vf, df, True)
+    outputs = IndicatorOutputs(
+        llt=out["LLT"],
+        llt_predicted=future.LLT,
+        alarm=abs(future.LLT) >= p.threshold or abs(out["LLT"]) >= p.threshold,
+        selected=selected,
+        C=p.classes[selected].C,
+        yaw_rate=out["yaw_rate"],
+        beta=out["beta"],
+        v_dot=v_dot,
+        delta_dot=delta_dot,
+    )
+    return new_state, outputs
