@@ -173,8 +173,9 @@ def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, f
     """LLT, normal forces, lateral acceleration and the states, at (t, x, u)."""
     xdot, a_y = derivatives(t, x, u, p)
     Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p)
+    llt = math.copysign(1.0, x[2]) if abs(x[2]) >= PHI_MAX else load_transfer(Fn1, Fn2)
     return {
-        "LLT": load_transfer(Fn1, Fn2),
+        "LLT": llt,
         "Fn1": Fn1,
         "Fn2": Fn2,
         "a_y": a_y,
@@ -197,6 +198,10 @@ def rk4_step(
         k3, _ = derivatives(ti + h / 2, x + h / 2 * k2, u, p)
         k4, _ = derivatives(ti + h, x + h * k3, u, p)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if abs(x[2]) >= PHI_MAX:  # tipped over: hold the roll frame at its stop
+            x[2] = math.copysign(PHI_MAX, x[2])
+            if x[2] * x[3] > 0:
+                x[3] = 0.0
     return x
 
 
