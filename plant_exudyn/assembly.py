@@ -1,0 +1,416 @@
+"""Builds the Exudyn items of a quad bike (ISM or SISM) in static equilibrium at t = 0.
+
+Called by :func:`plant_exudyn.model.build_quad_bike`; returns an :class:`Assembly` holding
+the item indices the stepping code needs. Layout at t = 0 (world = ground frame, ISO axes):
+rear axle at x = 0, front axle at x = L, left wheels at y = +c/2, ground plane z = 0.
+
+Bodies: chassis (with the pilot's fixed segments merged in), four wheels, the SISM swing
+arm, the pilot's torso. All nodes are rotation-vector Lie-group nodes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import exudyn as exu
+import exudyn.itemInterface as eii
+import numpy as np
+
+from plant_exudyn.params import Morphology, QuadBikeParams
+
+GRAVITY = 9.81  # m/s^2
+
+_FREE_TRAVEL_AND_SPIN = [1, 1, 0, 1, 0, 1]  # JointGeneric: free z travel and spin about y
+_REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
+
+
+@dataclass(frozen=True)
+class WheelLayout:
+    """Static layout of one wheel at t = 0.
+
+    Attributes:
+        position: wheel centre in the world frame [m].
+        radius: rigid-disc radius [m].
+        normal_force: static normal force [N].
+        strut_preload: static compression of its strut [N] (0 for SISM rear wheels).
+        front: True for a front (steered) wheel.
+    """
+
+    position: tuple[float, float, float]
+    radius: float
+    normal_force: float
+    strut_preload: float
+    front: bool
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """Indices of the Exudyn items of one assembled quad bike.
+
+    Attributes:
+        system_container: owns ``mbs``; keep it alive as long as the model.
+        mbs: the Exudyn main system.
+        chassis_node, chassis_marker: chassis node and a marker at its CG.
+        wheel_nodes, wheel_markers, contacts, wheel_joints: per wheel FL, FR, RL, RR.
+        wheel_loads: body-fixed torque loads on the wheels (about their axes).
+        reaction_loads: per wheel, the body-fixed reaction torque load on its carrier.
+        carrier_nodes: per wheel, the node its drive reaction acts on (chassis or arm).
+        arb_loads: per wheel, the global force load of the anti-roll bar on the wheel, and
+            the matching loads on the chassis strut tops (empty tuples if no bar).
+        torso_connector: the pilot's lean PD connector, or -1.
+        layout: static layout per wheel.
+        total_mass: vehicle plus pilot [kg].
+        rear_axle_local: rear-axle centre in the chassis body frame [m].
+    """
+
+    system_container: exu.SystemContainer
+    mbs: exu.MainSystem
+    chassis_node: int
+    chassis_marker: int
+    wheel_nodes: tuple[int, ...]
+    wheel_markers: tuple[int, ...]
+    contacts: tuple[int, ...]
+    wheel_joints: tuple[int, ...]
+    wheel_loads: tuple[int, ...]
+    reaction_loads: tuple[int, ...]
+    carrier_nodes: tuple[int, ...]
+    arb_wheel_loads: tuple[int, ...]
+    arb_chassis_loads: tuple[int, ...]
+    torso_connector: int
+    torso_node: int
+    layout: tuple[WheelLayout, ...]
+    total_mass: float
+    rear_axle_local: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class _MassPoint:
+    mass: float
+    position: np.ndarray
+    inertia: np.ndarray  # 3x3 about own CG
+
+
+def _box_inertia(mass: float, dims: tuple[float, float, float]) -> np.ndarray:
+    a, b, c = dims
+    return np.diag([mass * (b * b + c * c), mass * (a * a + c * c), mass * (a * a + b * b)]) / 12.0
+
+
+def _wheel_inertia(mass: float, radius: float, width: float) -> np.ndarray:
+    i_axial = 0.5 * mass * radius**2
+    i_diam = mass * (3 * radius**2 + width**2) / 12.0
+    return np.diag([i_diam, i_axial, i_diam])
+
+
+def _combine(points: list[_MassPoint]) -> _MassPoint:
+    """Merge rigidly attached masses into one (mass, CG, inertia about that CG)."""
+    mass = sum(p.mass for p in points)
+    com = sum(p.mass * p.position for p in points) / mass
+    inertia = np.zeros((3, 3))
+    for p in points:
+        r = p.position - com
+        inertia += p.inertia + p.mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+    return _MassPoint(mass, com, inertia)
+
+
+def _inertia6(inertia: np.ndarray) -> list[float]:
+    return [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[1, 2], inertia[0, 2], inertia[0, 1]]
+
+
+def wheel_layout(p: QuadBikeParams, total_mass: float, total_cg_x: float) -> tuple[WheelLayout, ...]:
+    """Static normal forces, tire deflections and strut preloads, wheels FL, FR, RL, RR.
+
+    Left/right symmetry makes the static loads determinate: the front axle carries
+    M g x_G / L, shared equally between its wheels.
+    """
+    g, m_w = p.geometry, p.masses.wheel_mass
+    front_each = 0.5 * total_mass * GRAVITY * total_cg_x / g.wheelbase
+    rear_each = 0.5 * total_mass * GRAVITY * (g.wheelbase - total_cg_x) / g.wheelbase
+    wheels = []
+    for front, left in ((True, True), (True, False), (False, True), (False, False)):
+        radius = g.wheel_radius_front if front else g.wheel_radius_rear
+        fn = front_each if front else rear_each
+        z = radius - fn / p.tire.contact_stiffness
+        x = g.wheelbase if front else 0.0
+        y = 0.5 * g.track if left else -0.5 * g.track
+        independent = front or p.morphology is Morphology.ISM
+        preload = fn - m_w * GRAVITY if independent else 0.0
+        wheels.append(WheelLayout((x, y, z), radius, fn, preload, front))
+    return tuple(wheels)
+
+
+def _add_body(
+    mbs: exu.MainSystem, point: _MassPoint, gravity: list[float], velocity: tuple[float, ...] = (0.0,) * 6
+) -> tuple[int, int, int]:
+    """Add a rigid body with a Lie-group node at ``point``; returns (node, body, CG marker)."""
+    node = mbs.AddNode(
+        eii.NodeRigidBodyRotVecLG(
+            referenceCoordinates=[*point.position.tolist(), 0.0, 0.0, 0.0],
+            initialVelocities=list(velocity),
+        )
+    )
+    body = mbs.AddObject(
+        eii.ObjectRigidBody(nodeNumber=node, mass=point.mass, inertia=_inertia6(point.inertia))
+    )
+    marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localPosition=[0.0, 0.0, 0.0]))
+    mass_marker = mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=body))
+    mbs.AddLoad(eii.LoadMassProportional(markerNumber=mass_marker, loadVector=gravity))
+    return node, body, marker
+
+
+def gravity_vector(bank_angle: float) -> list[float]:
+    """Gravity [m/s^2] in the ground frame; a positive bank tilts it toward -y (right)."""
+    return [0.0, -GRAVITY * math.sin(bank_angle), -GRAVITY * math.cos(bank_angle)]
+
+
+@dataclass(frozen=True)
+class _Bodies:
+    chassis: _MassPoint
+    arm: _MassPoint | None
+    torso: _MassPoint | None
+    hip: np.ndarray
+    total_mass: float
+    total_cg_x: float
+
+
+def _mass_budget(p: QuadBikeParams) -> _Bodies:
+    """Chassis mass and CG such that chassis + wheels (+ arm) have the vehicle CG."""
+    g, m = p.geometry, p.masses
+    sism = p.morphology is Morphology.SISM
+    wheel_pos = [
+        np.array([g.wheelbase if f else 0.0, 0.0, g.wheel_radius_front if f else g.wheel_radius_rear])
+        for f in (True, True, False, False)
+    ]
+    others = [(m.wheel_mass, pos) for pos in wheel_pos]
+    arm = None
+    if sism:
+        s = p.suspension
+        arm_pos = np.array([0.5 * s.arm_pivot_ahead, 0.0, g.wheel_radius_rear + 0.5 * s.arm_pivot_height])
+        arm_inertia = _box_inertia(m.swing_arm_mass, (s.arm_pivot_ahead, g.track, 0.1))
+        arm = _MassPoint(m.swing_arm_mass, arm_pos, arm_inertia)
+        others.append((m.swing_arm_mass, arm_pos))
+    m_ch = m.vehicle_mass - sum(mi for mi, _ in others)
+    if m_ch <= 0.0:
+        raise ValueError(f"vehicle_mass {m.vehicle_mass} kg leaves no mass for the chassis")
+    cg = np.array([g.cg_ahead_of_rear_axle, 0.0, g.cg_height]) * m.vehicle_mass
+    cg_ch = (cg - sum(mi * pos for mi, pos in others)) / m_ch
+    chassis = _MassPoint(m_ch, cg_ch, np.diag(m.chassis_inertia))
+    total_mass, moment_x = m.vehicle_mass, m.vehicle_mass * g.cg_ahead_of_rear_axle
+    pl = p.pilot
+    hip = np.array([pl.hip_ahead_of_rear_axle, 0.0, pl.hip_height])
+    torso = None
+    if pl.enabled:
+        fixed_pos = hip + np.array([pl.fixed_cg_offset[0], 0.0, pl.fixed_cg_offset[1]])
+        fixed = _MassPoint(pl.fixed_mass, fixed_pos, _box_inertia(pl.fixed_mass, (0.45, 0.35, 0.25)))
+        chassis = _combine([chassis, fixed])
+        torso = _MassPoint(
+            pl.torso_mass, hip + np.array([0.0, 0.0, pl.torso_cg_above_hip]), np.diag(pl.torso_inertia)
+        )
+        total_mass += pl.fixed_mass + pl.torso_mass
+        moment_x += pl.fixed_mass * fixed_pos[0] + pl.torso_mass * torso.position[0]
+    return _Bodies(chassis, arm, torso, hip, total_mass, moment_x / total_mass)
+
+
+def _joint_frame(mbs: exu.MainSystem, body: int, local: np.ndarray) -> int:
+    return mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localPosition=local.tolist()))
+
+
+def _add_contact(
+    mbs: exu.MainSystem, p: QuadBikeParams, ground_marker: int, wheel: WheelLayout, marker: int
+) -> int:
+    gap = -wheel.normal_force / p.tire.contact_stiffness  # pre-loaded gap: contact from the first step
+    data = mbs.AddNode(eii.NodeGenericData(initialCoordinates=[0.0, 0.0, gap], numberOfDataCoordinates=3))
+    t = p.tire
+    return mbs.AddObject(
+        eii.ObjectConnectorRollingDiscPenalty(
+            markerNumbers=[ground_marker, marker],
+            nodeNumber=data,
+            discRadius=wheel.radius,
+            discAxis=[0.0, 1.0, 0.0],
+            planeNormal=[0.0, 0.0, 1.0],
+            contactStiffness=t.contact_stiffness,
+            contactDamping=t.contact_damping,
+            dryFriction=[t.mu, t.mu],
+            dryFrictionProportionalZone=t.regularisation_velocity,
+            useLinearProportionalZone=True,
+        )
+    )
+
+
+def _add_strut(
+    mbs: exu.MainSystem,
+    top: tuple[int, np.ndarray],
+    bottom: tuple[int, np.ndarray],
+    stiffness: float,
+    damping: float,
+    preload: float,
+) -> int:
+    """Spring-damper between a top and a bottom point (body, local position [m]).
+
+    Its reference length is the current length plus ``preload / stiffness``, so that it
+    pushes the two points apart with ``preload`` [N] at t = 0.
+    """
+    top_marker = _joint_frame(mbs, top[0], top[1])
+    bottom_marker = _joint_frame(mbs, bottom[0], bottom[1])
+    length = float(np.linalg.norm(_marker_world(mbs, top) - _marker_world(mbs, bottom)))
+    return mbs.AddObject(
+        eii.ObjectConnectorSpringDamper(
+            markerNumbers=[top_marker, bottom_marker],
+            referenceLength=length + preload / stiffness,
+            stiffness=stiffness,
+            damping=damping,
+        )
+    )
+
+
+def _marker_world(mbs: exu.MainSystem, point: tuple[int, np.ndarray]) -> np.ndarray:
+    """World position at t = 0 of a local point of a body (bodies start unrotated)."""
+    node = mbs.GetObject(point[0])["nodeNumber"]
+    ref = np.array(mbs.GetNode(node)["referenceCoordinates"][:3])
+    return ref + point[1]
+
+
+def _add_torso(
+    mbs: exu.MainSystem, p: QuadBikeParams, bodies: _Bodies, chassis_body: int, grav: list[float]
+) -> tuple[int, int]:
+    """Torso body on the hip, held by a stiff PD; returns (connector, node)."""
+    pl = p.pilot
+    assert bodies.torso is not None
+    node, body, _ = _add_body(mbs, bodies.torso, grav)
+    hip_on_chassis = _joint_frame(mbs, chassis_body, bodies.hip - bodies.chassis.position)
+    hip_on_torso = _joint_frame(mbs, body, np.array([0.0, 0.0, -pl.torso_cg_above_hip]))
+    k_t = pl.hip_stiffness
+    d_t = 2.0 * math.sqrt(k_t * pl.torso_mass)
+    k_yaw, d_yaw = pl.lean_stiffness, pl.lean_damping
+    stiffness = np.diag([k_t, k_t, k_t, pl.lean_stiffness, pl.lean_stiffness, k_yaw])
+    damping = np.diag([d_t, d_t, d_t, pl.lean_damping, pl.lean_damping, d_yaw])
+    sag = pl.torso_mass * GRAVITY / k_t  # static hip compression, pre-set as an offset
+    connector = mbs.AddObject(
+        eii.ObjectConnectorRigidBodySpringDamper(
+            markerNumbers=[hip_on_chassis, hip_on_torso],
+            stiffness=stiffness.tolist(),
+            damping=damping.tolist(),
+            offset=[0.0, 0.0, sag, 0.0, 0.0, 0.0],
+        )
+    )
+    return connector, node
+
+
+def _add_swing_arm(
+    mbs: exu.MainSystem,
+    p: QuadBikeParams,
+    bodies: _Bodies,
+    layout: tuple[WheelLayout, ...],
+    chassis_body: int,
+    grav: list[float],
+) -> int:
+    """SISM rear swing arm: revolute pivot on the chassis and its own spring-damper."""
+    assert bodies.arm is not None
+    s, m_w = p.suspension, p.masses.wheel_mass
+    _, arm_body, _ = _add_body(mbs, bodies.arm, grav)
+    z_axle = layout[2].position[2]
+    pivot = np.array([s.arm_pivot_ahead, 0.0, z_axle + s.arm_pivot_height])
+    mbs.AddObject(
+        eii.ObjectJointGeneric(
+            markerNumbers=[
+                _joint_frame(mbs, chassis_body, pivot - bodies.chassis.position),
+                _joint_frame(mbs, arm_body, pivot - bodies.arm.position),
+            ],
+            constrainedAxes=_REVOLUTE_Y,
+        )
+    )
+    rear_load = layout[2].normal_force + layout[3].normal_force - 2.0 * m_w * GRAVITY
+    preload = rear_load - 0.5 * bodies.arm.mass * GRAVITY  # moment balance about the pivot
+    axle = np.array([0.0, 0.0, z_axle])
+    top = axle + np.array([0.0, 0.0, s.strut_length])
+    _add_strut(
+        mbs,
+        (chassis_body, top - bodies.chassis.position),
+        (arm_body, axle - bodies.arm.position),
+        s.arm_stiffness,
+        s.arm_damping,
+        preload,
+    )
+    return arm_body
+
+
+def assemble(p: QuadBikeParams) -> Assembly:
+    """Create and assemble the Exudyn system of one quad bike at rest (t = 0)."""
+    bodies = _mass_budget(p)
+    layout = wheel_layout(p, bodies.total_mass, bodies.total_cg_x)
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    grav = gravity_vector(p.ground.bank_angle)
+    ground = mbs.AddObject(eii.ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
+    ground_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+    ch_node, ch_body, ch_marker = _add_body(mbs, bodies.chassis, grav)
+    arm_body = -1
+    if p.morphology is Morphology.SISM:
+        arm_body = _add_swing_arm(mbs, p, bodies, layout, ch_body, grav)
+    s, g = p.suspension, p.geometry
+    nodes, markers, contacts, joints, w_loads, r_loads, carriers = [], [], [], [], [], [], []
+    strut_tops = []
+    for wheel in layout:
+        pos = np.array(wheel.position)
+        inertia = _wheel_inertia(p.masses.wheel_mass, wheel.radius, g.wheel_width)
+        node, body, marker = _add_body(mbs, _MassPoint(p.masses.wheel_mass, pos, inertia), grav)
+        independent = wheel.front or p.morphology is Morphology.ISM
+        carrier = ch_body if independent else arm_body
+        carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
+        joint = mbs.AddObject(
+            eii.ObjectJointGeneric(
+                markerNumbers=[_joint_frame(mbs, carrier, pos - carrier_cg), marker],
+                constrainedAxes=_FREE_TRAVEL_AND_SPIN if independent else _REVOLUTE_Y,
+            )
+        )
+        top_local = pos + np.array([0.0, 0.0, s.strut_length]) - bodies.chassis.position
+        if independent:
+            k, d = (s.front_stiffness, s.front_damping) if wheel.front else (s.rear_stiffness, s.rear_damping)
+            _add_strut(mbs, (ch_body, top_local), (body, np.zeros(3)), k, d, wheel.strut_preload)
+        strut_tops.append(top_local)
+        carrier_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=[0.0, 0.0, 0.0]))
+        nodes.append(node)
+        markers.append(marker)
+        contacts.append(_add_contact(mbs, p, ground_marker, wheel, marker))
+        joints.append(joint)
+        w_loads.append(
+            mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker, loadVector=[0.0] * 3, bodyFixed=True))
+        )
+        r_loads.append(
+            mbs.AddLoad(
+                eii.LoadTorqueVector(markerNumber=carrier_marker, loadVector=[0.0] * 3, bodyFixed=True)
+            )
+        )
+        carriers.append(mbs.GetObject(carrier)["nodeNumber"])
+    arb_w, arb_c = [], []
+    has_arb = p.morphology is Morphology.ISM and (s.front_arb_rate > 0.0 or s.rear_arb_rate > 0.0)
+    if has_arb:
+        for i in range(4):
+            arb_w.append(mbs.AddLoad(eii.LoadForceVector(markerNumber=markers[i], loadVector=[0.0] * 3)))
+            top = _joint_frame(mbs, ch_body, strut_tops[i])
+            arb_c.append(mbs.AddLoad(eii.LoadForceVector(markerNumber=top, loadVector=[0.0] * 3)))
+    torso_connector, torso_node = -1, -1
+    if p.pilot.enabled:
+        torso_connector, torso_node = _add_torso(mbs, p, bodies, ch_body, grav)
+    mbs.Assemble()
+    rear_axle = np.array([0.0, 0.0, layout[2].position[2]]) - bodies.chassis.position
+    return Assembly(
+        system_container=sc,
+        mbs=mbs,
+        chassis_node=ch_node,
+        chassis_marker=ch_marker,
+        wheel_nodes=tuple(nodes),
+        wheel_markers=tuple(markers),
+        contacts=tuple(contacts),
+        wheel_joints=tuple(joints),
+        wheel_loads=tuple(w_loads),
+        reaction_loads=tuple(r_loads),
+        carrier_nodes=tuple(carriers),
+        arb_wheel_loads=tuple(arb_w),
+        arb_chassis_loads=tuple(arb_c),
+        torso_connector=torso_connector,
+        torso_node=torso_node,
+        layout=layout,
+        total_mass=bodies.total_mass,
+        rear_axle_local=tuple(rear_axle.tolist()),
+    )

@@ -1,0 +1,404 @@
+"""The stepping API of the quad-bike plant.
+
+Order of use (preconditions are checked and raise :class:`PlantUsageError`):
+
+1. ``model = build_quad_bike(params)``: assembles the Exudyn system at rest (t = 0).
+2. ``model.initialize()``: initializes Exudyn's implicit solver once.
+3. ``model.set_inputs(PlantInputs(...))``: inputs held over the next steps.
+4. ``model.step(t, h)``: advances from t (must equal ``model.time``) to t + h [s].
+5. ``model.outputs()``: the :class:`PlantOutputs` at ``model.time``.
+6. ``state = model.save_state()`` / ``model.restore_state(state)`` at any time after 2.
+7. ``model.close()`` when done.
+
+Each ``step`` moves the end time in the solver's iteration record and calls
+``SolveSteps``: no re-assembly and no re-initialisation. Python runs once per
+communication step (inputs, steering, grip, drive loads) and, only with anti-roll bars,
+once per internal step (the bar forces).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import exudyn as exu
+import numpy as np
+
+from plant_exudyn.assembly import Assembly, assemble
+from plant_exudyn.errors import PlantDivergedError, PlantUsageError
+from plant_exudyn.outputs import (
+    PlantInputs,
+    PlantOutputs,
+    ackermann_angles,
+    heading_frame,
+    lateral_load_transfer,
+    side_lifted,
+    slip_angle,
+    slip_ratio,
+    tait_bryan_zyx,
+    wheels_lifted,
+)
+from plant_exudyn.params import Drive, GripPatch, Integrator, QuadBikeParams
+
+_OUT = exu.OutputVariableType
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """A complete, restorable snapshot of a plant (Exudyn state and driver state).
+
+    Attributes:
+        time: simulation time [s].
+        system_state: Exudyn's [ODE2, ODE2_t, ODE1, AE, data] coordinates.
+        accelerations: ODE2 accelerations (Newmark's state).
+        pi_integral: integral of the PI driver's speed error [m].
+        rollover: latched rollover flag.
+        inputs: the inputs in force.
+        knuckle_angles: front left/right steering angles applied [rad].
+        wheel_mu: friction coefficient applied per wheel [1].
+        outputs: the outputs at ``time``.
+        omega_prev: (time [s], chassis angular velocity [rad/s]) of the previous step, for
+            the angular acceleration.
+    """
+
+    time: float
+    system_state: tuple[np.ndarray, ...]
+    accelerations: np.ndarray
+    pi_integral: float
+    rollover: bool
+    inputs: PlantInputs
+    knuckle_angles: tuple[float, float]
+    wheel_mu: tuple[float, float, float, float]
+    outputs: PlantOutputs | None
+    omega_prev: tuple[float, np.ndarray]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ~40 us per call; this ~2 us)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _rot_z(angle: float) -> list[list[float]]:
+    c, s = math.cos(angle), math.sin(angle)
+    return [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+
+
+def solver_settings(p: QuadBikeParams) -> exu.SimulationSettings:
+    """Exudyn settings: fixed step, modified Newton, one discontinuous iteration, no files."""
+    sp = p.solver
+    s = exu.SimulationSettings()
+    ti = s.timeIntegration
+    ti.numberOfSteps = 1000
+    ti.endTime = 1000 * sp.step_size
+    ti.adaptiveStep = False
+    ti.automaticStepSize = False
+    ti.verboseMode = 0
+    ti.newton.useModifiedNewton = True
+    ti.newton.relativeTolerance = sp.relative_tolerance
+    ti.newton.maxIterations = sp.max_newton_iterations
+    ti.discontinuous.maxIterations = 1
+    ga = ti.generalizedAlpha
+    if sp.integrator is Integrator.NEWMARK:
+        ga.useNewmark = True
+        ga.newmarkGamma = sp.newmark_gamma
+        ga.newmarkBeta = 0.25 * (sp.newmark_gamma + 0.5) ** 2
+    else:
+        ga.spectralRadius = sp.spectral_radius
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.show.computationTime = False
+    s.show.statistics = False
+    s.linearSolver.solverType = exu.LinearSolverType.EXUdense  # small system: dense LU is fastest
+    return s
+
+
+def build_quad_bike(params: QuadBikeParams) -> QuadBikeModel:
+    """Step 1: assemble the quad bike described by ``params`` at rest; see the module docstring."""
+    return QuadBikeModel(params, assemble(params))
+
+
+class QuadBikeModel:
+    """One quad-bike plant instance; independent of any other instance in the process."""
+
+    def __init__(self, params: QuadBikeParams, assembly: Assembly) -> None:
+        self.params = params
+        self._a = assembly
+        self._mbs = assembly.mbs
+        self._settings = solver_settings(params)
+        self._solver: exu.MainSolverImplicitSecondOrder | None = None
+        self._inputs = PlantInputs()
+        self._pi_integral = 0.0
+        self._rollover = False
+        self._knuckles = (0.0, 0.0)
+        self._knuckle_from = self._knuckle_to = (0.0, 0.0)
+        self._step_start, self._step_length = 0.0, 1.0
+        self._internal_step = params.solver.step_size
+        self._mu = (params.tire.mu,) * 4
+        self._drive_torque = 0.0
+        self._outputs: PlantOutputs | None = None
+        self._driven = (0, 1, 2, 3) if params.drivetrain.drive is Drive.AWD else (2, 3)
+        self._arb_rates = (params.suspension.front_arb_rate, params.suspension.rear_arb_rate)
+        chassis_z = self._mbs.GetNode(assembly.chassis_node)["referenceCoordinates"][2]
+        self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
+        self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
+
+    # ----------------------------------------------------------------- API
+    @property
+    def time(self) -> float:
+        """Current simulation time [s]."""
+        return float(self._mbs.systemData.GetTime())
+
+    @property
+    def total_mass(self) -> float:
+        """Vehicle plus pilot mass [kg]."""
+        return self._a.total_mass
+
+    def initialize(self) -> None:
+        """Step 2: initialize the solver once (computes initial accelerations)."""
+        if self._solver is not None:
+            raise PlantUsageError("initialize() called twice")
+        self._mbs.SetPreStepUserFunction(self._pre_step)
+        self._solver = exu.MainSolverImplicitSecondOrder()
+        self._solver.InitializeSolver(self._mbs, self._settings)
+        self._outputs = self._compute_outputs()
+
+    def set_inputs(self, inputs: PlantInputs) -> None:
+        """Step 3: set the inputs used by the following steps."""
+        self._inputs = inputs
+
+    def step(self, t: float, h: float) -> PlantOutputs:
+        """Step 4: advance from ``t`` [s] (must equal :attr:`time`) by ``h`` > 0 [s].
+
+        Raises :class:`PlantDivergedError` (with the state at ``t``) if Newton fails or the
+        state becomes non-finite; the model is then restored to that state.
+        """
+        solver = self._require_solver()
+        if h <= 0.0 or abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
+            raise PlantUsageError(f"step(t={t!r}, h={h!r}) but the plant is at t = {self.time!r}")
+        start = self.save_state()
+        self._apply_inputs(h)
+        it = solver.it  # pybind returns a copy: modify it and write it back
+        it.startTime = t  # without this SolveSteps re-integrates from the initial start time
+        it.endTime = t + h
+        solver.it = it
+        try:
+            ok = solver.SolveSteps(self._mbs, self._settings)
+        except (RuntimeError, ValueError) as err:
+            self.restore_state(start)
+            raise PlantDivergedError(t, h, start, f"Exudyn raised: {err}") from err
+        if not ok or not np.all(np.isfinite(self._mbs.systemData.GetODE2Coordinates())):
+            self.restore_state(start)
+            raise PlantDivergedError(
+                t, h, start, "Newton iteration did not converge (SolveSteps returned False)"
+            )
+        self._outputs = self._compute_outputs()
+        return self._outputs
+
+    def outputs(self) -> PlantOutputs:
+        """Step 5: the outputs at :attr:`time`."""
+        self._require_solver()
+        assert self._outputs is not None
+        return self._outputs
+
+    def save_state(self) -> PlantState:
+        """Step 6: a snapshot of the full state (Exudyn coordinates, driver, inputs)."""
+        self._require_solver()
+        sd = self._mbs.systemData
+        return PlantState(
+            time=self.time,
+            system_state=tuple(np.array(v, dtype=float) for v in sd.GetSystemState()),
+            accelerations=np.array(sd.GetODE2Coordinates_tt()),
+            pi_integral=self._pi_integral,
+            rollover=self._rollover,
+            inputs=self._inputs,
+            knuckle_angles=self._knuckles,
+            wheel_mu=self._mu,
+            outputs=self._outputs,
+            omega_prev=(self._omega_prev[0], self._omega_prev[1].copy()),
+        )
+
+    def restore_state(self, state: PlantState) -> None:
+        """Step 6: return to a state saved from this model (or an identically built one)."""
+        solver = self._require_solver()
+        sd = self._mbs.systemData
+        sd.SetSystemState([v.copy() for v in state.system_state])
+        sd.SetODE2Coordinates_tt(state.accelerations.copy())
+        sd.SetTime(state.time)
+        it = solver.it
+        it.currentTime = state.time
+        it.startTime = state.time
+        it.endTime = state.time
+        solver.it = it
+        self._pi_integral = state.pi_integral
+        self._rollover = state.rollover
+        self._inputs = state.inputs
+        self._set_knuckles(state.knuckle_angles, force=True)
+        self._knuckle_from = self._knuckle_to = state.knuckle_angles
+        self._set_mu(state.wheel_mu, force=True)
+        self._outputs = state.outputs
+        self._omega_prev = (state.omega_prev[0], state.omega_prev[1].copy())
+
+    def close(self) -> None:
+        """Finalize the solver; the model cannot be stepped afterwards."""
+        if self._solver is not None:
+            self._solver.FinalizeSolver(self._mbs, self._settings)
+            self._solver = None
+
+    # ------------------------------------------------------------ internals
+    def _require_solver(self) -> exu.MainSolverImplicitSecondOrder:
+        if self._solver is None:
+            raise PlantUsageError("call initialize() first (build -> initialize -> set_inputs -> step)")
+        return self._solver
+
+    def _node(self, node: int, what: exu.OutputVariableType) -> np.ndarray:
+        return np.asarray(self._mbs.GetNodeOutput(node, what))
+
+    def _set_knuckles(self, angles: tuple[float, float], force: bool = False) -> None:
+        for i in (0, 1):
+            if force or angles[i] != self._knuckles[i]:
+                self._mbs.SetObjectParameter(self._a.wheel_joints[i], "rotationMarker0", _rot_z(angles[i]))
+        self._knuckles = angles
+
+    def _set_mu(self, mu: tuple[float, ...], force: bool = False) -> None:
+        for i in range(4):
+            if force or mu[i] != self._mu[i]:
+                self._mbs.SetObjectParameter(self._a.contacts[i], "dryFriction", [mu[i], mu[i]])
+        self._mu = tuple(mu)  # type: ignore[assignment]
+
+    def _ground_mu(self, x: float, y: float) -> float:
+        patch: GripPatch
+        for patch in self.params.ground.patches:
+            if patch.x_min <= x <= patch.x_max and patch.y_min <= y <= patch.y_max:
+                return patch.mu
+        return self.params.tire.mu
+
+    def _drive_command(self, forward_speed: float, h: float) -> float:
+        """Total wheel torque [N m]: PI on the rear-axle speed, or the direct input."""
+        dt = self.params.drivetrain
+        u = self._inputs
+        if not u.speed_control:
+            return float(np.clip(u.drive_torque, -dt.max_drive_torque, dt.max_drive_torque))
+        error = u.speed_ref - forward_speed
+        raw = dt.speed_kp * error + dt.speed_ki * (self._pi_integral + error * h)
+        torque = float(np.clip(raw, -dt.max_drive_torque, dt.max_drive_torque))
+        if torque == raw:  # anti-windup: integrate only when not saturated
+            self._pi_integral += error * h
+        return torque
+
+    def _apply_inputs(self, h: float) -> None:
+        a, u, dt = self._a, self._inputs, self.params.drivetrain
+        geo = self.params.geometry
+        self._knuckle_from = self._knuckles
+        self._knuckle_to = ackermann_angles(u.steering, geo.wheelbase, geo.track)
+        self._step_start, self._step_length = self.time, h
+        mu = []
+        for node in a.wheel_nodes:
+            pos = self._node(node, _OUT.Position)
+            mu.append(self._ground_mu(float(pos[0]), float(pos[1])))
+        self._set_mu(tuple(mu))
+        assert self._outputs is not None
+        self._drive_torque = self._drive_command(self._outputs.forward_speed, h)
+        share = self._drive_torque / len(self._driven)
+        brake = float(np.clip(u.brake, 0.0, 1.0)) * dt.max_brake_torque
+        for i, node in enumerate(a.wheel_nodes):
+            rot = self._node(node, _OUT.RotationMatrix).reshape(3, 3)
+            omega = float(self._node(node, _OUT.AngularVelocity) @ rot[:, 1])
+            torque = (share if i in self._driven else 0.0) - brake * float(
+                np.clip(omega / dt.brake_regularisation, -1.0, 1.0)
+            )
+            self._mbs.SetLoadParameter(a.wheel_loads[i], "loadVector", [0.0, torque, 0.0])
+            knuckle = self._knuckles[i] if i < 2 else 0.0
+            axis = np.array([-math.sin(knuckle), math.cos(knuckle), 0.0])
+            self._mbs.SetLoadParameter(a.reaction_loads[i], "loadVector", (-torque * axis).tolist())
+        if int(a.torso_connector) >= 0:
+            offset = self._mbs.GetObjectParameter(a.torso_connector, "offset")
+            offset = [offset[0], offset[1], offset[2], -u.lean_lateral, u.lean_fore_aft, 0.0]
+            self._mbs.SetObjectParameter(a.torso_connector, "offset", offset)
+
+    def _pre_step(self, mbs: exu.MainSystem, t: float) -> bool:
+        """Before each internal step: ramp the knuckle angles, update anti-roll bar forces.
+
+        The knuckles move linearly from the previous command to the new one over the
+        communication step (a jump would kick the wheels and the accelerations).
+        """
+        frac = min(1.0, max(0.0, (t + self._internal_step - self._step_start) / self._step_length))
+        f, g = self._knuckle_from, self._knuckle_to
+        self._set_knuckles((f[0] + frac * (g[0] - f[0]), f[1] + frac * (g[1] - f[1])))
+        if self._a.arb_wheel_loads:
+            self._arb_forces(mbs)
+        return True
+
+    def _arb_forces(self, mbs: exu.MainSystem) -> None:
+        """Anti-roll bar forces from the travel difference at the start of the internal step."""
+        a = self._a
+        rot = self._node(a.chassis_node, _OUT.RotationMatrix).reshape(3, 3)
+        p_ch = self._node(a.chassis_node, _OUT.Position)
+        z_axis = rot[:, 2]
+        travel = [
+            float((rot.T @ (self._node(n, _OUT.Position) - p_ch))[2]) - self._wheel_local_z[i]
+            for i, n in enumerate(a.wheel_nodes)
+        ]
+        for axle, rate in enumerate(self._arb_rates):
+            left, right = 2 * axle, 2 * axle + 1
+            force = rate * (travel[left] - travel[right]) * z_axis
+            mbs.SetLoadParameter(a.arb_wheel_loads[left], "loadVector", (-force).tolist())
+            mbs.SetLoadParameter(a.arb_chassis_loads[left], "loadVector", force.tolist())
+            mbs.SetLoadParameter(a.arb_wheel_loads[right], "loadVector", force.tolist())
+            mbs.SetLoadParameter(a.arb_chassis_loads[right], "loadVector", (-force).tolist())
+
+    def _compute_outputs(self) -> PlantOutputs:
+        a, sp = self._a, self.params.solver
+        n = a.chassis_node
+        rot = self._node(n, _OUT.RotationMatrix).reshape(3, 3)
+        omega = self._node(n, _OUT.AngularVelocity)
+        r = rot @ np.array(a.rear_axle_local)
+        v_p = self._node(n, _OUT.Velocity) + _cross(omega, r)
+        acc_cg = self._node(n, _OUT.Acceleration)
+        # angular acceleration: backward difference over the communication step (the Lie-group
+        # node's rotation accelerations in ODE2_tt are not the angular acceleration)
+        dt = self.time - self._omega_prev[0]
+        alpha = (omega - self._omega_prev[1]) / dt if dt > 0.0 else np.zeros(3)
+        self._omega_prev = (self.time, omega)
+        acc_p = acc_cg + _cross(alpha, r) + _cross(omega, _cross(omega, r))
+        fwd, left = heading_frame(rot)
+        roll, pitch, yaw = tait_bryan_zyx(rot)
+        fn = tuple(float(self._mbs.GetObjectOutput(c, _OUT.ForceLocal)[2]) for c in a.contacts)
+        alphas, slips = self._wheel_slips()
+        lifted = wheels_lifted(fn, sp.lift_force)
+        self._rollover = self._rollover or side_lifted(lifted) or abs(roll) > sp.tipping_roll
+        position = self._node(n, _OUT.Position) + r
+        return PlantOutputs(
+            time=self.time,
+            normal_forces=fn,  # type: ignore[arg-type]
+            llt=lateral_load_transfer(fn),
+            yaw_rate=float(self._node(n, _OUT.AngularVelocityLocal)[2]),
+            roll=roll,
+            pitch=pitch,
+            yaw=yaw,
+            speed=float(math.hypot(v_p[0], v_p[1])),
+            forward_speed=float(v_p @ fwd),
+            lateral_acceleration=float(acc_p @ left),
+            lateral_acceleration_cg=float(acc_cg @ left),
+            position=tuple(float(x) for x in position),  # type: ignore[arg-type]
+            slip_angles=alphas,
+            slip_ratios=slips,
+            wheel_lifted=lifted,  # type: ignore[arg-type]
+            rollover=self._rollover,
+            drive_torque=self._drive_torque,
+        )
+
+    def _wheel_slips(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        alphas, slips = [], []
+        for node, wheel in zip(self._a.wheel_nodes, self._a.layout, strict=True):
+            rot = self._node(node, _OUT.RotationMatrix).reshape(3, 3)
+            axis = rot[:, 1]
+            longitudinal = _cross(axis, _Z)
+            longitudinal /= max(np.linalg.norm(longitudinal), 1e-12)
+            lateral = _cross(_Z, longitudinal)
+            v = self._node(node, _OUT.Velocity)
+            v_x, v_y = float(v @ longitudinal), float(v @ lateral)
+            spin = float(self._node(node, _OUT.AngularVelocity) @ axis)
+            alphas.append(slip_angle(v_x, v_y))
+            slips.append(slip_ratio(v_x, spin, wheel.radius))
+        return tuple(alphas), tuple(slips)

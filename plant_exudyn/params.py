@@ -1,0 +1,290 @@
+"""Parameters of the quad-bike plant, as typed frozen records in SI units.
+
+Every field can be changed with :func:`dataclasses.replace`, e.g.::
+
+    p = default_params(Morphology.SISM)
+    p = replace(p, tire=replace(p.tire, mu=0.3))
+
+Sources are marked in each docstring: **[paper]** Tables 1 and 2 of the seed paper,
+**[std]** standard vehicle mechanics or anthropometry (de Leva 1996), **[est]** an estimate
+from ``physics-notes.md`` or this project, to calibrate, not a fact.
+
+Axes are ISO vehicle axes: x forward, y left, z up. The world frame is the ground frame.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+
+class Morphology(enum.Enum):
+    """Suspension layout: four independent struts, or front struts plus a rear swing arm."""
+
+    ISM = "ISM"
+    SISM = "SISM"
+
+
+class Drive(enum.Enum):
+    """Driven axles; differentials are open (equal torque split between driven wheels)."""
+
+    RWD = "2WD"
+    AWD = "4WD"
+
+
+class Integrator(enum.Enum):
+    """Implicit integrator of Exudyn's ``MainSolverImplicitSecondOrder``.
+
+    ``NEWMARK`` (dissipative Newmark, gamma > 1/2) keeps all of its state in the system
+    coordinates, so save/restore reproduces a trajectory bit for bit. ``GENERALIZED_ALPHA``
+    keeps algorithmic accelerations inside the solver that cannot be written back, so a
+    restored run differs from the original by about 1e-11 (relative).
+    """
+
+    NEWMARK = "newmark"
+    GENERALIZED_ALPHA = "generalized_alpha"
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Vehicle geometry [m].
+
+    Attributes:
+        wheelbase: L, rear to front axle [m] **[paper]**.
+        track: c, left to right wheel centre, same front and rear [m] **[paper]**.
+        cg_height: height of the vehicle's centre of gravity (chassis and wheels, no
+            pilot) above ground at rest [m] **[paper]**.
+        cg_ahead_of_rear_axle: CG distance ahead of the rear axle [m]; 0.55 m puts 44 % of
+            the weight on the front axle **[est]**.
+        wheel_radius_front: front wheel (rigid disc) radius [m] **[paper]**.
+        wheel_radius_rear: rear wheel radius [m] **[paper]**.
+        wheel_width: tire width, for inertia only [m] **[est]**.
+    """
+
+    wheelbase: float = 1.25
+    track: float = 0.95
+    cg_height: float = 0.70
+    cg_ahead_of_rear_axle: float = 0.55
+    wheel_radius_front: float = 0.33
+    wheel_radius_rear: float = 0.33
+    wheel_width: float = 0.25
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Masses [kg] and chassis inertia [kg m^2].
+
+    Attributes:
+        vehicle_mass: m, whole vehicle without pilot: chassis, wheels, swing arm [kg]
+            **[paper]**. The chassis gets what the other bodies leave.
+        wheel_mass: one wheel with tire, hub and the unsprung part of the strut [kg] **[est]**.
+        chassis_inertia: (I_x, I_y, I_z) of the chassis about its CG [kg m^2]; 70 % of a
+            250 kg box of 1.6 x 0.9 x 0.6 m **[est]**.
+        swing_arm_mass: SISM rear swing arm with rigid axle, without wheels [kg] **[est]**.
+    """
+
+    vehicle_mass: float = 250.0
+    wheel_mass: float = 10.0
+    chassis_inertia: tuple[float, float, float] = (17.0, 43.0, 49.0)
+    swing_arm_mass: float = 15.0
+
+
+@dataclass(frozen=True)
+class Suspension:
+    """Struts, anti-roll bars and (SISM) the rear swing arm.
+
+    Each strut is a linear spring-damper along the strut axis (chassis z, through the wheel
+    centre), preloaded so that t = 0 is static equilibrium. Wheel travel is along that axis.
+
+    Attributes:
+        front_stiffness / rear_stiffness: wheel rate of one strut [N/m] **[est]** (6-11 kN/m).
+        front_damping / rear_damping: strut damping [N s/m] **[est]** (400-800 N s/m).
+        strut_length: distance from the wheel centre up to the strut top on the chassis [m];
+            only the line of action matters **[est]**.
+        front_arb_rate / rear_arb_rate: anti-roll bar rate [N/m]: each wheel of the axle gets
+            ``-rate * (own travel - other travel)`` and the chassis the opposite pair; 0
+            means no bar **[est]**.
+        arm_pivot_ahead: SISM swing-arm pivot distance ahead of the rear axle [m] **[est]**.
+        arm_pivot_height: SISM pivot height above the rear wheel centre [m] **[est]**.
+        arm_stiffness / arm_damping: SISM rear spring-damper between arm (above the axle)
+            and chassis [N/m], [N s/m]; about the two rear struts' sum **[est]**.
+    """
+
+    front_stiffness: float = 8000.0
+    rear_stiffness: float = 9000.0
+    front_damping: float = 600.0
+    rear_damping: float = 700.0
+    strut_length: float = 0.30
+    front_arb_rate: float = 0.0
+    rear_arb_rate: float = 0.0
+    arm_pivot_ahead: float = 0.50
+    arm_pivot_height: float = 0.05
+    arm_stiffness: float = 18000.0
+    arm_damping: float = 1400.0
+
+
+@dataclass(frozen=True)
+class GripPatch:
+    """A rectangle of ground, in world x-y [m], with its own friction coefficient.
+
+    Attributes:
+        x_min, x_max, y_min, y_max: bounds of the patch [m].
+        mu: Coulomb friction coefficient on the patch [1].
+    """
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    mu: float
+
+
+@dataclass(frozen=True)
+class Tire:
+    """Tire/ground contact: Exudyn ``ObjectConnectorRollingDiscPenalty`` (rigid disc).
+
+    Attributes:
+        contact_stiffness: penalty normal stiffness [N/m] **[est]** (prototype: 1e5).
+        contact_damping: penalty normal damping [N s/m] **[est]**.
+        mu: Coulomb friction coefficient of the ground outside patches [1]; 1.0 is
+            high grip **[est]**.
+        regularisation_velocity: slip speed below which friction grows linearly with
+            slip speed (Exudyn's ``dryFrictionProportionalZone``, linear zone) [m/s].
+            Smaller is closer to Coulomb but stiffer for Newton **[est]**.
+    """
+
+    contact_stiffness: float = 1.0e5
+    contact_damping: float = 1.0e3
+    mu: float = 1.0
+    regularisation_velocity: float = 0.05
+
+
+@dataclass(frozen=True)
+class Ground:
+    """Flat ground plane z = 0 of the world frame.
+
+    Attributes:
+        bank_angle: bank (cross slope) angle [rad]; modelled by tilting gravity about the
+            world x axis. Positive: the right side (-y) is lower, so the right wheels carry
+            more and the LLT at rest is positive. Roll is measured against the ground plane.
+        patches: regions with their own mu; the first patch containing a wheel centre wins.
+            Friction is updated once per communication step.
+    """
+
+    bank_angle: float = 0.0
+    patches: tuple[GripPatch, ...] = ()
+
+
+@dataclass(frozen=True)
+class Drivetrain:
+    """Drive, brakes and the PI speed driver.
+
+    Attributes:
+        drive: 2WD (rear) or 4WD; open differentials, equal torque per driven wheel.
+        max_drive_torque: limit of the total drive torque at the wheels [N m] **[est]**.
+        speed_kp: PI proportional gain, total wheel torque per speed error [N m s/m] **[est]**.
+        speed_ki: PI integral gain [N m/m] **[est]**.
+        max_brake_torque: brake torque of one wheel at brake = 1 [N m] **[est]**.
+        brake_regularisation: wheel spin rate below which the brake torque is
+            proportional to spin rate [rad/s], so that a stopped wheel does not chatter.
+    """
+
+    drive: Drive = Drive.RWD
+    max_drive_torque: float = 400.0
+    speed_kp: float = 400.0
+    speed_ki: float = 150.0
+    max_brake_torque: float = 300.0
+    brake_regularisation: float = 10.0
+
+
+@dataclass(frozen=True)
+class Pilot:
+    """Optional pilot: 78 kg, 1.78 m, de Leva (1996) segments **[std]**.
+
+    The pelvis, thighs, shanks and feet are fixed to the seat (merged into the chassis
+    body). The torso (trunk above the pelvis, head, arms) is one rigid body on a
+    hip joint, held by a stiff PD (Exudyn ``ObjectConnectorRigidBodySpringDamper``) to
+    the commanded lateral and fore-aft lean.
+
+    Attributes:
+        enabled: with or without pilot.
+        fixed_mass: pelvis 8.71, thighs 2 x 11.04, shanks 2 x 3.38, feet 2 x 1.07 [kg].
+        torso_mass: upper+middle trunk 25.19, head 5.41, arms 2 x 3.85 [kg].
+        hip_ahead_of_rear_axle: hip point ahead of the rear axle [m] **[est]**.
+        hip_height: hip point above ground [m] **[est]**.
+        fixed_cg_offset: CG of the fixed segments relative to the hip, (x, z) [m] **[est]**.
+        torso_cg_above_hip: torso CG above the hip point [m] **[std]**.
+        torso_inertia: (I_x, I_y, I_z) of the torso about its CG [kg m^2] **[est]**.
+        lean_stiffness: PD stiffness about lateral and fore-aft lean [N m/rad] **[est]**.
+        lean_damping: PD damping [N m s/rad] **[est]**.
+        hip_stiffness: translational and yaw stiffness holding the torso on the hip
+            [N/m] and [N m/rad] **[est]**.
+    """
+
+    enabled: bool = False
+    fixed_mass: float = 39.69
+    torso_mass: float = 38.30
+    hip_ahead_of_rear_axle: float = 0.45
+    hip_height: float = 0.95
+    fixed_cg_offset: tuple[float, float] = (0.20, -0.15)
+    torso_cg_above_hip: float = 0.30
+    torso_inertia: tuple[float, float, float] = (2.0, 1.8, 0.5)
+    lean_stiffness: float = 6000.0
+    lean_damping: float = 300.0
+    hip_stiffness: float = 2.0e5
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Exudyn implicit solver settings.
+
+    Attributes:
+        step_size: internal fixed step [s]; 2 ms kept the LLT within 0.01 of a 0.25 ms
+            reference in the prototype.
+        integrator: see :class:`Integrator`.
+        newmark_gamma: Newmark gamma (> 0.5 adds numerical damping); beta follows as
+            (gamma + 1/2)^2 / 4.
+        spectral_radius: generalized-alpha spectral radius at infinity.
+        relative_tolerance: Newton relative tolerance.
+        max_newton_iterations: Newton iterations before the step is declared failed.
+        lift_force: a wheel is lifted when its clamped normal force is below this [N].
+        tipping_roll: roll angle (against the ground) beyond which rollover is declared
+            [rad]; atan((c/2)/h) = 0.60 rad for the bare vehicle.
+    """
+
+    step_size: float = 0.002
+    integrator: Integrator = Integrator.NEWMARK
+    newmark_gamma: float = 0.6
+    spectral_radius: float = 0.6
+    relative_tolerance: float = 1e-6
+    max_newton_iterations: int = 12
+    lift_force: float = 1.0
+    tipping_roll: float = math.atan2(0.475, 0.70)
+
+
+@dataclass(frozen=True)
+class QuadBikeParams:
+    """All parameters of one quad-bike plant."""
+
+    morphology: Morphology = Morphology.ISM
+    geometry: Geometry = field(default_factory=Geometry)
+    masses: Masses = field(default_factory=Masses)
+    suspension: Suspension = field(default_factory=Suspension)
+    tire: Tire = field(default_factory=Tire)
+    ground: Ground = field(default_factory=Ground)
+    drivetrain: Drivetrain = field(default_factory=Drivetrain)
+    pilot: Pilot = field(default_factory=Pilot)
+    solver: Solver = field(default_factory=Solver)
+
+
+def default_params(morphology: Morphology = Morphology.ISM) -> QuadBikeParams:
+    """Default parameters of the ISM (Table 2) or SISM (Table 1) [paper].
+
+    The SISM gets its Table 1 wheel radii (0.254 m front, 0.230 m rear). For a comparison at
+    equal design parameters, as in the paper's Fig. 16, replace ``geometry`` by the ISM's.
+    """
+    if morphology is Morphology.ISM:
+        return QuadBikeParams(morphology=morphology)
+    geometry = Geometry(wheel_radius_front=0.254, wheel_radius_rear=0.230)
+    return QuadBikeParams(morphology=morphology, geometry=geometry)
