@@ -30,7 +30,6 @@ from plant_exudyn.outputs import (
     PlantInputs,
     PlantOutputs,
     ackermann_angles,
-    heading_frame,
     lateral_load_transfer,
     side_lifted,
     slip_angle,
@@ -41,7 +40,6 @@ from plant_exudyn.outputs import (
 from plant_exudyn.params import Drive, GripPatch, Integrator, QuadBikeParams
 
 _OUT = exu.OutputVariableType
-_Z = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -74,9 +72,23 @@ class PlantState:
     omega_prev: tuple[float, np.ndarray]
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs ~40 us per call; this ~2 us)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _vcross(a: list[float], b: list[float]) -> list[float]:
+    """Cross product of two 3-vectors as lists (numpy costs ~1 us per op on 3-vectors)."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _add(a: list[float], b: list[float]) -> list[float]:
+    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+
+
+def _clip(value: float, limit: float) -> float:
+    """``value`` limited to [-limit, limit] (NaN passes through, so that it is detected)."""
+    return math.copysign(limit, value) if abs(value) > limit else value
+
+
+def _governor(spin: float, max_spin: float) -> float:
+    """Drive-torque factor in [0, 1]: 1 up to 80 % of ``max_spin`` [rad/s], 0 at it."""
+    return min(1.0, max(0.0, (max_spin - spin) / (0.2 * max_spin)))
 
 
 def _rot_z(angle: float) -> list[list[float]]:
@@ -142,6 +154,7 @@ class QuadBikeModel:
         chassis_z = self._mbs.GetNode(assembly.chassis_node)["referenceCoordinates"][2]
         self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
+        self._kin: list[tuple[float, float, float, float, float]] = []
 
     # ----------------------------------------------------------------- API
     @property
@@ -237,6 +250,7 @@ class QuadBikeModel:
         self._knuckle_from = self._knuckle_to = state.knuckle_angles
         self._set_mu(state.wheel_mu, force=True)
         self._outputs = state.outputs
+        self._kin = self._wheel_kinematics()
         self._omega_prev = (state.omega_prev[0], state.omega_prev[1].copy())
 
     def close(self) -> None:
@@ -278,10 +292,10 @@ class QuadBikeModel:
         dt = self.params.drivetrain
         u = self._inputs
         if not u.speed_control:
-            return float(np.clip(u.drive_torque, -dt.max_drive_torque, dt.max_drive_torque))
+            return _clip(u.drive_torque, dt.max_drive_torque)
         error = u.speed_ref - forward_speed
         raw = dt.speed_kp * error + dt.speed_ki * (self._pi_integral + error * h)
-        torque = float(np.clip(raw, -dt.max_drive_torque, dt.max_drive_torque))
+        torque = _clip(raw, dt.max_drive_torque)
         if torque == raw:  # anti-windup: integrate only when not saturated
             self._pi_integral += error * h
         return torque
@@ -292,25 +306,22 @@ class QuadBikeModel:
         self._knuckle_from = self._knuckles
         self._knuckle_to = ackermann_angles(u.steering, geo.wheelbase, geo.track)
         self._step_start, self._step_length = self.time, h
-        mu = []
-        for node in a.wheel_nodes:
-            pos = self._node(node, _OUT.Position)
-            mu.append(self._ground_mu(float(pos[0]), float(pos[1])))
+        mu = [self._ground_mu(k[0], k[1]) for k in self._kin]
         self._set_mu(tuple(mu))
         assert self._outputs is not None
         self._drive_torque = self._drive_command(self._outputs.forward_speed, h)
         share = self._drive_torque / len(self._driven)
-        brake = float(np.clip(u.brake, 0.0, 1.0)) * dt.max_brake_torque
-        for i, node in enumerate(a.wheel_nodes):
-            rot = self._node(node, _OUT.RotationMatrix).reshape(3, 3)
-            omega = float(self._node(node, _OUT.AngularVelocity) @ rot[:, 1])
-            torque = (share if i in self._driven else 0.0) - brake * float(
-                np.clip(omega / dt.brake_regularisation, -1.0, 1.0)
+        brake = min(1.0, max(0.0, u.brake)) * dt.max_brake_torque
+        for i in range(4):
+            omega = self._kin[i][4]
+            drive = share * _governor(omega * math.copysign(1.0, share), dt.max_wheel_spin)
+            torque = (drive if i in self._driven else 0.0) - brake * _clip(
+                omega / dt.brake_regularisation, 1.0
             )
             self._mbs.SetLoadParameter(a.wheel_loads[i], "loadVector", [0.0, torque, 0.0])
             knuckle = self._knuckles[i] if i < 2 else 0.0
-            axis = np.array([-math.sin(knuckle), math.cos(knuckle), 0.0])
-            self._mbs.SetLoadParameter(a.reaction_loads[i], "loadVector", (-torque * axis).tolist())
+            reaction = [torque * math.sin(knuckle), -torque * math.cos(knuckle), 0.0]
+            self._mbs.SetLoadParameter(a.reaction_loads[i], "loadVector", reaction)
         if int(a.torso_connector) >= 0:
             offset = self._mbs.GetObjectParameter(a.torso_connector, "offset")
             offset = [offset[0], offset[1], offset[2], -u.lean_lateral, u.lean_fore_aft, 0.0]
@@ -330,57 +341,66 @@ class QuadBikeModel:
         return True
 
     def _arb_forces(self, mbs: exu.MainSystem) -> None:
-        """Anti-roll bar forces from the travel difference at the start of the internal step."""
+        """Anti-roll bar forces from the travel difference at the start of the internal step.
+
+        Travel is the wheel centre's displacement along the chassis z axis from its static
+        position; each bar pushes its wheels apart along that axis and the chassis strut
+        tops the opposite way (an explicit force, updated every internal step).
+        """
         a = self._a
-        rot = self._node(a.chassis_node, _OUT.RotationMatrix).reshape(3, 3)
-        p_ch = self._node(a.chassis_node, _OUT.Position)
-        z_axis = rot[:, 2]
-        travel = [
-            float((rot.T @ (self._node(n, _OUT.Position) - p_ch))[2]) - self._wheel_local_z[i]
-            for i, n in enumerate(a.wheel_nodes)
-        ]
+        rot = mbs.GetNodeOutput(a.chassis_node, _OUT.RotationMatrix).tolist()
+        px, py, pz = mbs.GetNodeOutput(a.chassis_node, _OUT.Position).tolist()
+        zx, zy, zz = rot[2], rot[5], rot[8]  # chassis z axis: third column
+        travel = []
+        for i, node in enumerate(a.wheel_nodes):
+            x, y, z = mbs.GetNodeOutput(node, _OUT.Position).tolist()
+            travel.append((x - px) * zx + (y - py) * zy + (z - pz) * zz - self._wheel_local_z[i])
         for axle, rate in enumerate(self._arb_rates):
             left, right = 2 * axle, 2 * axle + 1
-            force = rate * (travel[left] - travel[right]) * z_axis
-            mbs.SetLoadParameter(a.arb_wheel_loads[left], "loadVector", (-force).tolist())
-            mbs.SetLoadParameter(a.arb_chassis_loads[left], "loadVector", force.tolist())
-            mbs.SetLoadParameter(a.arb_wheel_loads[right], "loadVector", force.tolist())
-            mbs.SetLoadParameter(a.arb_chassis_loads[right], "loadVector", (-force).tolist())
+            f = rate * (travel[left] - travel[right])
+            up, down = [f * zx, f * zy, f * zz], [-f * zx, -f * zy, -f * zz]
+            mbs.SetLoadParameter(a.arb_wheel_loads[left], "loadVector", down)
+            mbs.SetLoadParameter(a.arb_chassis_loads[left], "loadVector", up)
+            mbs.SetLoadParameter(a.arb_wheel_loads[right], "loadVector", up)
+            mbs.SetLoadParameter(a.arb_chassis_loads[right], "loadVector", down)
 
     def _compute_outputs(self) -> PlantOutputs:
-        a, sp = self._a, self.params.solver
+        a, sp, mbs = self._a, self.params.solver, self._mbs
         n = a.chassis_node
-        rot = self._node(n, _OUT.RotationMatrix).reshape(3, 3)
-        omega = self._node(n, _OUT.AngularVelocity)
-        r = rot @ np.array(a.rear_axle_local)
-        v_p = self._node(n, _OUT.Velocity) + _cross(omega, r)
-        acc_cg = self._node(n, _OUT.Acceleration)
+        rot = mbs.GetNodeOutput(n, _OUT.RotationMatrix).tolist()  # row-major 3x3
+        omega = mbs.GetNodeOutput(n, _OUT.AngularVelocity).tolist()
+        lx, ly, lz = a.rear_axle_local
+        r = [rot[3 * i] * lx + rot[3 * i + 1] * ly + rot[3 * i + 2] * lz for i in range(3)]
+        v_p = _add(mbs.GetNodeOutput(n, _OUT.Velocity).tolist(), _vcross(omega, r))
+        acc_cg = mbs.GetNodeOutput(n, _OUT.Acceleration).tolist()
         # angular acceleration: backward difference over the communication step (the Lie-group
         # node's rotation accelerations in ODE2_tt are not the angular acceleration)
-        dt = self.time - self._omega_prev[0]
-        alpha = (omega - self._omega_prev[1]) / dt if dt > 0.0 else np.zeros(3)
-        self._omega_prev = (self.time, omega)
-        acc_p = acc_cg + _cross(alpha, r) + _cross(omega, _cross(omega, r))
-        fwd, left = heading_frame(rot)
-        roll, pitch, yaw = tait_bryan_zyx(rot)
-        fn = tuple(float(self._mbs.GetObjectOutput(c, _OUT.ForceLocal)[2]) for c in a.contacts)
+        t_prev, omega_prev = self._omega_prev
+        dt = self.time - t_prev
+        alpha = [(w - w0) / dt for w, w0 in zip(omega, omega_prev, strict=True)] if dt > 0.0 else [0.0] * 3
+        self._omega_prev = (self.time, np.array(omega))
+        acc_p = _add(_add(acc_cg, _vcross(alpha, r)), _vcross(omega, _vcross(omega, r)))
+        hn = max(math.hypot(rot[0], rot[3]), 1e-12)
+        fwd, left = (rot[0] / hn, rot[3] / hn), (-rot[3] / hn, rot[0] / hn)
+        roll, pitch, yaw = tait_bryan_zyx(np.array(rot).reshape(3, 3))
+        fn = tuple(float(mbs.GetObjectOutput(c, _OUT.ForceLocal)[2]) for c in a.contacts)
         alphas, slips = self._wheel_slips()
         lifted = wheels_lifted(fn, sp.lift_force)
         self._rollover = self._rollover or side_lifted(lifted) or abs(roll) > sp.tipping_roll
-        position = self._node(n, _OUT.Position) + r
+        position = _add(mbs.GetNodeOutput(n, _OUT.Position).tolist(), r)
         return PlantOutputs(
             time=self.time,
             normal_forces=fn,  # type: ignore[arg-type]
             llt=lateral_load_transfer(fn),
-            yaw_rate=float(self._node(n, _OUT.AngularVelocityLocal)[2]),
+            yaw_rate=float(mbs.GetNodeOutput(n, _OUT.AngularVelocityLocal)[2]),
             roll=roll,
             pitch=pitch,
             yaw=yaw,
-            speed=float(math.hypot(v_p[0], v_p[1])),
-            forward_speed=float(v_p @ fwd),
-            lateral_acceleration=float(acc_p @ left),
-            lateral_acceleration_cg=float(acc_cg @ left),
-            position=tuple(float(x) for x in position),  # type: ignore[arg-type]
+            speed=math.hypot(v_p[0], v_p[1]),
+            forward_speed=v_p[0] * fwd[0] + v_p[1] * fwd[1],
+            lateral_acceleration=acc_p[0] * left[0] + acc_p[1] * left[1],
+            lateral_acceleration_cg=acc_cg[0] * left[0] + acc_cg[1] * left[1],
+            position=tuple(position),  # type: ignore[arg-type]
             slip_angles=alphas,
             slip_ratios=slips,
             wheel_lifted=lifted,  # type: ignore[arg-type]
@@ -388,17 +408,27 @@ class QuadBikeModel:
             drive_torque=self._drive_torque,
         )
 
+    def _wheel_kinematics(self) -> list[tuple[float, float, float, float, float]]:
+        """Per wheel (x, y [m], V_x, V_y [m/s] in its heading frame, spin [rad/s]).
+
+        Plain floats: numpy costs about 1 us per operation on 3-vectors, which added up to
+        a third of the step time.
+        """
+        kin = []
+        for node in self._a.wheel_nodes:
+            r = self._mbs.GetNodeOutput(node, _OUT.RotationMatrix).tolist()
+            ax, ay, az = r[1], r[4], r[7]  # wheel axis: second column
+            n = max(math.hypot(ax, ay), 1e-12)
+            vx, vy, _ = self._mbs.GetNodeOutput(node, _OUT.Velocity).tolist()
+            wx, wy, wz = self._mbs.GetNodeOutput(node, _OUT.AngularVelocity).tolist()
+            x, y, _ = self._mbs.GetNodeOutput(node, _OUT.Position).tolist()
+            kin.append((x, y, (vx * ay - vy * ax) / n, (vx * ax + vy * ay) / n, wx * ax + wy * ay + wz * az))
+        return kin
+
     def _wheel_slips(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        alphas, slips = [], []
-        for node, wheel in zip(self._a.wheel_nodes, self._a.layout, strict=True):
-            rot = self._node(node, _OUT.RotationMatrix).reshape(3, 3)
-            axis = rot[:, 1]
-            longitudinal = _cross(axis, _Z)
-            longitudinal /= max(np.linalg.norm(longitudinal), 1e-12)
-            lateral = _cross(_Z, longitudinal)
-            v = self._node(node, _OUT.Velocity)
-            v_x, v_y = float(v @ longitudinal), float(v @ lateral)
-            spin = float(self._node(node, _OUT.AngularVelocity) @ axis)
-            alphas.append(slip_angle(v_x, v_y))
-            slips.append(slip_ratio(v_x, spin, wheel.radius))
-        return tuple(alphas), tuple(slips)
+        self._kin = self._wheel_kinematics()
+        alphas = tuple(slip_angle(k[2], k[3]) for k in self._kin)
+        slips = tuple(
+            slip_ratio(k[2], k[4], w.radius) for k, w in zip(self._kin, self._a.layout, strict=True)
+        )
+        return alphas, slips

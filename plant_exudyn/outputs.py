@@ -100,9 +100,9 @@ def lateral_load_transfer(normal_forces: tuple[float, ...] | np.ndarray) -> floa
 
     Returns 0 when no wheel carries load (airborne).
     """
-    fn = np.maximum(np.asarray(normal_forces, dtype=float), 0.0)
-    left = fn[0] + fn[2]
-    right = fn[1] + fn[3]
+    fl, fr, rl, rr = (max(float(f), 0.0) for f in normal_forces)
+    left = fl + rl
+    right = fr + rr
     total = left + right
     if total <= 0.0:
         return 0.0

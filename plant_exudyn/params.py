@@ -188,6 +188,10 @@ class Drivetrain:
         max_brake_torque: brake torque of one wheel at brake = 1 [N m] **[est]**.
         brake_regularisation: wheel spin rate below which the brake torque is
             proportional to spin rate [rad/s], so that a stopped wheel does not chatter.
+        max_wheel_spin: governor: a wheel's drive torque fades linearly to zero over the
+            last 20 % below this spin rate [rad/s], as an engine at its rev limit; it
+            bounds the spin of a lifted wheel behind an open differential **[est]**
+            (75 rad/s is 25 m/s at R = 0.33 m).
     """
 
     drive: Drive = Drive.RWD
@@ -196,6 +200,7 @@ class Drivetrain:
     speed_ki: float = 150.0
     max_brake_torque: float = 300.0
     brake_regularisation: float = 10.0
+    max_wheel_spin: float = 75.0
 
 
 @dataclass(frozen=True)
