@@ -19,7 +19,9 @@ params) -> (IndicatorState, IndicatorOutputs)`` once per sample. The C FMU
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -179,3 +181,27 @@ def step(
         delta_dot=delta_dot,
     )
     return new_state, outputs
+
+
+DEFAULT_PARAMETERS = Path(__file__).resolve().parents[1] / "fmus" / "wsm" / "wsm_parameters.json"
+
+
+def load_params(path: Path | str = DEFAULT_PARAMETERS) -> IndicatorParams:
+    """Read an ``atvsim-wsm-parameters`` file (vehicle, ground classes, indicator settings).
+
+    Raises ValueError naming the file and every problem of its content.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if doc.get("format") != "atvsim-wsm-parameters":
+            raise ValueError("'format' is not 'atvsim-wsm-parameters'")
+        vehicle = wsm.WsmParams(**doc["vehicle"], C=1.0, S=1.0)
+        classes = tuple(GroundClass(c["name"], float(c["C"]), float(c["S"])) for c in doc["classes"])
+        params = IndicatorParams(vehicle=vehicle, classes=classes, **doc.get("indicator", {}))
+    except (OSError, KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: not a valid WSM parameter file: {err}") from err
+    problems = params.problems()
+    if problems:
+        raise ValueError(f"{path}: invalid parameters: " + "; ".join(problems))
+    return params

@@ -127,8 +127,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
+    from fmus.wsm.build import build_wsm_fmu
 
-    for path in build_examples(Path(args.output)):
+    dest = Path(args.output)
+    for path in [*build_examples(dest), build_wsm_fmu(dest)]:
         print(f"built {path}")
     return EXIT_OK
 

@@ -77,6 +77,24 @@ AtvStatus model_set_real(void *model, fmi2ValueReference vr, fmi2Real value, Atv
     }
 }
 
+/* No Integer or Boolean variables. */
+AtvStatus model_get_integer(const void *model, fmi2ValueReference vr, fmi2Integer *value) {
+    (void)model, (void)vr, (void)value;
+    return ATV_UNKNOWN_VR;
+}
+AtvStatus model_set_integer(void *model, fmi2ValueReference vr, fmi2Integer value, AtvPhase phase) {
+    (void)model, (void)vr, (void)value, (void)phase;
+    return ATV_UNKNOWN_VR;
+}
+AtvStatus model_get_boolean(const void *model, fmi2ValueReference vr, fmi2Boolean *value) {
+    (void)model, (void)vr, (void)value;
+    return ATV_UNKNOWN_VR;
+}
+AtvStatus model_set_boolean(void *model, fmi2ValueReference vr, fmi2Boolean value, AtvPhase phase) {
+    (void)model, (void)vr, (void)value, (void)phase;
+    return ATV_UNKNOWN_VR;
+}
+
 AtvStatus model_initialize(void *model, const char **message) {
     BlockData *m = (BlockData *)model;
     if (!(m->T > 0.0)) {

@@ -52,6 +52,12 @@ AtvStatus model_get_real(const void *model, fmi2ValueReference vr, fmi2Real *val
 /* Write the Real variable `vr`; `phase` says what may be changed. */
 AtvStatus model_set_real(void *model, fmi2ValueReference vr, fmi2Real value, AtvPhase phase);
 
+/* Integer and Boolean variables: a model without any returns ATV_UNKNOWN_VR. */
+AtvStatus model_get_integer(const void *model, fmi2ValueReference vr, fmi2Integer *value);
+AtvStatus model_set_integer(void *model, fmi2ValueReference vr, fmi2Integer value, AtvPhase phase);
+AtvStatus model_get_boolean(const void *model, fmi2ValueReference vr, fmi2Boolean *value);
+AtvStatus model_set_boolean(void *model, fmi2ValueReference vr, fmi2Boolean value, AtvPhase phase);
+
 /* Check parameters and compute initial values; on failure set *message. */
 AtvStatus model_initialize(void *model, const char **message);
 

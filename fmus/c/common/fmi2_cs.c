@@ -297,18 +297,40 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
+static fmi2Status set_status(Instance *inst, AtvStatus st, const char *function, unsigned vr) {
+    switch (st) {
+    case ATV_OK:
+        return fmi2OK;
+    case ATV_UNKNOWN_VR:
+        log_msg(inst, fmi2Error, "%s: unknown value reference %u", function, vr);
+        return fmi2Error;
+    case ATV_NOT_SETTABLE:
+        log_msg(inst, fmi2Error, "%s: variable %u cannot be set now", function, vr);
+        return fmi2Error;
+    default:
+        log_msg(inst, fmi2Error, "%s: bad value for variable %u", function, vr);
+        return fmi2Error;
+    }
+}
+
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    size_t i;
     BEGIN(ST_READABLE);
-    (void)vr;
-    (void)value;
-    return no_variables(inst, nvr, __func__);
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        if (model_get_integer(inst->model, vr[i], &value[i]) != ATV_OK)
+            return set_status(inst, ATV_UNKNOWN_VR, __func__, (unsigned)vr[i]);
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    size_t i;
     BEGIN(ST_READABLE);
-    (void)vr;
-    (void)value;
-    return no_variables(inst, nvr, __func__);
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        if (model_get_boolean(inst->model, vr[i], &value[i]) != ATV_OK)
+            return set_status(inst, ATV_UNKNOWN_VR, __func__, (unsigned)vr[i]);
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -319,17 +341,27 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    size_t i;
     BEGIN(ST_WRITABLE);
-    (void)vr;
-    (void)value;
-    return no_variables(inst, nvr, __func__);
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        fmi2Status st = set_status(inst, model_set_integer(inst->model, vr[i], value[i], phase_of(inst)),
+                                   __func__, (unsigned)vr[i]);
+        if (st != fmi2OK) return st;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    size_t i;
     BEGIN(ST_WRITABLE);
-    (void)vr;
-    (void)value;
-    return no_variables(inst, nvr, __func__);
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        fmi2Status st = set_status(inst, model_set_boolean(inst->model, vr[i], value[i], phase_of(inst)),
+                                   __func__, (unsigned)vr[i]);
+        if (st != fmi2OK) return st;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {

@@ -1,0 +1,331 @@
+/*
+ * wsm_core.c -- see wsm_core.h. Each function names its Python twin.
+ */
+#include "wsm_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* wsm.tire_force */
+double wsm_tire_force(double alpha, double C, double S) {
+    double mag = fmin(C * fabs(alpha), C * S);
+    if (alpha > 0) return -mag;
+    if (alpha < 0) return mag;
+    return 0.0;
+}
+
+/* wsm.speed_at_roll_centre */
+double wsm_speed_at_roll_centre(double v, double beta, double r, double b) {
+    double U = v;
+    for (int i = 0; i < 3; i++) {
+        if (U <= 0.0) return v;
+        double alpha_r = atan((U * sin(beta) - b * r) / (U * cos(beta)));
+        U = v * cos(alpha_r) / cos(beta);
+    }
+    return U;
+}
+
+/* wsm.yaw_frame (with wsm.slip_angles) */
+static void yaw_frame(double beta, double r, double U, double delta, const WsmParams *p, double *beta_dot,
+                      double *r_dot) {
+    double vx = U * cos(beta), vy = U * sin(beta);
+    double alpha_f = atan((vy + p->a * r) / vx) - delta;
+    double alpha_r = atan((vy - p->b * r) / vx);
+    double F_f = wsm_tire_force(alpha_f, p->C, p->S);
+    double F_r = wsm_tire_force(alpha_r, p->C, p->S);
+    *beta_dot = (F_f * cos(delta - beta) + F_r * cos(beta)) / (p->m_yaw * U) - r;
+    *r_dot = (p->a * F_f * cos(delta) - p->b * F_r) / p->I_z_yaw;
+}
+
+/* wsm.roll_acceleration (eq. 8) */
+static double roll_acceleration(double phi, double phi_dot, double r, double a_y, const WsmParams *p) {
+    double restoring = (p->k_r * phi + p->b_r * phi_dot) / (p->m * p->h);
+    double num = p->h * phi_dot * phi_dot * sin(phi) + p->h * r * r * sin(phi) + a_y - restoring * cos(phi);
+    return num / (p->h * cos(phi));
+}
+
+/* wsm.normal_forces (eqs. 9, 10) */
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p,
+                       double *Fn1, double *Fn2) {
+    double restoring = (p->k_r * phi + p->b_r * phi_dot) / (p->m * p->h);
+    double total = p->m * (-p->h * phi_ddot * sin(phi) - p->h * phi_dot * phi_dot * cos(phi) + WSM_G -
+                           restoring * sin(phi));
+    double diff = (2.0 / p->c) *
+                  (p->I_x * phi_ddot + (p->I_z - p->I_y) * r * r * cos(phi) * sin(phi) - p->h * sin(phi) * total);
+    *Fn1 = 0.5 * (total + diff);
+    *Fn2 = 0.5 * (total - diff);
+}
+
+/* wsm.load_transfer */
+double wsm_load_transfer(double Fn1, double Fn2) {
+    double total = Fn1 + Fn2;
+    if (total <= 0) return 0.0;
+    return fmax(-1.0, fmin(1.0, (Fn2 - Fn1) / total));
+}
+
+/* wsm.derivatives */
+void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, double xdot[4], double *a_y) {
+    double beta = x[0], r = x[1], phi = x[2], phi_dot = x[3];
+    double v = u[0], v_dot = u[1], delta = u[2];
+    double beta_dot = 0.0, r_dot = 0.0;
+    *a_y = 0.0;
+    if (!(v < p->u_min)) {
+        double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
+        yaw_frame(beta, r, U, delta, p, &beta_dot, &r_dot);
+        *a_y = v_dot * sin(beta) + U * (beta_dot + r) * cos(beta);
+    }
+    double phi_ddot = roll_acceleration(phi, phi_dot, r, *a_y, p);
+    if (fabs(phi) >= WSM_PHI_MAX && phi * phi_dot >= 0 && phi * phi_ddot > 0) {
+        phi_dot = 0.0;
+        phi_ddot = 0.0;
+    }
+    xdot[0] = beta_dot;
+    xdot[1] = r_dot;
+    xdot[2] = phi_dot;
+    xdot[3] = phi_ddot;
+}
+
+/* wsm.outputs, its LLT */
+double wsm_output_llt(const double x[4], const double u[3], const WsmParams *p) {
+    double xdot[4], a_y, Fn1, Fn2;
+    wsm_derivatives(x, u, p, xdot, &a_y);
+    wsm_normal_forces(x[2], x[3], xdot[3], x[1], p, &Fn1, &Fn2);
+    if (fabs(x[2]) >= WSM_PHI_MAX) return copysign(1.0, x[2]);
+    return wsm_load_transfer(Fn1, Fn2);
+}
+
+/* wsm.rk4_step */
+void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p, int substeps) {
+    double h = dt / substeps, k1[4], k2[4], k3[4], k4[4], tmp[4], a_y;
+    for (int s = 0; s < substeps; s++) {
+        wsm_derivatives(x, u, p, k1, &a_y);
+        for (int i = 0; i < 4; i++) tmp[i] = x[i] + h / 2 * k1[i];
+        wsm_derivatives(tmp, u, p, k2, &a_y);
+        for (int i = 0; i < 4; i++) tmp[i] = x[i] + h / 2 * k2[i];
+        wsm_derivatives(tmp, u, p, k3, &a_y);
+        for (int i = 0; i < 4; i++) tmp[i] = x[i] + h * k3[i];
+        wsm_derivatives(tmp, u, p, k4, &a_y);
+        for (int i = 0; i < 4; i++) x[i] = x[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+        if (fabs(x[2]) >= WSM_PHI_MAX) {
+            x[2] = copysign(WSM_PHI_MAX, x[2]);
+            if (x[2] * x[3] > 0) x[3] = 0.0;
+        }
+    }
+}
+
+/* wsm._yaw_residual */
+static void yaw_residual(double beta, double r, double v, double delta, const WsmParams *p, double *f1,
+                         double *f2) {
+    double U = wsm_speed_at_roll_centre(v, beta, r, p->b), beta_dot, r_dot;
+    yaw_frame(beta, r, U, delta, p, &beta_dot, &r_dot);
+    *f1 = beta_dot;
+    *f2 = r_dot * p->I_z_yaw / (p->m_yaw * fmax(U, p->u_min));
+}
+
+/* wsm.solve_yaw */
+static int solve_yaw(double v, double delta, const WsmParams *p, double *beta_out, double *r_out) {
+    const double L = p->a + p->b, eps = 1e-7;
+    double beta = atan(p->b * tan(delta) / L), r = v * tan(delta) / L, f1, f2;
+    for (int it = 0; it < 40; it++) {
+        yaw_residual(beta, r, v, delta, p, &f1, &f2);
+        double norm = hypot(f1, f2);
+        if (norm < 1e-12) {
+            *beta_out = beta;
+            *r_out = r;
+            return 1;
+        }
+        double a1, a2, b1, b2;
+        yaw_residual(beta + eps, r, v, delta, p, &a1, &a2);
+        yaw_residual(beta, r + eps, v, delta, p, &b1, &b2);
+        double j11 = (a1 - f1) / eps, j21 = (a2 - f2) / eps, j12 = (b1 - f1) / eps, j22 = (b2 - f2) / eps;
+        double det = j11 * j22 - j12 * j21;
+        if (det == 0.0) {
+            *beta_out = beta;
+            *r_out = r;
+            return 0;
+        }
+        double d_beta = -(j22 * f1 - j12 * f2) / det;
+        double d_r = -(-j21 * f1 + j11 * f2) / det;
+        double lam = 1.0;
+        while (lam > 1e-3) {
+            double g1, g2;
+            yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, p, &g1, &g2);
+            if (hypot(g1, g2) < norm) break;
+            lam *= 0.5;
+        }
+        beta = beta + lam * d_beta;
+        r = r + lam * d_r;
+    }
+    yaw_residual(beta, r, v, delta, p, &f1, &f2);
+    *beta_out = beta;
+    *r_out = r;
+    return hypot(f1, f2) < 1e-9;
+}
+
+/* wsm._roll_residual, with the sign of a_y folded in */
+static double roll_residual(double phi, double sign, double a_y, double r, const WsmParams *p) {
+    double ph = sign * phi;
+    return sign * (p->k_r * ph * cos(ph) - p->m * p->h * (a_y + p->h * r * r * sin(ph)));
+}
+
+/* wsm.solve_roll */
+static double solve_roll(double a_y, double r, const WsmParams *p) {
+    const double sign = a_y >= 0 ? 1.0 : -1.0;
+    const int n = 64;
+    double lo = 0.0, hi = 0.0;
+    int found = 0;
+    for (int i = 1; i <= n; i++) {
+        hi = WSM_PHI_MAX * i / n;
+        if (roll_residual(hi, sign, a_y, r, p) >= 0.0) {
+            found = 1;
+            break;
+        }
+        lo = hi;
+    }
+    if (!found) return sign * WSM_PHI_MAX;
+    for (int it = 0; it < 200; it++) {
+        double mid = 0.5 * (lo + hi);
+        if (roll_residual(mid, sign, a_y, r, p) >= 0.0)
+            hi = mid;
+        else
+            lo = mid;
+        if (hi - lo < 1e-15) break;
+    }
+    return sign * 0.5 * (lo + hi);
+}
+
+/* wsm.steady_state */
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p) {
+    WsmSteady out = {0.0, 0.0, 0.0, 0.0, 0.0, 1};
+    if (v < p->u_min) return out;
+    double beta, r;
+    int ok = solve_yaw(v, delta, p, &beta, &r);
+    double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
+    double a_y = U * r * cos(beta);
+    if (!ok) {
+        a_y = copysign(2.0 * p->C * p->S / p->m_yaw, delta);
+        beta = 0.0;
+        r = a_y / v;
+        U = v;
+    }
+    double phi = solve_roll(a_y, r, p), Fn1, Fn2;
+    wsm_normal_forces(phi, 0.0, 0.0, r, p, &Fn1, &Fn2);
+    out.beta = beta;
+    out.yaw_rate = r;
+    out.roll = phi;
+    out.a_y = a_y;
+    out.llt = wsm_load_transfer(Fn1, Fn2);
+    out.converged = ok;
+    return out;
+}
+
+/* ------------------------------------------------------------------ indicator */
+
+static void append(char *message, int size, const char *name, double value, const char *rule) {
+    size_t used = strlen(message);
+    if ((int)used < size - 1)
+        snprintf(message + used, (size_t)size - used, "%s%s = %g: must be %s", used ? "; " : "", name, value, rule);
+}
+
+/* IndicatorParams.problems (and WsmParams.problems) */
+int indicator_check(const IndicatorParams *p, char *message, int size) {
+    const WsmParams *v = &p->vehicle;
+    const char *pos_names[] = {"m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "c", "h", "k_r", "u_min"};
+    const double pos_values[] = {v->m, v->I_x, v->I_y, v->I_z, v->m_yaw, v->I_z_yaw, v->c, v->h, v->k_r, v->u_min};
+    const char *nonneg_names[] = {"a", "b", "b_r"};
+    const double nonneg_values[] = {v->a, v->b, v->b_r};
+    message[0] = '\0';
+    for (int i = 0; i < 10; i++)
+        if (!(isfinite(pos_values[i]) && pos_values[i] > 0)) append(message, size, pos_names[i], pos_values[i], "> 0");
+    for (int i = 0; i < 3; i++)
+        if (!(isfinite(nonneg_values[i]) && nonneg_values[i] >= 0))
+            append(message, size, nonneg_names[i], nonneg_values[i], ">= 0");
+    if (p->n_classes < 1 || p->n_classes > WSM_MAX_CLASSES)
+        append(message, size, "n_classes", p->n_classes, "1 to 8: the ground-class table must not be empty");
+    for (int k = 0; k < p->n_classes && k < WSM_MAX_CLASSES; k++) {
+        if (!(p->classes[k].C > 0)) append(message, size, "class C", p->classes[k].C, "> 0");
+        if (!(p->classes[k].S > 0)) append(message, size, "class S", p->classes[k].S, "> 0");
+    }
+    if (!(p->horizon >= 0)) append(message, size, "horizon", p->horizon, ">= 0");
+    if (!(p->tau_derivative >= 0)) append(message, size, "tau_derivative", p->tau_derivative, ">= 0");
+    if (!(p->tau_error >= 0)) append(message, size, "tau_error", p->tau_error, ">= 0");
+    if (!(p->dwell >= 0)) append(message, size, "dwell", p->dwell, ">= 0");
+    if (!(p->threshold > 0 && p->threshold <= 1)) append(message, size, "threshold", p->threshold, "in (0, 1]");
+    if (!(p->hysteresis >= 0 && p->hysteresis < 1)) append(message, size, "hysteresis", p->hysteresis, "in [0, 1)");
+    if (p->substeps < 1) append(message, size, "substeps", p->substeps, ">= 1");
+    return message[0] != '\0';
+}
+
+/* indicator.initial_state */
+void indicator_init(IndicatorState *s, const IndicatorParams *p) {
+    (void)p;
+    memset(s, 0, sizeof(*s));
+}
+
+/* indicator._filter */
+static void filter(double prev, double x, double dt, double tau, double *out, double *rate) {
+    if (tau <= 0.0) {
+        *out = x;
+        *rate = dt > 0 ? (x - prev) / dt : 0.0;
+        return;
+    }
+    *out = prev + dt / (tau + dt) * (x - prev);
+    *rate = (x - *out) / tau;
+}
+
+static WsmParams class_params(const IndicatorParams *p, int k) {
+    WsmParams cp = p->vehicle;
+    cp.C = p->classes[k].C;
+    cp.S = p->classes[k].S;
+    return cp;
+}
+
+/* indicator.step */
+IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
+                                const IndicatorParams *p) {
+    double vf, df, v_dot, delta_dot;
+    if (!s->started) {
+        vf = v;
+        df = delta;
+        v_dot = delta_dot = 0.0;
+    } else {
+        filter(s->v_filtered, v, dt, p->tau_derivative, &vf, &v_dot);
+        filter(s->delta_filtered, delta, dt, p->tau_derivative, &df, &delta_dot);
+    }
+    const double u[3] = {v, v_dot, delta};
+    const double a_err = dt / (p->tau_error + dt);
+    for (int k = 0; k < p->n_classes; k++) {
+        WsmParams cp = class_params(p, k);
+        wsm_rk4_step(s->x[k], u, dt, &cp, p->substeps);
+        double e = s->x[k][1] - yaw_rate;
+        s->error[k] = s->error[k] + a_err * (e * e - s->error[k]);
+    }
+    /* indicator._select */
+    int selected = s->selected, best = 0;
+    double since = s->since_change + dt;
+    for (int k = 1; k < p->n_classes; k++)
+        if (s->error[k] < s->error[best]) best = k;
+    if (best != selected && since >= p->dwell && s->error[best] < (1.0 - p->hysteresis) * s->error[selected]) {
+        selected = best;
+        since = 0.0;
+    }
+    WsmParams cp = class_params(p, selected);
+    WsmSteady future = wsm_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot, &cp);
+    IndicatorOutputs out;
+    out.llt = wsm_output_llt(s->x[selected], u, &cp);
+    out.llt_predicted = future.llt;
+    out.alarm = fabs(future.llt) >= p->threshold || fabs(out.llt) >= p->threshold;
+    out.selected = selected;
+    out.C = p->classes[selected].C;
+    out.yaw_rate = s->x[selected][1];
+    out.beta = s->x[selected][0];
+    out.v_dot = v_dot;
+    out.delta_dot = delta_dot;
+    s->selected = selected;
+    s->since_change = since;
+    s->v_filtered = vf;
+    s->delta_filtered = df;
+    s->started = 1;
+    return out;
+}

@@ -1,0 +1,79 @@
+/*
+ * wsm_core.h -- the WSM model and the rollover-risk indicator, in C.
+ *
+ * A line-by-line port of controllers/wsm.py and controllers/indicator.py (the
+ * Python reference): same equations, same solvers, same order of operations.
+ * tests/data/wsm_vectors.json holds inputs and the Python outputs; both test
+ * suites check them (tests/test_wsm_fmu.py). No FMI code here: fmus/wsm/model.c
+ * maps FMI variables onto these functions, and the controller FMU reuses them.
+ *
+ * Conventions: ISO axes (x forward, y left, z up); r > 0 and delta > 0 in a left
+ * turn; roll phi > 0 toward the right; side 1 = left, side 2 = right;
+ * LLT = (Fn2 - Fn1)/(Fn2 + Fn1). SI units throughout.
+ */
+#ifndef ATVSIM_WSM_CORE_H
+#define ATVSIM_WSM_CORE_H
+
+#define WSM_G 9.81
+#define WSM_PHI_MAX 1.5
+#define WSM_MAX_CLASSES 8
+
+typedef struct {
+    double m, I_x, I_y, I_z;   /* suspended mass [kg] and its inertias at G [kg m^2] */
+    double m_yaw, I_z_yaw;     /* whole-vehicle mass [kg] and yaw inertia [kg m^2]    */
+    double a, b, c;            /* O' to front/rear axle, track [m]                   */
+    double h, k_r, b_r;        /* identified: O'-G [m], roll stiffness, damping       */
+    double C, S;               /* tire: cornering stiffness [N/rad], threshold [rad]  */
+    double u_min;              /* yaw frame held below this speed [m/s]              */
+} WsmParams;
+
+typedef struct {
+    double beta, yaw_rate, roll, a_y, llt;
+    int converged;
+} WsmSteady;
+
+typedef struct {
+    double C, S;
+} WsmClass;
+
+typedef struct {
+    WsmParams vehicle;
+    int n_classes;
+    WsmClass classes[WSM_MAX_CLASSES];
+    double horizon, threshold, tau_derivative, tau_error, hysteresis, dwell;
+    int substeps;
+} IndicatorParams;
+
+typedef struct {
+    double x[WSM_MAX_CLASSES][4];
+    double error[WSM_MAX_CLASSES];
+    int selected;
+    double since_change, v_filtered, delta_filtered;
+    int started;
+} IndicatorState;
+
+typedef struct {
+    double llt, llt_predicted;
+    int alarm, selected;
+    double C, yaw_rate, beta, v_dot, delta_dot;
+} IndicatorOutputs;
+
+/* WSM (controllers/wsm.py) */
+double wsm_tire_force(double alpha, double C, double S);
+double wsm_speed_at_roll_centre(double v, double beta, double r, double b);
+void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, double xdot[4], double *a_y);
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p,
+                       double *Fn1, double *Fn2);
+double wsm_load_transfer(double Fn1, double Fn2);
+double wsm_output_llt(const double x[4], const double u[3], const WsmParams *p);
+void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p, int substeps);
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p);
+
+/* Indicator (controllers/indicator.py) */
+/* Returns 0 when valid; otherwise writes a message naming the first invalid parameter. */
+int indicator_check(const IndicatorParams *p, char *message, int size);
+void indicator_init(IndicatorState *s, const IndicatorParams *p);
+IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
+                                const IndicatorParams *p);
+
+#endif /* ATVSIM_WSM_CORE_H */

@@ -1,0 +1,84 @@
+"""Write tests/data/wsm_vectors.json: inputs and the Python reference's outputs.
+
+The shared test vectors of the WSM indicator: ``tests/test_wsm_vectors.py`` checks both
+the Python reference (controllers/indicator.py) and the C FMU (fmus/wsm) against them.
+Regenerate only when the model's equations change on purpose:
+
+    .venv/bin/python tests/data/make_wsm_vectors.py
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from controllers import indicator as ind
+from controllers import wsm
+
+OUT = Path(__file__).with_name("wsm_vectors.json")
+FIELDS = ("llt", "llt_predicted", "alarm", "selected", "C", "yaw_rate", "beta", "v_dot", "delta_dot")
+DT, N = 0.01, 300
+
+
+def gyro(cls: ind.GroundClass, params: ind.IndicatorParams, v: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """A synthetic gyro: the yaw rate of a WSM on ground ``cls``, plus small noise."""
+    p = replace(params.vehicle, C=cls.C, S=cls.S)
+    rng = np.random.default_rng(7)
+    x, out = np.zeros(4), []
+    for k in range(len(v)):
+        x = wsm.rk4_step(k * DT, x, np.array([v[k], 0.0, delta[k]]), DT, p)
+        out.append(x[1] + rng.normal(0.0, 0.003))
+    return np.array(out)
+
+
+def scenarios(params: ind.IndicatorParams):
+    t = np.arange(N) * DT
+    high, slippery = params.classes[0], params.classes[1]
+    v = np.full(N, 7.0)
+    yield "ramp on high grip", v, 0.08 * t, gyro(high, params, v, 0.08 * t)
+    steer = np.where(t < 0.5, 0.0, np.minimum((t - 0.5) * 0.2, 0.3))
+    yield "turn on slippery ground", v, steer, gyro(slippery, params, v, steer)
+    v_start = np.minimum(t * 3.0, 6.0)  # pulls away from rest: the u_min hold, v_dot
+    yield (
+        "start from rest and turn",
+        v_start,
+        0.05 * np.sin(2 * t),
+        gyro(high, params, v_start, 0.05 * np.sin(2 * t)),
+    )
+
+
+def main() -> None:
+    params = ind.load_params()
+    cases = []
+    for name, v, delta, r in scenarios(params):
+        state, rows = ind.initial_state(params), []
+        for k in range(N):
+            state, out = ind.step(state, float(v[k]), float(delta[k]), float(r[k]), DT, params)
+            rows.append([float(getattr(out, f)) for f in FIELDS])
+        cases.append(
+            {"name": name, "dt": DT, "inputs": np.column_stack([v, delta, r]).tolist(), "outputs": rows}
+        )
+    steady = []
+    for v_ in (0.2, 3.0, 7.0, 9.0):
+        for d in (-0.3, -0.05, 0.0, 0.1, 0.25):
+            for k in range(len(params.classes)):
+                ss = wsm.steady_state(v_, d, params.class_params(k))
+                steady.append([v_, d, k, ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)])
+    doc = {
+        "format": "atvsim-wsm-vectors",
+        "version": 1,
+        "parameters": "fmus/wsm/wsm_parameters.json",
+        "output_fields": FIELDS,
+        "indicator": cases,
+        "steady_state_fields": ["v", "delta", "class", "beta", "yaw_rate", "roll", "a_y", "llt", "converged"],
+        "steady_state": steady,
+    }
+    OUT.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+    print(f"wrote {OUT} ({OUT.stat().st_size // 1024} KiB)")
+
+
+if __name__ == "__main__":
+    main()

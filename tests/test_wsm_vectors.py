@@ -1,0 +1,214 @@
+"""Shared test vectors (tests/data/wsm_vectors.json): one set of equations, two
+implementations. The Python reference, the C core (through ctypes) and the C FMU
+(through FMPy) must all reproduce them to 1e-9 relative."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from controllers import indicator as ind
+from controllers import wsm
+from fmus.native import compile_shared_library
+from fmus.wsm.build import HERE as WSM_DIR
+from fmus.wsm.build import build_wsm_fmu
+
+VECTORS = json.loads((Path(__file__).parent / "data" / "wsm_vectors.json").read_text())
+PARAMS = ind.load_params()
+RTOL, ATOL = 1e-9, 1e-12
+
+
+def assert_close(actual, expected, what: str) -> None:
+    np.testing.assert_allclose(
+        np.asarray(actual, float), np.asarray(expected, float), rtol=RTOL, atol=ATOL, err_msg=what
+    )
+
+
+@pytest.mark.parametrize("case", VECTORS["indicator"], ids=lambda c: c["name"])
+def test_python_reference_reproduces_the_vectors(case):
+    state, rows = ind.initial_state(PARAMS), []
+    for v, d, r in case["inputs"]:
+        state, out = ind.step(state, v, d, r, case["dt"], PARAMS)
+        rows.append([float(getattr(out, f)) for f in VECTORS["output_fields"]])
+    assert_close(rows, case["outputs"], case["name"])
+
+
+def test_python_steady_states_reproduce_the_vectors():
+    for v, d, k, *expected in VECTORS["steady_state"]:
+        ss = wsm.steady_state(v, d, PARAMS.class_params(int(k)))
+        assert_close(
+            [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)], expected, f"{v} {d} {k}"
+        )
+
+
+class CWsmParams(ctypes.Structure):
+    _fields_ = [
+        (n, ctypes.c_double)
+        for n in (
+            "m",
+            "I_x",
+            "I_y",
+            "I_z",
+            "m_yaw",
+            "I_z_yaw",
+            "a",
+            "b",
+            "c",
+            "h",
+            "k_r",
+            "b_r",
+            "C",
+            "S",
+            "u_min",
+        )
+    ]
+
+
+class CSteady(ctypes.Structure):
+    _fields_ = [
+        *[(n, ctypes.c_double) for n in ("beta", "yaw_rate", "roll", "a_y", "llt")],
+        ("converged", ctypes.c_int),
+    ]
+
+
+def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
+    lib = ctypes.CDLL(
+        str(
+            compile_shared_library(
+                [WSM_DIR / "wsm_core.c"], tmp_path / "core.so", [WSM_DIR], ["-std=c99", "-ffp-contract=off"]
+            )
+        )
+    )
+    lib.wsm_steady_state.restype = CSteady
+    lib.wsm_steady_state.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.POINTER(CWsmParams)]
+    for v, d, k, *expected in VECTORS["steady_state"]:
+        p = PARAMS.class_params(int(k))
+        cp = CWsmParams(**{n: getattr(p, n) for n, _ in CWsmParams._fields_})
+        ss = lib.wsm_steady_state(v, d, ctypes.byref(cp))
+        assert_close(
+            [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged], expected, f"C {v} {d} {k}"
+        )
+
+
+@pytest.fixture(scope="module")
+def wsm_fmu(tmp_path_factory):
+    return build_wsm_fmu(tmp_path_factory.mktemp("wsm"))
+
+
+def run_fmu(fmu: Path, case: dict, start: dict | None = None) -> list[list[float]]:
+    md = read_model_description(str(fmu))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    types = {v.name: v.type for v in md.modelVariables}
+    s = FMU2Slave(
+        guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="atvsim_wsm", instanceName="wsm"
+    )
+    s.instantiate()
+    try:
+        s.setupExperiment(startTime=0.0)
+        for name, value in (start or {}).items():
+            (s.setInteger if types[name] == "Integer" else s.setReal)([refs[name]], [value])
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        ins = [refs[n] for n in ("v", "delta", "yaw_rate_measured")]
+        names = {"selected": "selected_class"}
+        rows, dt = [], case["dt"]
+        for k, u in enumerate(case["inputs"]):
+            s.setReal(ins, u)
+            s.doStep(k * dt, dt)
+            row = []
+            for f in VECTORS["output_fields"]:
+                n = names.get(f, f)
+                getter = {"Real": s.getReal, "Integer": s.getInteger, "Boolean": s.getBoolean}[types[n]]
+                row.append(float(getter([refs[n]])[0]))
+            rows.append(row)
+        s.terminate()
+        return rows
+    finally:
+        s.freeInstance()
+
+
+def test_fmu_validates(wsm_fmu):
+    assert validate_fmu(str(wsm_fmu)) == []
+
+
+@pytest.mark.parametrize("case", VECTORS["indicator"], ids=lambda c: c["name"])
+def test_c_fmu_reproduces_the_vectors(wsm_fmu, case):
+    assert_close(run_fmu(wsm_fmu, case), case["outputs"], f"FMU: {case['name']}")
+
+
+@pytest.mark.parametrize(
+    ("start", "needle"),
+    [
+        ({"m": -250.0}, "m = -250: must be > 0"),
+        ({"n_classes": 0}, "ground-class table must not be empty"),
+        ({"class_S_1": 0.0}, "class S = 0: must be > 0"),
+    ],
+)
+def test_invalid_parameters_fail_initialisation_with_a_logged_reason(wsm_fmu, start, needle):
+    from cosim import ComponentSpec, FmuCallError, SimulationSpec, SystemSpec, simulate
+
+    spec = SystemSpec([ComponentSpec("wsm", wsm_fmu, parameters=start)], SimulationSpec(step=0.01, stop=0.1))
+    with pytest.raises(FmuCallError) as info:
+        simulate(spec)
+    assert info.value.function == "fmi2ExitInitializationMode" and info.value.status == 3
+    assert any(needle in line for line in info.value.log), info.value.log
+
+
+def test_fmu_runs_in_a_process_with_only_fmpy(wsm_fmu, tmp_path):
+    """No atvsim, no pythonfmu, no site packages but FMPy and its own dependencies."""
+    import subprocess
+    import sys
+
+    import fmpy
+
+    # A site folder holding FMPy and the packages it imports, and nothing else.
+    site_packages = Path(fmpy.__file__).resolve().parents[1]
+    site = tmp_path / "site"
+    site.mkdir()
+    for name in ("fmpy", "numpy", "numpy.libs", "lxml", "attr", "attrs", "msgpack", "jinja2", "markupsafe"):
+        if (site_packages / name).exists():
+            (site / name).symlink_to(site_packages / name)
+    case = VECTORS["indicator"][0]
+    script = f"""
+import sys
+sys.path.insert(0, {str(site)!r})
+import numpy as np
+from fmpy import simulate_fmu
+for name in ("cosim", "controllers", "pythonfmu"):
+    try:
+        __import__(name)
+    except ImportError:
+        pass
+    else:
+        raise SystemExit(name + " is importable: the test environment is not clean")
+u = np.array({case["inputs"][:50]!r})
+t = np.arange(50) * {case["dt"]!r}
+signals = np.array([tuple([ti, *ui]) for ti, ui in zip(t, u)],
+                   dtype=[("time", float), ("v", float), ("delta", float), ("yaw_rate_measured", float)])
+r = simulate_fmu({str(wsm_fmu)!r}, start_time=0.0, stop_time=float(t[-1]), output_interval={case["dt"]!r},
+                 input=signals, output=["llt", "llt_predicted", "alarm", "selected_class"])
+print(repr(float(r["llt"][-1])), repr(float(r["llt_predicted"][-1])), int(r["selected_class"][-1]))
+"""
+    proc = subprocess.run(
+        [sys.executable, "-I", "-S", "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={"PATH": "/usr/bin:/bin"},
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    llt, predicted, selected = proc.stdout.split()
+    # 49 steps to t = 0.49 s, the last with the inputs of row 48
+    assert_close(
+        [float(llt), float(predicted), int(selected)],
+        [case["outputs"][48][0], case["outputs"][48][1], case["outputs"][48][3]],
+        "FMPy only",
+    )
