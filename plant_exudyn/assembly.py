@@ -56,12 +56,14 @@ class Assembly:
         wheel_loads: body-fixed torque loads on the wheels (about their axes).
         reaction_loads: per wheel, the body-fixed reaction torque load on its carrier.
         carrier_nodes: per wheel, the node its drive reaction acts on (chassis or arm).
-        arb_loads: per wheel, the global force load of the anti-roll bar on the wheel, and
-            the matching loads on the chassis strut tops (empty tuples if no bar).
-        torso_connector: the pilot's lean PD connector, or -1.
+        arb_wheel_loads, arb_chassis_loads: per wheel, the global force load of the
+            anti-roll bar on the wheel and on its chassis strut top (empty if no bar).
+        torso_connector, torso_node: the pilot's lean PD connector and torso node, or -1.
         layout: static layout per wheel.
         total_mass: vehicle plus pilot [kg].
         rear_axle_local: rear-axle centre in the chassis body frame [m].
+        chassis_mass: chassis body mass, with the pilot's fixed segments [kg].
+        chassis_cg: chassis body CG at t = 0 in the world frame [m].
     """
 
     system_container: exu.SystemContainer
@@ -82,6 +84,8 @@ class Assembly:
     layout: tuple[WheelLayout, ...]
     total_mass: float
     rear_axle_local: tuple[float, float, float]
+    chassis_mass: float
+    chassis_cg: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -413,4 +417,6 @@ def assemble(p: QuadBikeParams) -> Assembly:
         layout=layout,
         total_mass=bodies.total_mass,
         rear_axle_local=tuple(rear_axle.tolist()),
+        chassis_mass=bodies.chassis.mass,
+        chassis_cg=tuple(bodies.chassis.position.tolist()),
     )

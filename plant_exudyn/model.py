@@ -167,6 +167,11 @@ class QuadBikeModel:
         """Vehicle plus pilot mass [kg]."""
         return self._a.total_mass
 
+    @property
+    def chassis_mass_and_height(self) -> tuple[float, float]:
+        """Chassis body mass [kg] (with the pilot's fixed segments) and its CG height at rest [m]."""
+        return self._a.chassis_mass, self._a.chassis_cg[2]
+
     def initialize(self) -> None:
         """Step 2: initialize the solver once (computes initial accelerations)."""
         if self._solver is not None:

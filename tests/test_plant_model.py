@@ -101,12 +101,16 @@ def test_left_turn_signs(left_circle: list[PlantOutputs]) -> None:
     assert o.position[1] > 1.0  # went left
 
 
-def test_quasi_static_llt_of_rigid_body_bound(left_circle: list[PlantOutputs]) -> None:
-    """LLT at least the rigid-vehicle value 2 h a_y / (c g), and at most 1.6 times it
-    (roll moves the CG outward; documented in docs/plant.md)."""
-    o = left_circle[-1]
-    rigid = 2.0 * 0.70 * o.lateral_acceleration / (0.95 * G)
-    assert rigid < o.llt < 1.6 * rigid
+def test_steady_llt_matches_quasi_static_estimate() -> None:
+    """Steady LLT within 10 % of the quasi-static moment balance about the ground centreline:
+    (Fn_r - Fn_l) c / 2 = M h a_y + m_s g h_s sin(roll), with the measured a_y and roll."""
+    model = _started(default_params())
+    o = _run(model, _circle(4.0, 8.0), 12.0)[-1]
+    m_s, h_s = model.chassis_mass_and_height
+    weight = model.total_mass * G
+    estimate = 2.0 / 0.95 * (0.70 * o.lateral_acceleration / G + m_s * G * h_s * math.sin(o.roll) / weight)
+    assert o.llt == pytest.approx(estimate, rel=0.10)
+    assert o.llt > 2.0 * 0.70 * o.lateral_acceleration / (0.95 * G)  # roll adds to the rigid value
 
 
 def test_save_restore_reproduces_trajectory_exactly() -> None:

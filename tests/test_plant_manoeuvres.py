@@ -1,0 +1,110 @@
+"""The paper's manoeuvres on the Exudyn plant (real runs, about 1.5 s of wall time each).
+
+Trends are compared, not digits: this is an Exudyn model, not the authors' Adams model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from plant_exudyn.manoeuvres import Fig6Profile
+from plant_exudyn.model import build_quad_bike
+from plant_exudyn.outputs import PlantOutputs
+from plant_exudyn.params import Morphology, QuadBikeParams, default_params
+
+H = 0.01
+
+
+def _manoeuvre(
+    p: QuadBikeParams, t_end: float = 16.0, profile: Fig6Profile | None = None
+) -> list[PlantOutputs]:
+    """Run the Fig. 6 profile until ``t_end`` [s] or the first rollover flag."""
+    profile = profile or Fig6Profile()
+    model = build_quad_bike(p)
+    model.initialize()
+    out = []
+    for k in range(round(t_end / H)):
+        t = k * H
+        model.set_inputs(profile(t))
+        o = model.step(t, H)
+        out.append(o)
+        if o.rollover:
+            break
+    return out
+
+
+def _at(out: list[PlantOutputs], t: float) -> PlantOutputs:
+    return out[round(t / H) - 1]
+
+
+def _mean_llt(out: list[PlantOutputs], t0: float, t1: float) -> float:
+    return float(np.mean([o.llt for o in out if t0 <= o.time < t1]))
+
+
+@pytest.fixture(scope="module")
+def ism_high_grip() -> list[PlantOutputs]:
+    return _manoeuvre(default_params())
+
+
+def test_fig6_llt_rises_with_each_steering_increase(ism_high_grip: list[PlantOutputs]) -> None:
+    out = ism_high_grip
+    plateaus = [_mean_llt(out, 8.0, 9.0), _mean_llt(out, 10.5, 12.0), _mean_llt(out, 13.0, 14.0)]
+    assert abs(plateaus[0]) < 0.01
+    assert 0.2 < plateaus[1] < plateaus[2] < 0.95
+
+
+def test_fig6_rolls_over_during_the_last_increase(ism_high_grip: list[PlantOutputs]) -> None:
+    out = ism_high_grip
+    last = out[-1]
+    assert last.rollover
+    assert 14.0 < last.time < 15.5  # paper: 14.2 s
+    assert not any(o.rollover for o in out if o.time < 14.0)
+    # left turn: the inner (left) wheels lift, their clamped normal forces go to zero, LLT = 1
+    assert last.wheel_lifted[0] and last.wheel_lifted[2]
+    assert max(last.normal_forces[0], 0.0) < 1.0 and max(last.normal_forces[2], 0.0) < 1.0
+    assert last.llt == pytest.approx(1.0, abs=1e-3)
+
+
+def test_fig6_rear_loads_exceed_front_while_accelerating(ism_high_grip: list[PlantOutputs]) -> None:
+    for t in (4.0, 5.5, 7.0):
+        o = _at(ism_high_grip, t)
+        assert o.normal_forces[2] > o.normal_forces[0] + 100.0
+        assert o.normal_forces[3] > o.normal_forces[1] + 100.0
+    steady = _at(ism_high_grip, 8.5)
+    assert steady.forward_speed == pytest.approx(7.0, abs=0.3)
+
+
+def test_low_grip_slides_instead_of_rolling() -> None:
+    p = default_params()
+    out = _manoeuvre(replace(p, tire=replace(p.tire, mu=0.3)))
+    assert not any(o.rollover for o in out)
+    assert max(o.llt for o in out) < 0.7
+    # lateral acceleration saturates near mu g
+    assert max(abs(o.lateral_acceleration) for o in out if o.time > 10.0) < 0.35 * 9.81
+    # front sideslip grows with the steering angle
+    alpha = [
+        np.mean([abs(o.slip_angles[0]) for o in out if t0 <= o.time < t1])
+        for t0, t1 in ((11, 12), (13, 14), (15, 16))
+    ]
+    assert alpha[0] < alpha[1] < alpha[2]
+    assert alpha[2] > np.radians(3.0)
+
+
+def test_rear_anti_roll_bar_lowers_llt() -> None:
+    p = default_params()
+    bare = _manoeuvre(p, t_end=14.0)
+    barred = _manoeuvre(replace(p, suspension=replace(p.suspension, rear_arb_rate=8000.0)), t_end=14.0)
+    ratio = _mean_llt(barred, 13.0, 14.0) / _mean_llt(bare, 13.0, 14.0)
+    assert 0.75 < ratio < 0.97  # paper: -12 % at 7 m/s, 10 deg
+
+
+@pytest.mark.xfail(strict=True, reason="known: this SISM's rigid rear axle rolls less than the ISM's struts")
+def test_sism_llt_exceeds_ism_at_equal_inputs() -> None:
+    ism = default_params()
+    sism = replace(default_params(Morphology.SISM), geometry=ism.geometry)
+    llt_ism = _mean_llt(_manoeuvre(ism, t_end=14.0), 13.0, 14.0)
+    llt_sism = _mean_llt(_manoeuvre(sism, t_end=14.0), 13.0, 14.0)
+    assert llt_sism > llt_ism
