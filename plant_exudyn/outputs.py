@@ -94,6 +94,60 @@ class PlantOutputs:
     rollover: bool
     drive_torque: float
 
+    def flat(self) -> dict[str, float | bool]:
+        """Scalar outputs by name (units in :data:`OUTPUT_UNITS`), e.g. for an FMU's variables.
+
+        Per-wheel values are suffixed ``_FL``, ``_FR``, ``_RL``, ``_RR``.
+        """
+        flat: dict[str, float | bool] = {
+            "LLT": self.llt,
+            "yaw_rate": self.yaw_rate,
+            "roll": self.roll,
+            "pitch": self.pitch,
+            "yaw": self.yaw,
+            "speed": self.speed,
+            "forward_speed": self.forward_speed,
+            "a_y": self.lateral_acceleration,
+            "a_y_cg": self.lateral_acceleration_cg,
+            "x": self.position[0],
+            "y": self.position[1],
+            "z": self.position[2],
+            "rollover": self.rollover,
+            "drive_torque": self.drive_torque,
+        }
+        for i, wheel in enumerate(WHEEL_NAMES):
+            flat[f"Fn_{wheel}"] = self.normal_forces[i]
+            flat[f"alpha_{wheel}"] = self.slip_angles[i]
+            flat[f"g_{wheel}"] = self.slip_ratios[i]
+            flat[f"lifted_{wheel}"] = self.wheel_lifted[i]
+        return flat
+
+
+def _output_units() -> dict[str, str]:
+    units = {
+        "LLT": "1",
+        "yaw_rate": "rad/s",
+        "roll": "rad",
+        "pitch": "rad",
+        "yaw": "rad",
+        "speed": "m/s",
+        "forward_speed": "m/s",
+        "a_y": "m/s2",
+        "a_y_cg": "m/s2",
+        "x": "m",
+        "y": "m",
+        "z": "m",
+        "rollover": "",
+        "drive_torque": "N.m",
+    }
+    for wheel in WHEEL_NAMES:
+        units |= {f"Fn_{wheel}": "N", f"alpha_{wheel}": "rad", f"g_{wheel}": "1", f"lifted_{wheel}": ""}
+    return units
+
+
+OUTPUT_UNITS: dict[str, str] = _output_units()
+"""Unit of each name of :meth:`PlantOutputs.flat` ("" for booleans)."""
+
 
 def lateral_load_transfer(normal_forces: tuple[float, ...] | np.ndarray) -> float:
     """LLT (eq. 4) from four normal forces FL, FR, RL, RR [N], each clamped at >= 0.

@@ -12,7 +12,7 @@ import pytest
 
 from plant_exudyn.manoeuvres import Fig6Profile
 from plant_exudyn.model import build_quad_bike
-from plant_exudyn.outputs import PlantOutputs
+from plant_exudyn.outputs import PlantInputs, PlantOutputs
 from plant_exudyn.params import Morphology, QuadBikeParams, default_params
 
 H = 0.01
@@ -108,3 +108,33 @@ def test_sism_llt_exceeds_ism_at_equal_inputs() -> None:
     llt_ism = _mean_llt(_manoeuvre(ism, t_end=14.0), 13.0, 14.0)
     llt_sism = _mean_llt(_manoeuvre(sism, t_end=14.0), 13.0, 14.0)
     assert llt_sism > llt_ism
+
+
+def test_pilot_lateral_lean_matters_fore_aft_barely() -> None:
+    """Fig. 17: leaning into the turn lowers the LLT, leaning out raises it; fore-aft lean
+    barely changes it (steady left turn, 5 m/s, 6 deg, lean ramped with the steering)."""
+    p = default_params()
+    p = replace(p, pilot=replace(p.pilot, enabled=True))
+
+    def steady_llt(lateral_deg: float, fore_aft_deg: float) -> float:
+        model = build_quad_bike(p)
+        model.initialize()
+        out = []
+        for k in range(1000):
+            t = k * H
+            s = min(1.0, max(0.0, (t - 4.0) / 2.0))
+            model.set_inputs(
+                PlantInputs(
+                    steering=np.radians(6.0) * s,
+                    speed_ref=5.0 * min(1.0, t / 3.0),
+                    lean_lateral=np.radians(lateral_deg) * s,
+                    lean_fore_aft=np.radians(fore_aft_deg) * s,
+                )
+            )
+            out.append(model.step(t, H))
+        return float(np.mean([o.llt for o in out[-200:]]))
+
+    upright = steady_llt(0.0, 0.0)
+    assert steady_llt(15.0, 0.0) < 0.97 * upright  # into the turn (left)
+    assert steady_llt(-15.0, 0.0) > 1.03 * upright  # out of the turn
+    assert steady_llt(0.0, 15.0) == pytest.approx(upright, rel=0.01)

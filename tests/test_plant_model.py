@@ -7,6 +7,7 @@ manoeuvres are marked ``slow`` (``pytest -m slow``).
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -234,3 +235,18 @@ def test_anti_roll_bar_lowers_llt() -> None:
     barred = _run(_started(with_bar), profile, 9.0)[-1]
     assert barred.llt < 0.95 * bare.llt
     assert barred.roll < bare.roll
+
+
+def test_state_pickles_and_restores_into_a_fresh_instance() -> None:
+    """An FMU serialises its state: a pickled state restored into a newly built, initialised
+    instance continues exactly like the original."""
+    p = default_params(Morphology.SISM)
+    profile = _circle(3.0, 6.0)
+    original = _started(p)
+    _run(original, profile, 4.5)
+    blob = pickle.dumps(original.save_state())
+    fresh = _started(p)
+    fresh.restore_state(pickle.loads(blob))
+    a = _run(original, profile, 5.5, 4.5)
+    b = _run(fresh, profile, 5.5, 4.5)
+    assert a == b

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from plant_exudyn.outputs import (
+    OUTPUT_UNITS,
+    PlantOutputs,
     ackermann_angles,
     heading_frame,
     lateral_load_transfer,
@@ -96,3 +98,28 @@ def test_params_are_frozen_and_replaceable() -> None:
     ism = default_params()
     assert (ism.masses.vehicle_mass, ism.geometry.wheelbase, ism.geometry.track) == (250.0, 1.25, 0.95)
     assert ism.geometry.cg_height == 0.70 and ism.geometry.wheel_radius_front == 0.33
+
+
+def test_flat_outputs_have_units() -> None:
+    o = PlantOutputs(
+        time=1.0,
+        normal_forces=(1.0, 2.0, 3.0, 4.0),
+        llt=0.2,
+        yaw_rate=0.1,
+        roll=0.01,
+        pitch=0.0,
+        yaw=0.5,
+        speed=3.0,
+        forward_speed=3.0,
+        lateral_acceleration=0.3,
+        lateral_acceleration_cg=0.31,
+        position=(1.0, 2.0, 0.3),
+        slip_angles=(0.0, 0.0, -0.01, -0.01),
+        slip_ratios=(0.0, 0.0, 0.02, 0.02),
+        wheel_lifted=(False, False, False, True),
+        rollover=False,
+        drive_torque=12.0,
+    )
+    flat = o.flat()
+    assert set(flat) == set(OUTPUT_UNITS)
+    assert flat["Fn_RL"] == 3.0 and flat["lifted_RR"] is True and flat["g_RL"] == 0.02
