@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The project's two commands (and a few more), each in its own reusable environment.
 
-    python3 dev.py demo     # the main job: build the FMUs and run the demo system
+    python3 dev.py demo     # the main job: build the FMUs, run the Fig. 6-8 quad-bike scenario
     python3 dev.py test     # lint and run the test suite
     python3 dev.py bench    # run the benchmarks (installs the comparison masters)
 
@@ -54,7 +54,9 @@ def ensure_env(extras: str) -> None:
 def demo() -> int:
     ensure_env("test")
     atvsim = BIN / "atvsim"
-    return _run(atvsim, "build-fmus") or _run(atvsim, "run", "scenarios/demo/decay.toml", "-o", "out/demo")
+    return _run(atvsim, "build-fmus") or _run(
+        atvsim, "run", "scenarios/paper/fig06_rollover_high_grip.toml", "-o", "out/fig06",
+        "--plot", "plant.LLT", "--plot", "plant.speed", "--plot", "plant.steering")
 
 
 def test(pytest_args: list[str]) -> int:

@@ -2,7 +2,7 @@
 
 Commands::
 
-    atvsim run SYSTEM.toml [-o OUTDIR] [--no-progress]
+    atvsim run SYSTEM.toml [-o OUTDIR] [--no-progress] [--plot VAR ...]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml ...
     atvsim build-fmus [-o DIR]
@@ -57,6 +57,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{result.status.value}: {result.reason} at t = {result.end_time:.6g} s "
         f"({result.steps} steps, {result.wall_time:.2f} s wall)"
     )
+    if args.plot:
+        from .plotting import plot_results
+
+        try:
+            result.files["plot"] = plot_results(
+                result.data, args.plot, outdir / "plot.png", title=system.stem
+            )
+        except KeyError as err:
+            print(f"atvsim: cannot plot: {err.args[0]}", file=sys.stderr)
+            return EXIT_INVALID
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
     return EXIT_OK
@@ -127,10 +137,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
+    from fmus.plant import build_plant_fmu
     from fmus.wsm.build import build_wsm_fmu
 
     dest = Path(args.output)
-    for path in [*build_examples(dest), build_wsm_fmu(dest)]:
+    for path in [*build_examples(dest), build_wsm_fmu(dest), build_plant_fmu(dest)]:
         print(f"built {path}")
     return EXIT_OK
 
@@ -143,6 +154,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("system", help="the system TOML file")
     run.add_argument("-o", "--output", help="output folder (default: out/<system name>)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    run.add_argument(
+        "--plot",
+        action="append",
+        metavar="VAR",
+        help="plot a recorded variable against time into OUTDIR/plot.png (repeatable)",
+    )
     run.set_defaults(func=_cmd_run)
     info = sub.add_parser("info", help="describe an FMU: variables, causality, units, capabilities")
     info.add_argument("fmu")

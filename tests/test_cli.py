@@ -111,3 +111,12 @@ def test_info_lists_variables_and_capabilities(fmus):
 def test_missing_fmu_exits_3(args, tmp_path):
     p = atvsim(*args, cwd=tmp_path)
     assert p.returncode == 3 and "does not exist" in p.stderr
+
+
+def test_run_writes_a_plot_of_recorded_variables(fmus, tmp_path):
+    out = tmp_path / "out"
+    p = atvsim("run", system_file(tmp_path, fmus), "-o", out, "--plot", "integrator.y", "--plot", "gain.y")
+    assert p.returncode == 0, p.stderr
+    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = atvsim("run", system_file(tmp_path, fmus), "-o", out, "--plot", "integrator.nope")
+    assert bad.returncode == 3 and "not recorded: integrator.nope" in bad.stderr
