@@ -13,7 +13,7 @@ import pytest
 from plant_exudyn.manoeuvres import Fig6Profile
 from plant_exudyn.model import build_quad_bike
 from plant_exudyn.outputs import PlantInputs, PlantOutputs
-from plant_exudyn.params import Morphology, QuadBikeParams, default_params
+from plant_exudyn.params import Integrator, Morphology, QuadBikeParams, default_params
 
 H = 0.01
 
@@ -138,3 +138,14 @@ def test_pilot_lateral_lean_matters_fore_aft_barely() -> None:
     assert steady_llt(15.0, 0.0) < 0.97 * upright  # into the turn (left)
     assert steady_llt(-15.0, 0.0) > 1.03 * upright  # out of the turn
     assert steady_llt(0.0, 15.0) == pytest.approx(upright, rel=0.01)
+
+
+@pytest.mark.slow
+def test_step_size_accuracy_against_fine_generalized_alpha() -> None:
+    """The default (Newmark, 2 ms) stays within 0.01 of LLT of generalized-alpha at 0.25 ms
+    over the Fig. 6 manoeuvre up to the last increase."""
+    p = default_params()
+    fine = replace(p, solver=replace(p.solver, integrator=Integrator.GENERALIZED_ALPHA, step_size=0.00025))
+    coarse_out = _manoeuvre(p, t_end=14.0)
+    fine_out = _manoeuvre(fine, t_end=14.0)
+    assert max(abs(a.llt - b.llt) for a, b in zip(coarse_out, fine_out, strict=True)) < 0.01
