@@ -62,6 +62,7 @@ class Assembly:
         layout: static layout per wheel.
         total_mass: vehicle plus pilot [kg].
         rear_axle_local: rear-axle centre in the chassis body frame [m].
+        plane_markers: per wheel, the ground marker locating its contact plane.
         chassis_mass: chassis body mass, with the pilot's fixed segments [kg].
         chassis_cg: chassis body CG at t = 0 in the world frame [m].
     """
@@ -84,6 +85,7 @@ class Assembly:
     layout: tuple[WheelLayout, ...]
     total_mass: float
     rear_axle_local: tuple[float, float, float]
+    plane_markers: tuple[int, ...]
     chassis_mass: float
     chassis_cg: tuple[float, float, float]
 
@@ -353,7 +355,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         arm_body = _add_swing_arm(mbs, p, bodies, layout, ch_body, grav)
     s, g = p.suspension, p.geometry
     nodes, markers, contacts, joints, w_loads, r_loads, carriers = [], [], [], [], [], [], []
-    strut_tops = []
+    strut_tops, plane_markers = [], []
     for wheel in layout:
         pos = np.array(wheel.position)
         inertia = _wheel_inertia(p.masses.wheel_mass, wheel.radius, g.wheel_width)
@@ -375,7 +377,13 @@ def assemble(p: QuadBikeParams) -> Assembly:
         carrier_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=[0.0, 0.0, 0.0]))
         nodes.append(node)
         markers.append(marker)
-        contacts.append(_add_contact(mbs, p, ground_marker, wheel, marker))
+        plane_marker = ground_marker
+        if p.ground.bumps:  # one movable contact-plane point per wheel
+            plane_marker = mbs.AddMarker(
+                eii.MarkerBodyRigid(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0])
+            )
+        plane_markers.append(plane_marker)
+        contacts.append(_add_contact(mbs, p, plane_marker, wheel, marker))
         joints.append(joint)
         w_loads.append(
             mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker, loadVector=[0.0] * 3, bodyFixed=True))
@@ -417,6 +425,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         layout=layout,
         total_mass=bodies.total_mass,
         rear_axle_local=tuple(rear_axle.tolist()),
+        plane_markers=tuple(plane_markers),
         chassis_mass=bodies.chassis.mass,
         chassis_cg=tuple(bodies.chassis.position.tolist()),
     )

@@ -30,6 +30,7 @@ from plant_exudyn.outputs import (
     PlantInputs,
     PlantOutputs,
     ackermann_angles,
+    bump_height,
     lateral_load_transfer,
     side_lifted,
     slip_angle,
@@ -343,7 +344,21 @@ class QuadBikeModel:
         self._set_knuckles((f[0] + frac * (g[0] - f[0]), f[1] + frac * (g[1] - f[1])))
         if self._a.arb_wheel_loads:
             self._arb_forces(mbs)
+        if self.params.ground.bumps:
+            self._move_contact_planes(mbs)
         return True
+
+    def _move_contact_planes(self, mbs: exu.MainSystem) -> None:
+        """Put each contact plane at the height and slope of the profile under its wheel."""
+        bumps = self.params.ground.bumps
+        for node, marker, contact in zip(
+            self._a.wheel_nodes, self._a.plane_markers, self._a.contacts, strict=True
+        ):
+            x, y, _ = mbs.GetNodeOutput(node, _OUT.Position).tolist()
+            h, slope = bump_height(bumps, x, y)
+            norm = math.sqrt(1.0 + slope * slope)
+            mbs.SetMarkerParameter(marker, "localPosition", [x, y, h])
+            mbs.SetObjectParameter(contact, "planeNormal", [-slope / norm, 0.0, 1.0 / norm])
 
     def _arb_forces(self, mbs: exu.MainSystem) -> None:
         """Anti-roll bar forces from the travel difference at the start of the internal step.

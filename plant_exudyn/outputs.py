@@ -218,6 +218,17 @@ def ackermann_angles(steering: float, wheelbase: float, track: float) -> tuple[f
     return left, right
 
 
+def bump_height(bumps: tuple, x: float, y: float) -> tuple[float, float]:
+    """Height [m] and slope dh/dx [1] of a sum of :class:`~plant_exudyn.params.Bump` at (x, y)."""
+    h = slope = 0.0
+    for b in bumps:
+        if b.y_min <= y <= b.y_max and b.x_start <= x <= b.x_start + b.length:
+            phase = 2.0 * math.pi * (x - b.x_start) / b.length
+            h += 0.5 * b.height * (1.0 - math.cos(phase))
+            slope += 0.5 * b.height * math.sin(phase) * 2.0 * math.pi / b.length
+    return h, slope
+
+
 def heading_frame(rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Horizontal forward and left unit vectors of a body whose rotation matrix is ``rot``."""
     fwd = np.array([rot[0, 0], rot[1, 0], 0.0])

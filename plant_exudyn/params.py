@@ -141,6 +141,25 @@ class GripPatch:
 
 
 @dataclass(frozen=True)
+class Bump:
+    """A cosine bump across the x direction: h = height/2 (1 - cos(2 pi (x - x_start)/length))
+    for x_start <= x <= x_start + length and y_min <= y <= y_max, else 0.
+
+    Attributes:
+        x_start: start of the bump [m].
+        length: length along x [m].
+        height: peak height [m] (negative: a hollow).
+        y_min, y_max: lateral extent [m].
+    """
+
+    x_start: float
+    length: float
+    height: float
+    y_min: float = -1.0e9
+    y_max: float = 1.0e9
+
+
+@dataclass(frozen=True)
 class Tire:
     """Tire/ground contact: Exudyn ``ObjectConnectorRollingDiscPenalty`` (rigid disc).
 
@@ -170,10 +189,15 @@ class Ground:
             more and the LLT at rest is positive. Roll is measured against the ground plane.
         patches: regions with their own mu; the first patch containing a wheel centre wins.
             Friction is updated once per communication step.
+        bumps: height profile, the sum of these bumps. Each tire's contact plane is moved
+            to the local height and tilted to the local slope under its wheel centre before
+            every internal step (explicit by one step; adequate for bumps much longer than
+            the distance covered in one step).
     """
 
     bank_angle: float = 0.0
     patches: tuple[GripPatch, ...] = ()
+    bumps: tuple[Bump, ...] = ()
 
 
 @dataclass(frozen=True)

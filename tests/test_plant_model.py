@@ -17,7 +17,7 @@ import pytest
 from plant_exudyn.errors import PlantDivergedError, PlantUsageError
 from plant_exudyn.model import QuadBikeModel, build_quad_bike
 from plant_exudyn.outputs import PlantInputs, PlantOutputs
-from plant_exudyn.params import Drive, GripPatch, Morphology, QuadBikeParams, default_params
+from plant_exudyn.params import Bump, Drive, GripPatch, Morphology, QuadBikeParams, default_params
 
 H = 0.01  # communication step [s]
 G = 9.81
@@ -250,3 +250,18 @@ def test_state_pickles_and_restores_into_a_fresh_instance() -> None:
     a = _run(original, profile, 5.5, 4.5)
     b = _run(fresh, profile, 5.5, 4.5)
     assert a == b
+
+
+def test_bump_under_the_left_wheels() -> None:
+    """A 6 cm, 0.6 m cosine bump under the left wheels at x = 10 m, driven over at 4 m/s:
+    the left front load peaks (LLT < 0), the vehicle rocks and settles, and stays on course."""
+    p = default_params()
+    bump = Bump(x_start=10.0, length=0.6, height=0.06, y_min=0.0, y_max=2.0)
+    model = _started(replace(p, ground=replace(p.ground, bumps=(bump,))))
+    out = _run(model, lambda t: PlantInputs(speed_ref=4.0 * min(1.0, t / 2.0)), 8.0)
+    before = [o for o in out if o.position[0] < 8.6]
+    assert max(abs(o.llt) for o in before) < 1e-3  # flat before the bump
+    assert min(o.llt for o in out) < -0.2
+    assert max(o.normal_forces[0] for o in out) > 1.5 * before[-1].normal_forces[0]
+    assert not any(o.rollover for o in out)
+    assert abs(out[-1].llt) < 0.02 and abs(out[-1].position[1]) < 0.1

@@ -12,6 +12,7 @@ from plant_exudyn.outputs import (
     OUTPUT_UNITS,
     PlantOutputs,
     ackermann_angles,
+    bump_height,
     heading_frame,
     lateral_load_transfer,
     side_lifted,
@@ -20,7 +21,7 @@ from plant_exudyn.outputs import (
     tait_bryan_zyx,
     wheels_lifted,
 )
-from plant_exudyn.params import Morphology, default_params
+from plant_exudyn.params import Bump, Morphology, default_params
 
 
 def test_llt_sign_and_clamping() -> None:
@@ -123,3 +124,12 @@ def test_flat_outputs_have_units() -> None:
     flat = o.flat()
     assert set(flat) == set(OUTPUT_UNITS)
     assert flat["Fn_RL"] == 3.0 and flat["lifted_RR"] is True and flat["g_RL"] == 0.02
+
+
+def test_bump_height_profile() -> None:
+    bump = Bump(x_start=1.0, length=2.0, height=0.1, y_min=0.0, y_max=1.0)
+    assert bump_height((bump,), 2.0, 0.5) == pytest.approx((0.1, 0.0), abs=1e-12)
+    h, slope = bump_height((bump,), 1.5, 0.5)
+    assert h == pytest.approx(0.05) and slope == pytest.approx(0.05 * math.pi)
+    assert bump_height((bump,), 2.0, -0.5) == (0.0, 0.0)
+    assert bump_height((bump, bump), 2.0, 0.5)[0] == pytest.approx(0.2)
