@@ -340,6 +340,83 @@ def _add_swing_arm(
     return arm_body
 
 
+@dataclass(frozen=True)
+class _WheelItems:
+    node: int
+    marker: int
+    joint: int
+    contact: int
+    wheel_load: int
+    reaction_load: int
+    carrier_node: int
+    plane_marker: int
+    strut_top: np.ndarray  # strut top in the chassis body frame
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """What every wheel attaches to: the system, ground, chassis and (SISM) arm."""
+
+    mbs: exu.MainSystem
+    ground: int
+    ground_marker: int
+    chassis_body: int
+    arm_body: int
+    gravity: list[float]
+
+
+def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout) -> _WheelItems:
+    """One wheel: body, strut joint (or revolute on the SISM arm), strut, tire, torque loads."""
+    mbs, s = f.mbs, p.suspension
+    pos = np.array(wheel.position)
+    inertia = _wheel_inertia(p.masses.wheel_mass, wheel.radius, p.geometry.wheel_width)
+    node, body, marker = _add_body(mbs, _MassPoint(p.masses.wheel_mass, pos, inertia), f.gravity)
+    independent = wheel.front or p.morphology is Morphology.ISM
+    carrier = f.chassis_body if independent else f.arm_body
+    carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
+    joint = mbs.AddObject(
+        eii.ObjectJointGeneric(
+            markerNumbers=[_joint_frame(mbs, carrier, pos - carrier_cg), marker],
+            constrainedAxes=_FREE_TRAVEL_AND_SPIN if independent else _REVOLUTE_Y,
+        )
+    )
+    top_local = pos + np.array([0.0, 0.0, s.strut_length]) - bodies.chassis.position
+    if independent:
+        k, d = (s.front_stiffness, s.front_damping) if wheel.front else (s.rear_stiffness, s.rear_damping)
+        _add_strut(mbs, (f.chassis_body, top_local), (body, np.zeros(3)), k, d, wheel.strut_preload)
+    plane_marker = f.ground_marker
+    if p.ground.bumps:  # one movable contact-plane point per wheel
+        plane_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=f.ground, localPosition=[0.0, 0.0, 0.0]))
+    carrier_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=[0.0, 0.0, 0.0]))
+    zero = [0.0, 0.0, 0.0]
+    return _WheelItems(
+        node=node,
+        marker=marker,
+        joint=joint,
+        contact=_add_contact(mbs, p, plane_marker, wheel, marker),
+        wheel_load=mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker, loadVector=zero, bodyFixed=True)),
+        reaction_load=mbs.AddLoad(
+            eii.LoadTorqueVector(markerNumber=carrier_marker, loadVector=zero, bodyFixed=True)
+        ),
+        carrier_node=mbs.GetObject(carrier)["nodeNumber"],
+        plane_marker=plane_marker,
+        strut_top=top_local,
+    )
+
+
+def _add_arb_loads(f: _Frame, p: QuadBikeParams, wheels: list[_WheelItems]) -> tuple[list[int], list[int]]:
+    """Force loads of the anti-roll bars on the wheels and the strut tops (ISM with a bar)."""
+    s = p.suspension
+    if p.morphology is not Morphology.ISM or (s.front_arb_rate <= 0.0 and s.rear_arb_rate <= 0.0):
+        return [], []
+    on_wheels, on_chassis = [], []
+    for w in wheels:
+        on_wheels.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=w.marker, loadVector=[0.0] * 3)))
+        top = _joint_frame(f.mbs, f.chassis_body, w.strut_top)
+        on_chassis.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=top, loadVector=[0.0] * 3)))
+    return on_wheels, on_chassis
+
+
 def assemble(p: QuadBikeParams) -> Assembly:
     """Create and assemble the Exudyn system of one quad bike at rest (t = 0)."""
     bodies = _mass_budget(p)
@@ -353,54 +430,9 @@ def assemble(p: QuadBikeParams) -> Assembly:
     arm_body = -1
     if p.morphology is Morphology.SISM:
         arm_body = _add_swing_arm(mbs, p, bodies, layout, ch_body, grav)
-    s, g = p.suspension, p.geometry
-    nodes, markers, contacts, joints, w_loads, r_loads, carriers = [], [], [], [], [], [], []
-    strut_tops, plane_markers = [], []
-    for wheel in layout:
-        pos = np.array(wheel.position)
-        inertia = _wheel_inertia(p.masses.wheel_mass, wheel.radius, g.wheel_width)
-        node, body, marker = _add_body(mbs, _MassPoint(p.masses.wheel_mass, pos, inertia), grav)
-        independent = wheel.front or p.morphology is Morphology.ISM
-        carrier = ch_body if independent else arm_body
-        carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
-        joint = mbs.AddObject(
-            eii.ObjectJointGeneric(
-                markerNumbers=[_joint_frame(mbs, carrier, pos - carrier_cg), marker],
-                constrainedAxes=_FREE_TRAVEL_AND_SPIN if independent else _REVOLUTE_Y,
-            )
-        )
-        top_local = pos + np.array([0.0, 0.0, s.strut_length]) - bodies.chassis.position
-        if independent:
-            k, d = (s.front_stiffness, s.front_damping) if wheel.front else (s.rear_stiffness, s.rear_damping)
-            _add_strut(mbs, (ch_body, top_local), (body, np.zeros(3)), k, d, wheel.strut_preload)
-        strut_tops.append(top_local)
-        carrier_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=[0.0, 0.0, 0.0]))
-        nodes.append(node)
-        markers.append(marker)
-        plane_marker = ground_marker
-        if p.ground.bumps:  # one movable contact-plane point per wheel
-            plane_marker = mbs.AddMarker(
-                eii.MarkerBodyRigid(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0])
-            )
-        plane_markers.append(plane_marker)
-        contacts.append(_add_contact(mbs, p, plane_marker, wheel, marker))
-        joints.append(joint)
-        w_loads.append(
-            mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker, loadVector=[0.0] * 3, bodyFixed=True))
-        )
-        r_loads.append(
-            mbs.AddLoad(
-                eii.LoadTorqueVector(markerNumber=carrier_marker, loadVector=[0.0] * 3, bodyFixed=True)
-            )
-        )
-        carriers.append(mbs.GetObject(carrier)["nodeNumber"])
-    arb_w, arb_c = [], []
-    has_arb = p.morphology is Morphology.ISM and (s.front_arb_rate > 0.0 or s.rear_arb_rate > 0.0)
-    if has_arb:
-        for i in range(4):
-            arb_w.append(mbs.AddLoad(eii.LoadForceVector(markerNumber=markers[i], loadVector=[0.0] * 3)))
-            top = _joint_frame(mbs, ch_body, strut_tops[i])
-            arb_c.append(mbs.AddLoad(eii.LoadForceVector(markerNumber=top, loadVector=[0.0] * 3)))
+    frame = _Frame(mbs, ground, ground_marker, ch_body, arm_body, grav)
+    wheels = [_add_wheel(frame, p, bodies, wheel) for wheel in layout]
+    arb_w, arb_c = _add_arb_loads(frame, p, wheels)
     torso_connector, torso_node = -1, -1
     if p.pilot.enabled:
         torso_connector, torso_node = _add_torso(mbs, p, bodies, ch_body, grav)
@@ -411,13 +443,13 @@ def assemble(p: QuadBikeParams) -> Assembly:
         mbs=mbs,
         chassis_node=ch_node,
         chassis_marker=ch_marker,
-        wheel_nodes=tuple(nodes),
-        wheel_markers=tuple(markers),
-        contacts=tuple(contacts),
-        wheel_joints=tuple(joints),
-        wheel_loads=tuple(w_loads),
-        reaction_loads=tuple(r_loads),
-        carrier_nodes=tuple(carriers),
+        wheel_nodes=tuple(w.node for w in wheels),
+        wheel_markers=tuple(w.marker for w in wheels),
+        contacts=tuple(w.contact for w in wheels),
+        wheel_joints=tuple(w.joint for w in wheels),
+        wheel_loads=tuple(w.wheel_load for w in wheels),
+        reaction_loads=tuple(w.reaction_load for w in wheels),
+        carrier_nodes=tuple(w.carrier_node for w in wheels),
         arb_wheel_loads=tuple(arb_w),
         arb_chassis_loads=tuple(arb_c),
         torso_connector=torso_connector,
@@ -425,7 +457,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         layout=layout,
         total_mass=bodies.total_mass,
         rear_axle_local=tuple(rear_axle.tolist()),
-        plane_markers=tuple(plane_markers),
+        plane_markers=tuple(w.plane_marker for w in wheels),
         chassis_mass=bodies.chassis.mass,
         chassis_cg=tuple(bodies.chassis.position.tolist()),
     )

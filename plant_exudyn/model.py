@@ -271,9 +271,6 @@ class QuadBikeModel:
             raise PlantUsageError("call initialize() first (build -> initialize -> set_inputs -> step)")
         return self._solver
 
-    def _node(self, node: int, what: exu.OutputVariableType) -> np.ndarray:
-        return np.asarray(self._mbs.GetNodeOutput(node, what))
-
     def _set_knuckles(self, angles: tuple[float, float], force: bool = False) -> None:
         for i in (0, 1):
             if force or angles[i] != self._knuckles[i]:
