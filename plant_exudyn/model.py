@@ -156,6 +156,10 @@ class QuadBikeModel:
         self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
         self._kin: list[tuple[float, float, float, float, float]] = []
+        self._knuckle_markers = []  # (chassis-side marker of a front strut joint, its local position)
+        for joint in assembly.wheel_joints[:2]:
+            marker = self._mbs.GetObject(joint)["markerNumbers"][0]
+            self._knuckle_markers.append((marker, np.array(self._mbs.GetMarker(marker)["localPosition"])))
 
     # ----------------------------------------------------------------- API
     @property
@@ -272,9 +276,14 @@ class QuadBikeModel:
         return self._solver
 
     def _set_knuckles(self, angles: tuple[float, float], force: bool = False) -> None:
+        """Rotate the chassis-side frames of the front strut joints about z (steering)."""
         for i in (0, 1):
             if force or angles[i] != self._knuckles[i]:
-                self._mbs.SetObjectParameter(self._a.wheel_joints[i], "rotationMarker0", _rot_z(angles[i]))
+                marker, position = self._knuckle_markers[i]
+                frame = np.eye(4)
+                frame[:3, :3] = _rot_z(angles[i])
+                frame[:3, 3] = position
+                self._mbs.SetMarkerParameter(marker, "localHT", frame)
         self._knuckles = angles
 
     def _set_mu(self, mu: tuple[float, ...], force: bool = False) -> None:
