@@ -49,7 +49,9 @@ class IndicatorParams:
         tau_derivative: time constant of the derivative filters of v and δ [s].
         tau_error: time constant of the yaw-rate error filter [s].
         hysteresis: a class replaces the selected one only if its error is below
-            (1 − hysteresis) times the selected one's [1].
+            (1 − hysteresis) times the selected one's [1] ...
+        error_floor: ... and below it by more than this [rad²/s²]: differences within
+            the gyro's noise never change the class.
         dwell: minimum time between two class changes [s].
         substeps: RK4 substeps per sample.
     """
@@ -61,6 +63,7 @@ class IndicatorParams:
     tau_derivative: float = 0.3
     tau_error: float = 0.3
     hysteresis: float = 0.3
+    error_floor: float = 1e-4
     dwell: float = 0.5
     substeps: int = 5
 
@@ -72,7 +75,7 @@ class IndicatorParams:
         for i, cls in enumerate(self.classes):
             if not (cls.C > 0 and cls.S > 0):
                 out.append(f"classes[{i}] '{cls.name}': C and S must be > 0 (got {cls.C}, {cls.S})")
-        for name in ("horizon", "tau_derivative", "tau_error", "dwell"):
+        for name in ("horizon", "tau_derivative", "tau_error", "dwell", "error_floor"):
             if not getattr(self, name) >= 0:
                 out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
         if not 0 < self.threshold <= 1:
@@ -141,7 +144,12 @@ def _select(
 ) -> tuple[int, float]:
     selected, since = state.selected, state.since_change + dt
     best = min(range(len(error)), key=lambda i: (error[i], i))
-    if best != selected and since >= p.dwell and error[best] < (1.0 - p.hysteresis) * error[selected]:
+    if (
+        best != selected
+        and since >= p.dwell
+        and error[best] < (1.0 - p.hysteresis) * error[selected]
+        and error[selected] - error[best] > p.error_floor
+    ):
         return best, 0.0
     return selected, since
 

@@ -16,11 +16,17 @@ its derivative [m/s²], front steering angle [rad]. Flat ground (φ_r = 0).
 Yaw frame (the standard dynamic bicycle model with a saturated linear tire)::
 
     α_f = atan((U sinβ + a r)/(U cosβ)) − δ,    α_r = atan((U sinβ − b r)/(U cosβ))
-    F_i = −sgn(α_i) min(C|α_i|, C S)
+    F_i = −sgn(α_i) min(C_i|α_i|, C_i S),   C_f = C·2b/L,  C_r = C·2a/L
     β̇ = (F_f cos(δ − β) + F_r cos β)/(m_yaw U) − r,    ṙ = (a F_f cos δ − b F_r)/I_z_yaw
     a_y = U̇ sin β + U (β̇ + r) cos β
 
 with U the speed at O', from v cos α_r = U cos β. Roll frame: the paper's eqs. 8–10.
+
+The paper's eq. 7 gives both axles one (C, S). Here the axle stiffnesses share 2C in
+proportion to the static axle loads, so that each axle's force limit C_i·S is
+proportional to its load, as friction is: with one C for both axles an unequally
+loaded vehicle spins up as soon as both axles saturate. (C, S) keep the paper's meaning
+for a vehicle with equal axle loads (a = b).
 """
 
 from __future__ import annotations
@@ -112,8 +118,9 @@ def yaw_frame(
 ) -> tuple[float, float, float, float]:
     """(β̇, ṙ, F_f, F_r) of the yaw frame at U > 0."""
     alpha_f, alpha_r = slip_angles(beta, r, U, delta, p.a, p.b)
-    F_f = tire_force(alpha_f, p.C, p.S)
-    F_r = tire_force(alpha_r, p.C, p.S)
+    L = p.a + p.b
+    F_f = tire_force(alpha_f, p.C * 2.0 * p.b / L, p.S)  # C shared in proportion to the static
+    F_r = tire_force(alpha_r, p.C * 2.0 * p.a / L, p.S)  # axle loads (b/L front, a/L rear)
     beta_dot = (F_f * math.cos(delta - beta) + F_r * math.cos(beta)) / (p.m_yaw * U) - r
     r_dot = (p.a * F_f * math.cos(delta) - p.b * F_r) / p.I_z_yaw
     return beta_dot, r_dot, F_f, F_r

@@ -37,13 +37,17 @@ def test_tire_force_opposes_slip_and_saturates():
 
 @pytest.mark.parametrize("v", [2.0, 5.0, 8.0])
 def test_linear_steady_yaw_rate_matches_the_bicycle_model(v):
-    # Small steering, no saturation: r = U δ / (L + K U²), K = m (b - a) / (C L).
+    # Small steering, no saturation: r = U δ / (L + K U²), with the understeer gradient
+    # K = m (b/C_f − a/C_r)/L; C_f = 2Cb/L and C_r = 2Ca/L make the WSM neutral (K = 0).
     delta = 0.004
     p = replace(P, S=10.0)
     ss = wsm.steady_state(v, delta, p)
     L = p.a + p.b
+    C_f, C_r = 2 * p.C * p.b / L, 2 * p.C * p.a / L
+    K = p.m_yaw * (p.b / C_f - p.a / C_r) / L
     U = wsm.speed_at_roll_centre(v, ss.beta, ss.yaw_rate, p.b)
-    expected = U * delta / (L + p.m_yaw * (p.b - p.a) / (p.C * L) * U**2)
+    expected = U * delta / (L + K * U**2)
+    assert abs(K) < 1e-12
     assert ss.converged
     assert ss.yaw_rate == pytest.approx(expected, rel=2e-4)
     assert ss.yaw_rate > 0 and ss.a_y > 0 and ss.roll > 0 and ss.LLT > 0  # left turn conventions

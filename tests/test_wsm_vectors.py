@@ -20,8 +20,10 @@ from fmus.native import compile_shared_library
 from fmus.wsm.build import HERE as WSM_DIR
 from fmus.wsm.build import build_wsm_fmu
 
-VECTORS = json.loads((Path(__file__).parent / "data" / "wsm_vectors.json").read_text())
-PARAMS = ind.load_params()
+DATA = Path(__file__).parent / "data"
+VECTORS = json.loads((DATA / "wsm_vectors.json").read_text())
+PARAMS_FILE = DATA / VECTORS["parameters"]
+PARAMS = ind.load_params(PARAMS_FILE)
 RTOL, ATOL = 1e-9, 1e-12
 
 
@@ -99,7 +101,7 @@ def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
 
 @pytest.fixture(scope="module")
 def wsm_fmu(tmp_path_factory):
-    return build_wsm_fmu(tmp_path_factory.mktemp("wsm"))
+    return build_wsm_fmu(tmp_path_factory.mktemp("wsm"), PARAMS_FILE)
 
 
 def run_fmu(fmu: Path, case: dict, start: dict | None = None) -> list[list[float]]:

@@ -85,6 +85,7 @@ def _units() -> dict[str, str]:
             "y": "m",
             "z": "m",
             "drive_torque_applied": "N.m",
+            "steering_angle": "rad",
             "patch_x_min": "m",
             "patch_x_max": "m",
             "patch_mu": "1",
@@ -118,8 +119,12 @@ class atvsim_plant(Fmi2Slave):
     author = "atvsim"
     description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
     atvsim_units = _units()
-    # Every output is a function of the state: no direct feedthrough.
-    atvsim_output_dependencies = {name: [] for name in (*_OUTPUTS_REAL, *_OUTPUTS_BOOL)}
+    # Every output is a function of the state (no direct feedthrough), but the steering
+    # sensor, which reads the steering input.
+    atvsim_output_dependencies = {
+        **{name: [] for name in (*_OUTPUTS_REAL, *_OUTPUTS_BOOL)},
+        "steering_angle": ["steering"],
+    }
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -144,6 +149,14 @@ class atvsim_plant(Fmi2Slave):
         for name in _OUTPUTS_REAL:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.output))
+        self.register_variable(
+            Real(
+                "steering_angle",
+                causality=Fmi2Causality.output,
+                description="steering angle sensor: the steering input applied",
+                getter=lambda: self.steering,
+            )
+        )
         for name in _OUTPUTS_BOOL:
             setattr(self, name, False)
             self.register_variable(

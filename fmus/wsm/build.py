@@ -66,6 +66,7 @@ def _variables() -> list[Var]:
         ("tau_derivative", "s", "time constant of the derivative filters"),
         ("tau_error", "s", "time constant of the yaw-rate error filter"),
         ("hysteresis", "1", "relative margin for a class change"),
+        ("error_floor", "rad2/s2", "absolute margin for a class change"),
         ("dwell", "s", "minimum time between changes"),
     ]
     v += [Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in ind]
@@ -126,6 +127,7 @@ def start_values(params: IndicatorParams) -> dict[str, float | int]:
                 "tau_derivative",
                 "tau_error",
                 "hysteresis",
+                "error_floor",
                 "dwell",
                 "substeps",
             )

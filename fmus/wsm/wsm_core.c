@@ -32,8 +32,9 @@ static void yaw_frame(double beta, double r, double U, double delta, const WsmPa
     double vx = U * cos(beta), vy = U * sin(beta);
     double alpha_f = atan((vy + p->a * r) / vx) - delta;
     double alpha_r = atan((vy - p->b * r) / vx);
-    double F_f = wsm_tire_force(alpha_f, p->C, p->S);
-    double F_r = wsm_tire_force(alpha_r, p->C, p->S);
+    double L = p->a + p->b;
+    double F_f = wsm_tire_force(alpha_f, p->C * 2.0 * p->b / L, p->S); /* C shared by static axle loads */
+    double F_r = wsm_tire_force(alpha_r, p->C * 2.0 * p->a / L, p->S);
     *beta_dot = (F_f * cos(delta - beta) + F_r * cos(beta)) / (p->m_yaw * U) - r;
     *r_dot = (p->a * F_f * cos(delta) - p->b * F_r) / p->I_z_yaw;
 }
@@ -251,6 +252,7 @@ int indicator_check(const IndicatorParams *p, char *message, int size) {
     if (!(p->tau_derivative >= 0)) append(message, size, "tau_derivative", p->tau_derivative, ">= 0");
     if (!(p->tau_error >= 0)) append(message, size, "tau_error", p->tau_error, ">= 0");
     if (!(p->dwell >= 0)) append(message, size, "dwell", p->dwell, ">= 0");
+    if (!(p->error_floor >= 0)) append(message, size, "error_floor", p->error_floor, ">= 0");
     if (!(p->threshold > 0 && p->threshold <= 1)) append(message, size, "threshold", p->threshold, "in (0, 1]");
     if (!(p->hysteresis >= 0 && p->hysteresis < 1)) append(message, size, "hysteresis", p->hysteresis, "in [0, 1)");
     if (p->substeps < 1) append(message, size, "substeps", p->substeps, ">= 1");
@@ -306,7 +308,8 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     double since = s->since_change + dt;
     for (int k = 1; k < p->n_classes; k++)
         if (s->error[k] < s->error[best]) best = k;
-    if (best != selected && since >= p->dwell && s->error[best] < (1.0 - p->hysteresis) * s->error[selected]) {
+    if (best != selected && since >= p->dwell && s->error[best] < (1.0 - p->hysteresis) * s->error[selected] &&
+        s->error[selected] - s->error[best] > p->error_floor) {
         selected = best;
         since = 0.0;
     }

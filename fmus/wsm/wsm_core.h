@@ -40,7 +40,7 @@ typedef struct {
     WsmParams vehicle;
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
-    double horizon, threshold, tau_derivative, tau_error, hysteresis, dwell;
+    double horizon, threshold, tau_derivative, tau_error, hysteresis, error_floor, dwell;
     int substeps;
 } IndicatorParams;
 

@@ -19,6 +19,8 @@ from controllers import indicator as ind
 from controllers import wsm
 
 OUT = Path(__file__).with_name("wsm_vectors.json")
+#: The vectors' own parameters (independent of the learnt fmus/wsm/wsm_parameters.json).
+PARAMETERS = Path(__file__).with_name("wsm_vectors_parameters.json")
 FIELDS = ("llt", "llt_predicted", "alarm", "selected", "C", "yaw_rate", "beta", "v_dot", "delta_dot")
 DT, N = 0.01, 300
 
@@ -51,7 +53,7 @@ def scenarios(params: ind.IndicatorParams):
 
 
 def main() -> None:
-    params = ind.load_params()
+    params = ind.load_params(PARAMETERS)
     cases = []
     for name, v, delta, r in scenarios(params):
         state, rows = ind.initial_state(params), []
@@ -70,7 +72,7 @@ def main() -> None:
     doc = {
         "format": "atvsim-wsm-vectors",
         "version": 1,
-        "parameters": "fmus/wsm/wsm_parameters.json",
+        "parameters": PARAMETERS.name,
         "output_fields": FIELDS,
         "indicator": cases,
         "steady_state_fields": ["v", "delta", "class", "beta", "yaw_rate", "roll", "a_y", "llt", "converged"],

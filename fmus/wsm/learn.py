@@ -1,0 +1,176 @@
+"""Learn the WSM FMU's parameters on the Exudyn plant (paper §4.3, the offline step).
+
+Runs the plant (``plant_exudyn``, its stepping API) over a fixed design of experiments,
+identifies the NSM's (h, k_r, b_r) on the high-grip runs, then fits one ground class
+(C, S) per grip condition, and writes a versioned ``atvsim-wsm-parameters`` file that the
+FMU build reads (``fmus/wsm/build.py``). Measured, not identified: masses, inertias,
+track and axle distances, from the plant's parameters.
+
+    .venv/bin/python -m fmus.wsm.learn [-o fmus/wsm/wsm_parameters.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from controllers import identify, wsm
+from controllers.indicator import DEFAULT_PARAMETERS
+from plant_exudyn.errors import PlantDivergedError
+from plant_exudyn.model import build_quad_bike
+from plant_exudyn.outputs import PlantInputs
+from plant_exudyn.params import QuadBikeParams, default_params
+
+DT = 0.01
+
+
+@dataclass(frozen=True)
+class Run:
+    """One identification run: grip, speed [m/s], steering profile (degrees, > 0 left)."""
+
+    label: str
+    mu: float
+    speed: float
+    steer_deg: float
+    kind: str = "step"  # step: ramp in 0.4 s at 3.5 s; ramp: 2 deg/s from 3.5 s; sine: 0.5 Hz
+    duration: float = 8.0
+
+    def inputs(self, t: float) -> PlantInputs:
+        v = self.speed * min(1.0, t / 3.0)
+        s = max(0.0, t - 3.5)
+        if self.kind == "step":
+            deg = self.steer_deg * min(1.0, s / 0.4)
+        elif self.kind == "ramp":
+            deg = min(self.steer_deg, 2.0 * s)
+        else:
+            deg = self.steer_deg * math.sin(2 * math.pi * 0.5 * s) * min(1.0, s)
+        return PlantInputs(steering=math.radians(deg), speed_ref=v)
+
+
+def _grid(prefix: str, mu: float, speeds, steers) -> tuple[Run, ...]:
+    return tuple(Run(f"{prefix} v{v:g} d{d:g}", mu, v, d) for v in speeds for d in steers)
+
+
+#: NSM: high grip, moderate lateral accelerations (no sliding, no lift-off).
+NSM_RUNS = _grid("nsm", 1.0, (3.0, 4.0, 5.0), (3.0, 6.0, 9.0))
+#: Ground classes: grip -> steady runs over speed x steering, into sliding.
+CLASSES = {
+    "high grip": (1.0, _grid("high", 1.0, (4.0, 5.5, 7.0), (3.0, 5.0, 7.0))),
+    "firm": (0.7, _grid("firm", 0.7, (4.0, 5.5, 7.0), (3.0, 6.0, 9.0))),
+    "slippery": (0.45, _grid("slippery", 0.45, (4.0, 5.5, 7.0), (4.0, 8.0, 12.0))),
+    "very slippery": (0.3, _grid("very slippery", 0.3, (4.0, 5.5, 7.0), (4.0, 8.0, 12.0))),
+}
+
+
+def plant_record(base: QuadBikeParams, run: Run, log=print) -> identify.PlantRecord:
+    """Run the plant; sample every DT until the end or a rollover."""
+    model = build_quad_bike(replace(base, tire=replace(base.tire, mu=run.mu)))
+    model.initialize()
+    rows = []
+    try:
+        for k in range(round(run.duration / DT)):
+            inp = run.inputs(k * DT)
+            model.set_inputs(inp)
+            out = model.step(k * DT, DT)
+            if out.rollover:
+                break
+            rows.append((out.speed, inp.steering, out.yaw_rate, out.roll, out.llt))
+    except PlantDivergedError as err:
+        log(f"  {run.label}: the plant diverged at t = {err.time:.2f} s; the run ends there")
+    finally:
+        model.close()
+    a = np.array(rows)
+    return identify.PlantRecord(run.label, DT, a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
+
+
+def measured_vehicle(p: QuadBikeParams) -> wsm.WsmParams:
+    """The WSM's measured parameters from the plant's (identified ones are placeholders)."""
+    mass = p.masses.vehicle_mass + (p.pilot.fixed_mass + p.pilot.torso_mass if p.pilot.enabled else 0.0)
+    ix, iy, iz = p.masses.chassis_inertia
+    b = p.geometry.cg_ahead_of_rear_axle
+    a = p.geometry.wheelbase - b
+    wheels_iz = 4 * p.masses.wheel_mass * ((p.geometry.track / 2) ** 2 + ((a + b) / 2) ** 2)
+    return wsm.WsmParams(
+        m=mass,
+        I_x=ix,
+        I_y=iy,
+        I_z=iz,
+        m_yaw=mass,
+        I_z_yaw=iz + wheels_iz,
+        a=a,
+        b=b,
+        c=p.geometry.track,
+        h=1.0,
+        k_r=1e4,
+        b_r=1e3,
+        C=2e4,
+        S=0.1,
+        u_min=1.5,
+    )
+
+
+def steady_records(base: QuadBikeParams, runs, log) -> tuple[list, list]:
+    """Run each; keep the runs that reached a steady state without lifting a wheel."""
+    records, points = [], []
+    for run in runs:
+        rec = plant_record(base, run, log)
+        if len(rec.v) < round(run.duration / DT):
+            log(f"  {run.label}: did not reach its end (rollover or divergence), not used")
+            continue
+        records.append(rec)
+        points.append(identify.steady_point(rec))
+    return records, points
+
+
+def learn(base: QuadBikeParams, log=print) -> dict:
+    t0 = time.monotonic()
+    vehicle = measured_vehicle(base)
+    records, points = steady_records(base, NSM_RUNS, log)
+    nsm = identify.identify_nsm(points, records, vehicle, roll_weight=1.0)
+    log(
+        f"NSM: h = {nsm.params.h:.4f} m, k_r = {nsm.params.k_r:.1f} N m/rad, b_r = {nsm.params.b_r:.1f} "
+        f"N m s/rad; RMS {', '.join(f'{k} {v:.4f}' for k, v in nsm.rms.items())}"
+    )
+    classes, fits = [], {}
+    for name, (mu, runs) in CLASSES.items():
+        _, points = steady_records(base, runs, log)
+        fit = identify.fit_class(points, nsm.params, mu)
+        log(
+            f"class '{name}' (mu = {mu}): C = {fit.params.C:.0f} N/rad, S = {fit.params.S:.5f} rad "
+            f"(C S = {fit.params.C * fit.params.S:.0f} N); RMS "
+            f"{', '.join(f'{k} {v:.4f}' for k, v in fit.rms.items())}"
+        )
+        classes.append({"name": name, "C": round(fit.params.C, 3), "S": round(fit.params.S, 8), "mu": mu})
+        fits[name] = fit.rms
+    v = nsm.params
+    return {
+        "format": "atvsim-wsm-parameters",
+        "version": 2,
+        "source": "learnt on the Exudyn plant (default ISM, no pilot) by fmus/wsm/learn.py",
+        "vehicle": {
+            k: round(getattr(v, k), 6)
+            for k in ("m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "a", "b", "c", "h", "k_r", "b_r", "u_min")
+        },
+        "classes": classes,
+        "indicator": json.loads(DEFAULT_PARAMETERS.read_text())["indicator"],
+        "fit": {"nsm": nsm.rms, "classes": fits, "seconds": round(time.monotonic() - t0, 1)},
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", default=str(DEFAULT_PARAMETERS))
+    args = ap.parse_args()
+    doc = learn(default_params())
+    Path(args.output).write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"wrote {args.output} in {doc['fit']['seconds']} s")
+
+
+if __name__ == "__main__":
+    main()
