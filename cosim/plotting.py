@@ -44,3 +44,49 @@ def plot_results(
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_overlay(
+    data: Mapping[str, np.ndarray],
+    curves: Sequence[tuple[str, str, str]],
+    path: Path | str,
+    title: str = "",
+    ylabel: str = "",
+    hlines: Sequence[tuple[float, str]] = (),
+    vlines: Sequence[tuple[float, str]] = (),
+) -> Path:
+    """One panel with several recorded curves against time, as the paper's figures.
+
+    ``curves``: (name, matplotlib style, legend label). ``hlines``/``vlines``: (value,
+    label) reference lines (a threshold, an event time). Written atomically as PNG.
+    """
+    missing = [n for n, _, _ in curves if n not in data]
+    if missing:
+        raise KeyError(f"not recorded: {', '.join(missing)}; recorded: {', '.join(sorted(data))}")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    t = np.asarray(data["time"], dtype=float)
+    for name, style, label in curves:
+        ax.plot(t, np.asarray(data[name], dtype=float), style, lw=1.4, label=label)
+    for y, label in hlines:
+        ax.axhline(y, color="grey", lw=0.8, ls="--")
+        ax.annotate(label, (t[0], y), xytext=(2, 2), textcoords="offset points", fontsize=8, color="grey")
+    for x, label in vlines:
+        ax.axvline(x, color="grey", lw=0.8, ls=":")
+        ax.annotate(label, (x, ax.get_ylim()[1]), xytext=(2, -10), textcoords="offset points", fontsize=8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,78 @@
+"""The paper's Fig. 14-15 with the real plant and WSM FMUs through the master.
+
+Acceptance of the indicator: on slippery ground with a steering ramp, the plant's LLT
+crosses 0.8 at t1; the instantaneous WSM LLT tracks it (RMS <= 0.05 up to t1); the
+predicted LLT (H = 2 s) raises the alarm at least 2.0 s before t1; and the slippery class
+is selected within 1 s of the plant beginning to slide (before that the yaw rate cannot
+tell the grounds apart). Writes the Fig. 15-like plot to docs/img/fig15_indicator.png.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from cosim import SystemSpec, load_system, simulate
+from cosim.plotting import plot_overlay
+from controllers.evaluation import indicator_metrics
+from controllers.indicator import load_params
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG14 = ROOT / "scenarios" / "paper" / "fig14_indicator_slippery.toml"
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The plant and WSM FMUs, built into a temporary folder."""
+    from fmus.plant import build_plant_fmu
+    from fmus.wsm.build import build_wsm_fmu
+
+    dest = tmp_path_factory.mktemp("fmus")
+    return {"plant": build_plant_fmu(dest), "wsm": build_wsm_fmu(dest)}
+
+
+def with_fmus(spec: SystemSpec, built: dict) -> SystemSpec:
+    comps = [replace(c, fmu=built[c.name]) for c in spec.components]
+    return replace(spec, components=comps)
+
+
+def slippery_class() -> int:
+    return next(i for i, c in enumerate(load_params().classes) if c.name == "slippery")
+
+
+def test_fig14_indicator_on_slippery_ground(built, tmp_path):
+    r = simulate(with_fmus(load_system(FIG14), built), outdir=tmp_path)
+    m = indicator_metrics(
+        r["time"],
+        r["plant.LLT"],
+        r["wsm.llt"],
+        r["wsm.alarm"],
+        speed=r["plant.speed"],
+        steering=r["plant.steering_angle"],
+        yaw_rate=r["plant.yaw_rate"],
+        selected=r["wsm.selected_class"],
+        expected_class=slippery_class(),
+    )
+    (tmp_path / "metrics.json").write_text(json.dumps(m.__dict__, indent=2))
+    plot_overlay(
+        r.data,
+        [
+            ("plant.LLT", "b-", "LLT of the plant (Exudyn ISM)"),
+            ("wsm.llt", "k:", "WSM, H = 0 s"),
+            ("wsm.llt_predicted", "r-.", "WSM, H = 2 s"),
+        ],
+        ROOT / "docs" / "img" / "fig15_indicator.png",
+        title="Fig. 15: rollover-risk indicator",
+        ylabel="LLT",
+        hlines=[(0.8, "threshold 0.8")],
+        vlines=[(m.t_alarm, f"alarm {m.t_alarm:.2f} s"), (m.t1, f"LLT 0.8 at {m.t1:.2f} s")],
+    )
+    assert not math.isnan(m.t1), "the plant's LLT must reach 0.8"
+    assert m.rms_until_t1 <= 0.05, m
+    assert m.lead >= 2.0 - 1e-9, m
+    assert not math.isnan(m.t_sliding) and m.t_sliding > m.t1  # it slides after passing 0.8, as in the paper
+    assert m.t_class <= m.t_sliding + 1.0, m
