@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim import SystemSpec, load_system, simulate
-from cosim.plotting import plot_overlay
 from controllers.evaluation import indicator_metrics
 from controllers.indicator import load_params
+from cosim import SystemSpec, load_system, simulate
+from cosim.plotting import plot_overlay
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG14 = ROOT / "scenarios" / "paper" / "fig14_indicator_slippery.toml"

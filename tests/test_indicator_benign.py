@@ -47,6 +47,7 @@ def test_no_alarm_on_a_benign_manoeuvre(case, built):  # noqa: F811 - pytest fix
     assert r.status.value == "completed", r.reason
     assert not np.any(r["wsm.alarm"]), (
         f"false alarm at t = {r['time'][np.argmax(r['wsm.alarm'])]:.2f} s; "
-        f"max plant LLT {np.abs(r['plant.LLT']).max():.3f}, max predicted {np.abs(r['wsm.llt_predicted']).max():.3f}"
+        f"max plant LLT {np.abs(r['plant.LLT']).max():.3f}, "
+        f"max predicted {np.abs(r['wsm.llt_predicted']).max():.3f}"
     )
     assert np.abs(r["plant.LLT"]).max() < 0.8
