@@ -1,7 +1,9 @@
 """The rollover-risk indicator: ground-class selection and the predictive LLT (paper §4.4–4.5).
 
-A bank of WSMs runs in parallel, one per ground class (its cornering stiffness C and
-slip threshold S). Each is compared with the gyro's yaw rate; the class whose yaw rate
+A bank of yaw frames runs in parallel, one per ground class (its cornering stiffness C
+and slip threshold S); the yaw frame does not depend on roll, and one roll frame, the
+vehicle's, is driven by the class selected so far. Each yaw rate is compared with the
+gyro's; the class whose yaw rate
 fits best is selected, with hysteresis and a minimum dwell time so that noise does not
 make the choice chatter. The instantaneous LLT is the selected WSM's. The predicted LLT
 is the selected class's *steady-state* LLT at the inputs extrapolated H seconds ahead
@@ -53,7 +55,8 @@ class IndicatorParams:
         error_floor: ... and below it by more than this [rad²/s²]: differences within
             the gyro's noise never change the class.
         dwell: minimum time between two class changes [s].
-        substeps: RK4 substeps per sample.
+        substeps: the minimum number of RK4 substeps per sample; more are taken where
+            the yaw frame needs them to stay stable (``wsm.substeps_for``).
     """
 
     vehicle: wsm.WsmParams
@@ -94,7 +97,9 @@ class IndicatorParams:
 class IndicatorState:
     """Everything the indicator remembers between samples."""
 
-    x: tuple[tuple[float, float, float, float], ...]  #: WSM state per class
+    yaw: tuple[tuple[float, float], ...]  #: yaw-frame state (β, r) per class
+    roll: tuple[float, float]  #: roll-frame state (φ, φ̇), driven by the selected class
+    steady: wsm.SteadyState | None  #: the last prediction, which warm-starts the next
     error: tuple[float, ...]  #: filtered squared yaw-rate error per class [rad²/s²]
     selected: int
     since_change: float  #: time since the last class change [s]
@@ -121,7 +126,9 @@ class IndicatorOutputs:
 def initial_state(p: IndicatorParams) -> IndicatorState:
     n = len(p.classes)
     return IndicatorState(
-        x=((0.0, 0.0, 0.0, 0.0),) * n,
+        yaw=((0.0, 0.0),) * n,
+        roll=(0.0, 0.0),
+        steady=None,
         error=(0.0,) * n,
         selected=0,
         since_change=0.0,
@@ -165,18 +172,28 @@ def step(
         vf, v_dot = _filter(state.v_filtered, v, dt, p.tau_derivative)
         df, delta_dot = _filter(state.delta_filtered, delta, dt, p.tau_derivative)
     u = np.array([v, v_dot, delta])
-    xs, errors = [], []
+    yaw, errors = [], []
+    roll = state.roll
     a_err = dt / (p.tau_error + dt)
     for k in range(len(p.classes)):
-        x = wsm.rk4_step(0.0, np.array(state.x[k]), u, dt, p.class_params(k), p.substeps)
-        xs.append(tuple(float(c) for c in x))
-        errors.append(state.error[k] + a_err * ((x[1] - yaw_rate) ** 2 - state.error[k]))
+        beta, r = state.yaw[k]
+        cp = p.class_params(k)
+        n = wsm.substeps_for(dt, v, cp, p.substeps)
+        if k == state.selected:  # the roll frame follows the class selected so far
+            x = wsm.rk4_step(0.0, np.array([beta, r, *roll]), u, dt, cp, n)
+            beta, r, roll = float(x[0]), float(x[1]), (float(x[2]), float(x[3]))
+        else:
+            beta, r = wsm.rk4_yaw(beta, r, u, dt, cp, n)
+        yaw.append((beta, r))
+        errors.append(state.error[k] + a_err * ((r - yaw_rate) ** 2 - state.error[k]))
     error = tuple(errors)
     selected, since = _select(state, error, dt, p)
     cp = p.class_params(selected)
-    out = wsm.outputs(0.0, np.array(xs[selected]), u, cp)
-    future = wsm.steady_state(max(v + p.horizon * v_dot, 0.0), delta + p.horizon * delta_dot, cp)
-    new_state = IndicatorState(tuple(xs), error, selected, since, vf, df, True)
+    out = wsm.outputs(0.0, np.array([*yaw[selected], *roll]), u, cp)
+    future = wsm.steady_state(
+        max(v + p.horizon * v_dot, 0.0), delta + p.horizon * delta_dot, cp, state.steady
+    )
+    new_state = IndicatorState(tuple(yaw), roll, future, error, selected, since, vf, df, True)
     outputs = IndicatorOutputs(
         llt=out["LLT"],
         llt_predicted=future.LLT,

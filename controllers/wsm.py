@@ -96,14 +96,16 @@ def tire_force(alpha: float, C: float, S: float) -> float:
 
 
 def speed_at_roll_centre(v: float, beta: float, r: float, b: float) -> float:
-    """U at O' from the rear-axle speed v, with v cos α_r = U cos β (fixed point)."""
-    U = v
-    for _ in range(3):
-        if U <= 0.0:
-            return v
-        alpha_r = math.atan((U * math.sin(beta) - b * r) / (U * math.cos(beta)))
-        U = v * math.cos(alpha_r) / math.cos(beta)
-    return U
+    """U at O' from the rear-axle speed v, with v cos α_r = U cos β.
+
+    α_r depends on U only through a ratio of order b r / U; one fixed-point pass from
+    U = v is exact to second order in the slip angles.
+    """
+    if v <= 0.0:
+        return v
+    cb = math.cos(beta)
+    alpha_r = math.atan((v * math.sin(beta) - b * r) / (v * cb))
+    return v * math.cos(alpha_r) / cb
 
 
 def slip_angles(beta: float, r: float, U: float, delta: float, a: float, b: float) -> tuple[float, float]:
@@ -159,17 +161,22 @@ def load_transfer(Fn1: float, Fn2: float) -> float:
     return max(-1.0, min(1.0, (Fn2 - Fn1) / total))
 
 
+def yaw_derivatives(
+    beta: float, r: float, v: float, v_dot: float, delta: float, p: WsmParams
+) -> tuple[float, float, float]:
+    """(β̇, ṙ, a_y) of the yaw frame alone (it does not depend on roll); held below u_min."""
+    if v < p.u_min:
+        return 0.0, 0.0, 0.0
+    U = speed_at_roll_centre(v, beta, r, p.b)
+    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
+    return beta_dot, r_dot, v_dot * math.sin(beta) + U * (beta_dot + r) * math.cos(beta)
+
+
 def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[np.ndarray, float]:
     """(ẋ, a_y) of the WSM; ``f(t, x, u, params)``. Below u_min the yaw frame is held."""
     beta, r, phi, phi_dot = x
     v, v_dot, delta = u
-    if v < p.u_min:
-        beta_dot = r_dot = 0.0
-        a_y = 0.0
-    else:
-        U = speed_at_roll_centre(v, beta, r, p.b)
-        beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
-        a_y = v_dot * math.sin(beta) + U * (beta_dot + r) * math.cos(beta)
+    beta_dot, r_dot, a_y = yaw_derivatives(beta, r, v, v_dot, delta, p)
     phi_ddot = roll_acceleration(phi, phi_dot, r, a_y, p)
     if abs(phi) >= PHI_MAX and phi * phi_dot >= 0 and phi * phi_ddot > 0:
         phi_dot = phi_ddot = 0.0  # tipped over: the roll frame stops at PHI_MAX
@@ -212,6 +219,37 @@ def rk4_step(
     return x
 
 
+def substeps_for(dt: float, v: float, p: WsmParams, minimum: int) -> int:
+    """RK4 substeps over dt [s] that keep the yaw frame stable at speed v [m/s].
+
+    The yaw frame's fastest rate is about (C_f + C_r)/(m_yaw U) + (a² C_f + b² C_r)/(I_z_yaw U)
+    (linear tires; saturation only lowers it). Classical RK4 is stable for h·λ < 2.78;
+    h·λ <= 2 keeps a margin. Below u_min the yaw frame is held and ``minimum`` suffices.
+    """
+    if v < p.u_min:
+        return minimum
+    L = p.a + p.b
+    C_f, C_r = p.C * 2.0 * p.b / L, p.C * 2.0 * p.a / L
+    rate = (C_f + C_r) / (p.m_yaw * v) + (p.a**2 * C_f + p.b**2 * C_r) / (p.I_z_yaw * v)
+    return max(minimum, math.ceil(dt * rate / 2.0))
+
+
+def rk4_yaw(
+    beta: float, r: float, u: np.ndarray, dt: float, p: WsmParams, substeps: int = 5
+) -> tuple[float, float]:
+    """The yaw-frame part of :func:`rk4_step` alone (the same arithmetic, so equal results)."""
+    h = dt / substeps
+    v, v_dot, delta = float(u[0]), float(u[1]), float(u[2])
+    for _ in range(substeps):
+        k1b, k1r, _ = yaw_derivatives(beta, r, v, v_dot, delta, p)
+        k2b, k2r, _ = yaw_derivatives(beta + h / 2 * k1b, r + h / 2 * k1r, v, v_dot, delta, p)
+        k3b, k3r, _ = yaw_derivatives(beta + h / 2 * k2b, r + h / 2 * k2r, v, v_dot, delta, p)
+        k4b, k4r, _ = yaw_derivatives(beta + h * k3b, r + h * k3r, v, v_dot, delta, p)
+        beta = beta + h / 6 * (k1b + 2 * k2b + 2 * k3b + k4b)
+        r = r + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r)
+    return beta, r
+
+
 # ----------------------------------------------------------------- steady state
 
 
@@ -237,10 +275,22 @@ def _yaw_residual(beta: float, r: float, v: float, delta: float, p: WsmParams) -
     return beta_dot, r_dot * p.I_z_yaw / (p.m_yaw * max(U, p.u_min))
 
 
-def solve_yaw(v: float, delta: float, p: WsmParams, iterations: int = 40) -> tuple[float, float, bool]:
-    """Newton on (β, r) for β̇ = ṙ = 0, from the kinematic guess, with step halving."""
+def solve_yaw(
+    v: float, delta: float, p: WsmParams, guess: tuple[float, float] | None = None, iterations: int = 40
+) -> tuple[float, float, bool]:
+    """Newton on (β, r) for β̇ = ṙ = 0, with step halving, from ``guess`` (a previous
+    solution) or else the kinematic turn; a failed warm start is retried cold."""
+    if guess is not None:
+        beta, r, ok = _newton_yaw(v, delta, p, guess[0], guess[1], iterations)
+        if ok:
+            return beta, r, ok
     L = p.a + p.b
-    beta, r = math.atan(p.b * math.tan(delta) / L), v * math.tan(delta) / L
+    return _newton_yaw(v, delta, p, math.atan(p.b * math.tan(delta) / L), v * math.tan(delta) / L, iterations)
+
+
+def _newton_yaw(
+    v: float, delta: float, p: WsmParams, beta: float, r: float, iterations: int
+) -> tuple[float, float, bool]:
     eps = 1e-7
     for _ in range(iterations):
         f1, f2 = _yaw_residual(beta, r, v, delta, p)
@@ -270,14 +320,32 @@ def _roll_residual(phi: float, a_y: float, r: float, p: WsmParams) -> float:
     return p.k_r * phi * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
 
 
-def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 200) -> float:
+def solve_roll(a_y: float, r: float, p: WsmParams, guess: float | None = None) -> float:
     """The smallest φ (sign of a_y) with k_r φ cos φ = m h (a_y + h r² sin φ), eq. 8 at
-    rest in roll, by bisection; PHI_MAX (with its sign) when there is none (it tips)."""
+    rest in roll; PHI_MAX (with its sign) when there is none (it tips over).
+
+    The residual, folded to a_y >= 0, is negative at 0, rises to a maximum, then falls:
+    Newton from ``guess`` (or the small-angle solution) on its rising branch finds the
+    smallest root; where it cannot, a scan and bisection decide.
+    """
     sign = 1.0 if a_y >= 0 else -1.0
 
     def f(phi: float) -> float:
         return sign * _roll_residual(sign * phi, a_y, r, p)
 
+    phi = (
+        sign * guess if guess is not None and sign * guess > 0 else min(p.m * p.h * abs(a_y) / p.k_r, PHI_MAX)
+    )
+    for _ in range(20):
+        slope = p.k_r * (math.cos(phi) - phi * math.sin(phi)) - p.m * p.h**2 * r**2 * math.cos(phi)
+        if not slope > 0.0:
+            break
+        step = f(phi) / slope
+        phi -= step
+        if not 0.0 <= phi <= PHI_MAX:
+            break
+        if abs(step) < 1e-13:
+            return sign * phi
     lo, hi, n = 0.0, 0.0, 64
     for i in range(1, n + 1):  # first sign change of the residual on (0, PHI_MAX]
         hi = PHI_MAX * i / n
@@ -286,7 +354,7 @@ def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 200) -> flo
         lo = hi
     else:
         return sign * PHI_MAX
-    for _ in range(iterations):
+    for _ in range(200):
         mid = 0.5 * (lo + hi)
         if f(mid) >= 0.0:
             hi = mid
@@ -297,11 +365,15 @@ def solve_roll(a_y: float, r: float, p: WsmParams, iterations: int = 200) -> flo
     return sign * 0.5 * (lo + hi)
 
 
-def steady_state(v: float, delta: float, p: WsmParams) -> SteadyState:
-    """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve)."""
+def steady_state(v: float, delta: float, p: WsmParams, guess: SteadyState | None = None) -> SteadyState:
+    """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve).
+
+    ``guess``, a previous steady state at nearby inputs, warm-starts both solves.
+    """
     if v < p.u_min:
         return SteadyState(0.0, 0.0, 0.0, 0.0, 0.0, True)
-    beta, r, ok = solve_yaw(v, delta, p)
+    warm = guess if guess is not None and guess.converged and guess.yaw_rate != 0.0 else None
+    beta, r, ok = solve_yaw(v, delta, p, None if warm is None else (warm.beta, warm.yaw_rate))
     U = speed_at_roll_centre(v, beta, r, p.b)
     a_y = U * r * math.cos(beta)
     if not ok:
@@ -309,6 +381,6 @@ def steady_state(v: float, delta: float, p: WsmParams) -> SteadyState:
         # vehicle slides at the friction limit. Its lateral acceleration is that limit.
         a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, delta)
         beta, r, U = 0.0, a_y / v, v
-    phi = solve_roll(a_y, r, p)
+    phi = solve_roll(a_y, r, p, None if guess is None else guess.roll)
     Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p)
     return SteadyState(beta, r, phi, a_y, load_transfer(Fn1, Fn2), ok)

@@ -89,11 +89,16 @@ def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
         )
     )
     lib.wsm_steady_state.restype = CSteady
-    lib.wsm_steady_state.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.POINTER(CWsmParams)]
+    lib.wsm_steady_state.argtypes = [
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.POINTER(CWsmParams),
+        ctypes.c_void_p,
+    ]
     for v, d, k, *expected in VECTORS["steady_state"]:
         p = PARAMS.class_params(int(k))
         cp = CWsmParams(**{n: getattr(p, n) for n, _ in CWsmParams._fields_})
-        ss = lib.wsm_steady_state(v, d, ctypes.byref(cp))
+        ss = lib.wsm_steady_state(v, d, ctypes.byref(cp), None)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged], expected, f"C {v} {d} {k}"
         )

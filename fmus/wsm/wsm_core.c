@@ -17,13 +17,10 @@ double wsm_tire_force(double alpha, double C, double S) {
 
 /* wsm.speed_at_roll_centre */
 double wsm_speed_at_roll_centre(double v, double beta, double r, double b) {
-    double U = v;
-    for (int i = 0; i < 3; i++) {
-        if (U <= 0.0) return v;
-        double alpha_r = atan((U * sin(beta) - b * r) / (U * cos(beta)));
-        U = v * cos(alpha_r) / cos(beta);
-    }
-    return U;
+    if (v <= 0.0) return v;
+    double cb = cos(beta);
+    double alpha_r = atan((v * sin(beta) - b * r) / (v * cb));
+    return v * cos(alpha_r) / cb;
 }
 
 /* wsm.yaw_frame (with wsm.slip_angles) */
@@ -65,17 +62,21 @@ double wsm_load_transfer(double Fn1, double Fn2) {
     return fmax(-1.0, fmin(1.0, (Fn2 - Fn1) / total));
 }
 
+/* wsm.yaw_derivatives */
+static void yaw_derivatives(double beta, double r, double v, double v_dot, double delta, const WsmParams *p,
+                            double *beta_dot, double *r_dot, double *a_y) {
+    *beta_dot = *r_dot = *a_y = 0.0;
+    if (v < p->u_min) return;
+    double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
+    yaw_frame(beta, r, U, delta, p, beta_dot, r_dot);
+    *a_y = v_dot * sin(beta) + U * (*beta_dot + r) * cos(beta);
+}
+
 /* wsm.derivatives */
 void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, double xdot[4], double *a_y) {
     double beta = x[0], r = x[1], phi = x[2], phi_dot = x[3];
-    double v = u[0], v_dot = u[1], delta = u[2];
-    double beta_dot = 0.0, r_dot = 0.0;
-    *a_y = 0.0;
-    if (!(v < p->u_min)) {
-        double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
-        yaw_frame(beta, r, U, delta, p, &beta_dot, &r_dot);
-        *a_y = v_dot * sin(beta) + U * (beta_dot + r) * cos(beta);
-    }
+    double beta_dot, r_dot;
+    yaw_derivatives(beta, r, u[0], u[1], u[2], p, &beta_dot, &r_dot, a_y);
     double phi_ddot = roll_acceleration(phi, phi_dot, r, *a_y, p);
     if (fabs(phi) >= WSM_PHI_MAX && phi * phi_dot >= 0 && phi * phi_ddot > 0) {
         phi_dot = 0.0;
@@ -115,6 +116,31 @@ void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p,
     }
 }
 
+/* wsm.substeps_for */
+int wsm_substeps_for(double dt, double v, const WsmParams *p, int minimum) {
+    if (v < p->u_min) return minimum;
+    double L = p->a + p->b, C_f = p->C * 2.0 * p->b / L, C_r = p->C * 2.0 * p->a / L;
+    double rate = (C_f + C_r) / (p->m_yaw * v) + (p->a * p->a * C_f + p->b * p->b * C_r) / (p->I_z_yaw * v);
+    int n = (int)ceil(dt * rate / 2.0);
+    return n > minimum ? n : minimum;
+}
+
+/* wsm.rk4_yaw */
+void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const WsmParams *p, int substeps) {
+    double h = dt / substeps, b = *beta, y = *r, a;
+    double k1b, k1r, k2b, k2r, k3b, k3r, k4b, k4r;
+    for (int s = 0; s < substeps; s++) {
+        yaw_derivatives(b, y, u[0], u[1], u[2], p, &k1b, &k1r, &a);
+        yaw_derivatives(b + h / 2 * k1b, y + h / 2 * k1r, u[0], u[1], u[2], p, &k2b, &k2r, &a);
+        yaw_derivatives(b + h / 2 * k2b, y + h / 2 * k2r, u[0], u[1], u[2], p, &k3b, &k3r, &a);
+        yaw_derivatives(b + h * k3b, y + h * k3r, u[0], u[1], u[2], p, &k4b, &k4r, &a);
+        b = b + h / 6 * (k1b + 2 * k2b + 2 * k3b + k4b);
+        y = y + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r);
+    }
+    *beta = b;
+    *r = y;
+}
+
 /* wsm._yaw_residual */
 static void yaw_residual(double beta, double r, double v, double delta, const WsmParams *p, double *f1,
                          double *f2) {
@@ -124,10 +150,11 @@ static void yaw_residual(double beta, double r, double v, double delta, const Ws
     *f2 = r_dot * p->I_z_yaw / (p->m_yaw * fmax(U, p->u_min));
 }
 
-/* wsm.solve_yaw */
-static int solve_yaw(double v, double delta, const WsmParams *p, double *beta_out, double *r_out) {
-    const double L = p->a + p->b, eps = 1e-7;
-    double beta = atan(p->b * tan(delta) / L), r = v * tan(delta) / L, f1, f2;
+/* wsm._newton_yaw */
+static int newton_yaw(double v, double delta, const WsmParams *p, double beta, double r, double *beta_out,
+                      double *r_out) {
+    const double eps = 1e-7;
+    double f1, f2;
     for (int it = 0; it < 40; it++) {
         yaw_residual(beta, r, v, delta, p, &f1, &f2);
         double norm = hypot(f1, f2);
@@ -164,15 +191,32 @@ static int solve_yaw(double v, double delta, const WsmParams *p, double *beta_ou
     return hypot(f1, f2) < 1e-9;
 }
 
+/* wsm.solve_yaw: warm start from guess (may be NULL), retried cold */
+static int solve_yaw(double v, double delta, const WsmParams *p, const double *guess, double *beta_out,
+                     double *r_out) {
+    if (guess && newton_yaw(v, delta, p, guess[0], guess[1], beta_out, r_out)) return 1;
+    const double L = p->a + p->b;
+    return newton_yaw(v, delta, p, atan(p->b * tan(delta) / L), v * tan(delta) / L, beta_out, r_out);
+}
+
 /* wsm._roll_residual, with the sign of a_y folded in */
 static double roll_residual(double phi, double sign, double a_y, double r, const WsmParams *p) {
     double ph = sign * phi;
     return sign * (p->k_r * ph * cos(ph) - p->m * p->h * (a_y + p->h * r * r * sin(ph)));
 }
 
-/* wsm.solve_roll */
-static double solve_roll(double a_y, double r, const WsmParams *p) {
+/* wsm.solve_roll: Newton on the rising branch from guess (or small angle), else scan */
+static double solve_roll(double a_y, double r, const WsmParams *p, const double *guess) {
     const double sign = a_y >= 0 ? 1.0 : -1.0;
+    double phi = (guess && sign * *guess > 0) ? sign * *guess : fmin(p->m * p->h * fabs(a_y) / p->k_r, WSM_PHI_MAX);
+    for (int it = 0; it < 20; it++) {
+        double slope = p->k_r * (cos(phi) - phi * sin(phi)) - p->m * p->h * p->h * r * r * cos(phi);
+        if (!(slope > 0.0)) break;
+        double step = roll_residual(phi, sign, a_y, r, p) / slope;
+        phi -= step;
+        if (!(phi >= 0.0 && phi <= WSM_PHI_MAX)) break;
+        if (fabs(step) < 1e-13) return sign * phi;
+    }
     const int n = 64;
     double lo = 0.0, hi = 0.0;
     int found = 0;
@@ -196,12 +240,17 @@ static double solve_roll(double a_y, double r, const WsmParams *p) {
     return sign * 0.5 * (lo + hi);
 }
 
-/* wsm.steady_state */
-WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p) {
+/* wsm.steady_state; guess (may be NULL) is a previous steady state, for a warm start */
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess) {
     WsmSteady out = {0.0, 0.0, 0.0, 0.0, 0.0, 1};
     if (v < p->u_min) return out;
-    double beta, r;
-    int ok = solve_yaw(v, delta, p, &beta, &r);
+    double beta, r, warm[2];
+    const int use_warm = guess && guess->converged && guess->yaw_rate != 0.0;
+    if (use_warm) {
+        warm[0] = guess->beta;
+        warm[1] = guess->yaw_rate;
+    }
+    int ok = solve_yaw(v, delta, p, use_warm ? warm : NULL, &beta, &r);
     double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
     double a_y = U * r * cos(beta);
     if (!ok) {
@@ -210,7 +259,7 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p) {
         r = a_y / v;
         U = v;
     }
-    double phi = solve_roll(a_y, r, p), Fn1, Fn2;
+    double phi = solve_roll(a_y, r, p, guess ? &guess->roll : NULL), Fn1, Fn2;
     wsm_normal_forces(phi, 0.0, 0.0, r, p, &Fn1, &Fn2);
     out.beta = beta;
     out.yaw_rate = r;
@@ -299,8 +348,18 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     const double a_err = dt / (p->tau_error + dt);
     for (int k = 0; k < p->n_classes; k++) {
         WsmParams cp = class_params(p, k);
-        wsm_rk4_step(s->x[k], u, dt, &cp, p->substeps);
-        double e = s->x[k][1] - yaw_rate;
+        int n = wsm_substeps_for(dt, v, &cp, p->substeps);
+        if (k == s->selected) { /* the roll frame follows the class selected so far */
+            double x[4] = {s->yaw[k][0], s->yaw[k][1], s->roll[0], s->roll[1]};
+            wsm_rk4_step(x, u, dt, &cp, n);
+            s->yaw[k][0] = x[0];
+            s->yaw[k][1] = x[1];
+            s->roll[0] = x[2];
+            s->roll[1] = x[3];
+        } else {
+            wsm_rk4_yaw(&s->yaw[k][0], &s->yaw[k][1], u, dt, &cp, n);
+        }
+        double e = s->yaw[k][1] - yaw_rate;
         s->error[k] = s->error[k] + a_err * (e * e - s->error[k]);
     }
     /* indicator._select */
@@ -314,15 +373,19 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
         since = 0.0;
     }
     WsmParams cp = class_params(p, selected);
-    WsmSteady future = wsm_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot, &cp);
+    WsmSteady future = wsm_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot, &cp,
+                                        s->has_steady ? &s->steady : NULL);
+    s->steady = future;
+    s->has_steady = 1;
+    const double x_out[4] = {s->yaw[selected][0], s->yaw[selected][1], s->roll[0], s->roll[1]};
     IndicatorOutputs out;
-    out.llt = wsm_output_llt(s->x[selected], u, &cp);
+    out.llt = wsm_output_llt(x_out, u, &cp);
     out.llt_predicted = future.llt;
     out.alarm = fabs(future.llt) >= p->threshold || fabs(out.llt) >= p->threshold;
     out.selected = selected;
     out.C = p->classes[selected].C;
-    out.yaw_rate = s->x[selected][1];
-    out.beta = s->x[selected][0];
+    out.yaw_rate = s->yaw[selected][1];
+    out.beta = s->yaw[selected][0];
     out.v_dot = v_dot;
     out.delta_dot = delta_dot;
     s->selected = selected;

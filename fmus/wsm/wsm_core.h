@@ -45,7 +45,10 @@ typedef struct {
 } IndicatorParams;
 
 typedef struct {
-    double x[WSM_MAX_CLASSES][4];
+    double yaw[WSM_MAX_CLASSES][2]; /* (beta, r) per class                       */
+    double roll[2];                 /* (phi, phi_dot), driven by the selected class */
+    WsmSteady steady;               /* the last prediction (warm start)          */
+    int has_steady;
     double error[WSM_MAX_CLASSES];
     int selected;
     double since_change, v_filtered, delta_filtered;
@@ -67,7 +70,10 @@ void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, co
 double wsm_load_transfer(double Fn1, double Fn2);
 double wsm_output_llt(const double x[4], const double u[3], const WsmParams *p);
 void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p, int substeps);
-WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p);
+int wsm_substeps_for(double dt, double v, const WsmParams *p, int minimum);
+void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const WsmParams *p, int substeps);
+/* guess: a previous steady state at nearby inputs, or NULL */
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess);
 
 /* Indicator (controllers/indicator.py) */
 /* Returns 0 when valid; otherwise writes a message naming the first invalid parameter. */
