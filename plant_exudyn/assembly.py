@@ -17,12 +17,13 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 import numpy as np
 
-from plant_exudyn.params import Morphology, QuadBikeParams
+from plant_exudyn.params import Drive, Morphology, QuadBikeParams
 
 GRAVITY = 9.81  # m/s^2
 
 _FREE_TRAVEL_AND_SPIN = [1, 1, 0, 1, 0, 1]  # JointGeneric: free z travel and spin about y
 _REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
+_PIVOT_XY = [1, 1, 1, 0, 0, 1]  # swing-arm pivot with roll compliance: free about x and y
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,8 @@ class Assembly:
         plane_markers: per wheel, the ground marker locating its contact plane.
         chassis_mass: chassis body mass, with the pilot's fixed segments [kg].
         chassis_cg: chassis body CG at t = 0 in the world frame [m].
+        center_coupling: the 4WD centre coupling's ``ObjectGenericODE2``, or -1; its damping
+            matrix is :func:`center_coupling_damping` of the knuckle angles.
     """
 
     system_container: exu.SystemContainer
@@ -88,6 +91,7 @@ class Assembly:
     plane_markers: tuple[int, ...]
     chassis_mass: float
     chassis_cg: tuple[float, float, float]
+    center_coupling: int = -1
 
 
 @dataclass(frozen=True)
@@ -316,15 +320,24 @@ def _add_swing_arm(
     _, arm_body, _ = _add_body(mbs, bodies.arm, grav)
     z_axle = layout[2].position[2]
     pivot = np.array([s.arm_pivot_ahead, 0.0, z_axle + s.arm_pivot_height])
+    markers = [
+        _joint_frame(mbs, chassis_body, pivot - bodies.chassis.position),
+        _joint_frame(mbs, arm_body, pivot - bodies.arm.position),
+    ]
+    rigid_in_roll = math.isinf(s.arm_roll_stiffness)
     mbs.AddObject(
         eii.ObjectJointGeneric(
-            markerNumbers=[
-                _joint_frame(mbs, chassis_body, pivot - bodies.chassis.position),
-                _joint_frame(mbs, arm_body, pivot - bodies.arm.position),
-            ],
-            constrainedAxes=_REVOLUTE_Y,
+            markerNumbers=markers, constrainedAxes=_REVOLUTE_Y if rigid_in_roll else _PIVOT_XY
         )
     )
+    if not rigid_in_roll:  # roll compliance of the pivot: a torsional spring-damper about x
+        stiffness, damping = np.zeros((6, 6)), np.zeros((6, 6))
+        stiffness[3, 3], damping[3, 3] = s.arm_roll_stiffness, s.arm_roll_damping
+        mbs.AddObject(
+            eii.ObjectConnectorRigidBodySpringDamper(
+                markerNumbers=markers, stiffness=stiffness.tolist(), damping=damping.tolist()
+            )
+        )
     rear_load = layout[2].normal_force + layout[3].normal_force - 2.0 * m_w * GRAVITY
     preload = rear_load - 0.5 * bodies.arm.mass * GRAVITY  # moment balance about the pivot
     axle = np.array([0.0, 0.0, z_axle])
@@ -417,6 +430,46 @@ def _add_arb_loads(f: _Frame, p: QuadBikeParams, wheels: list[_WheelItems]) -> t
     return on_wheels, on_chassis
 
 
+def center_coupling_damping(p: QuadBikeParams, knuckles: tuple[float, float]) -> np.ndarray:
+    """Damping matrix c b b^T of the 4WD centre coupling over (FL, FR, RL, RR, chassis) nodes.
+
+    u = b . v is the difference of the front and rear axles' mean wheel surface speeds
+    [m/s], relative to the chassis: v holds the nodes' velocity coordinates (Lie-group
+    nodes: local angular velocities), b holds R_f/2, R_f/2, -R_r/2, -R_r/2 at the wheels'
+    spin coordinates (local y) and -sum(b_i e_i) at the chassis rotation, with e_i the
+    wheel axis in the chassis frame (a front axis turned by its knuckle angle [rad]). Each
+    wheel gets -c u b_i about its axis and the chassis the exact reaction. The matrix is
+    symmetric positive semi-definite: the coupling only dissipates.
+    """
+    g, c = p.geometry, p.drivetrain.center_coupling
+    b = np.zeros(30)
+    coefs = (0.5 * g.wheel_radius_front,) * 2 + (-0.5 * g.wheel_radius_rear,) * 2
+    axes = [(-math.sin(knuckles[0]), math.cos(knuckles[0])), (-math.sin(knuckles[1]), math.cos(knuckles[1]))]
+    axes += [(0.0, 1.0), (0.0, 1.0)]
+    for i, (coef, (ex, ey)) in enumerate(zip(coefs, axes, strict=True)):
+        b[6 * i + 4] = coef
+        b[27] -= coef * ex  # chassis rotation x
+        b[28] -= coef * ey  # chassis rotation y
+    return c * np.outer(b, b)
+
+
+def _add_center_coupling(f: _Frame, p: QuadBikeParams, wheels: list[_WheelItems]) -> int:
+    """4WD: viscous coupling of the front and rear axles (see :func:`center_coupling_damping`)."""
+    if p.drivetrain.drive is not Drive.AWD or p.drivetrain.center_coupling <= 0.0:
+        return -1
+    nodes = [w.node for w in wheels] + [f.mbs.GetObject(f.chassis_body)["nodeNumber"]]
+    zero = np.zeros((30, 30))
+    return f.mbs.AddObject(
+        eii.ObjectGenericODE2(
+            nodeNumbers=nodes,
+            massMatrix=zero,
+            stiffnessMatrix=zero,
+            dampingMatrix=center_coupling_damping(p, (0.0, 0.0)),
+            forceVector=np.zeros(30),
+        )
+    )
+
+
 def assemble(p: QuadBikeParams) -> Assembly:
     """Create and assemble the Exudyn system of one quad bike at rest (t = 0)."""
     bodies = _mass_budget(p)
@@ -433,6 +486,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
     frame = _Frame(mbs, ground, ground_marker, ch_body, arm_body, grav)
     wheels = [_add_wheel(frame, p, bodies, wheel) for wheel in layout]
     arb_w, arb_c = _add_arb_loads(frame, p, wheels)
+    coupling = _add_center_coupling(frame, p, wheels)
     torso_connector, torso_node = -1, -1
     if p.pilot.enabled:
         torso_connector, torso_node = _add_torso(mbs, p, bodies, ch_body, grav)
@@ -460,4 +514,5 @@ def assemble(p: QuadBikeParams) -> Assembly:
         plane_markers=tuple(w.plane_marker for w in wheels),
         chassis_mass=bodies.chassis.mass,
         chassis_cg=tuple(bodies.chassis.position.tolist()),
+        center_coupling=coupling,
     )

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import exudyn as exu
 import numpy as np
 
-from plant_exudyn.assembly import Assembly, assemble
+from plant_exudyn.assembly import Assembly, assemble, center_coupling_damping
 from plant_exudyn.errors import PlantDivergedError, PlantUsageError
 from plant_exudyn.outputs import (
     PlantInputs,
@@ -284,6 +284,9 @@ class QuadBikeModel:
                 frame[:3, :3] = _rot_z(angles[i])
                 frame[:3, 3] = position
                 self._mbs.SetMarkerParameter(marker, "localHT", frame)
+        if int(self._a.center_coupling) >= 0 and (force or angles != self._knuckles):
+            damping = center_coupling_damping(self.params, angles)
+            self._mbs.SetObjectParameter(self._a.center_coupling, "dampingMatrix", damping)
         self._knuckles = angles
 
     def _set_mu(self, mu: tuple[float, ...], force: bool = False) -> None:

@@ -108,7 +108,13 @@ class Suspension:
         arm_pivot_ahead: SISM swing-arm pivot distance ahead of the rear axle [m] **[est]**.
         arm_pivot_height: SISM pivot height above the rear wheel centre [m] **[est]**.
         arm_stiffness / arm_damping: SISM rear spring-damper between arm (above the axle)
-            and chassis [N/m], [N s/m]; about the two rear struts' sum **[est]**.
+            and chassis [N/m], [N s/m]; about the two rear struts' sum **[est]**. It sits on
+            the centre line (a sport quad's mono-shock), so it resists no roll.
+        arm_roll_stiffness / arm_roll_damping: SISM roll compliance of the swing-arm and
+            axle assembly relative to the chassis, about the longitudinal axis through the
+            pivot [N m/rad], [N m s/rad] (pivot bushings, frame and arm torsion). ``inf``
+            makes the pivot a pure revolute (the arm cannot roll relative to the chassis)
+            **[est]**, see docs/plant.md.
     """
 
     front_stiffness: float = 8000.0
@@ -122,6 +128,8 @@ class Suspension:
     arm_pivot_height: float = 0.05
     arm_stiffness: float = 18000.0
     arm_damping: float = 1400.0
+    arm_roll_stiffness: float = math.inf
+    arm_roll_damping: float = 300.0
 
 
 @dataclass(frozen=True)
@@ -216,6 +224,14 @@ class Drivetrain:
             last 20 % below this spin rate [rad/s], as an engine at its rev limit; it
             bounds the spin of a lifted wheel behind an open differential **[est]**
             (75 rad/s is 25 m/s at R = 0.33 m).
+        center_coupling: 4WD only: viscous coupling between the front and rear axles [N s/m],
+            on the difference of their mean wheel surface speeds,
+            u = (R_f (w_FL + w_FR) - R_r (w_RL + w_RR)) / 2; each wheel gets the torque
+            -c u du/dw_i about its spin axis and the chassis the reaction. 0 (default) is an
+            open centre differential (equal torque to all four wheels, nothing more); a
+            large value (1e5) is a locked centre shaft, as on most 4WD ATVs, which have no
+            centre differential **[est]**. Implicit (an Exudyn ``ObjectGenericODE2``
+            damping matrix), so any value is stable.
     """
 
     drive: Drive = Drive.RWD
@@ -225,6 +241,7 @@ class Drivetrain:
     max_brake_torque: float = 300.0
     brake_regularisation: float = 10.0
     max_wheel_spin: float = 75.0
+    center_coupling: float = 0.0
 
 
 @dataclass(frozen=True)

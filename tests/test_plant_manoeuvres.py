@@ -5,6 +5,7 @@ Trends are compared, not digits: this is an Exudyn model, not the authors' Adams
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 from plant_exudyn.manoeuvres import Fig6Profile
 from plant_exudyn.model import build_quad_bike
 from plant_exudyn.outputs import PlantInputs, PlantOutputs
-from plant_exudyn.params import Integrator, Morphology, QuadBikeParams, default_params
+from plant_exudyn.params import Drive, Integrator, Morphology, QuadBikeParams, default_params
 
 H = 0.01
 
@@ -101,13 +102,76 @@ def test_rear_anti_roll_bar_lowers_llt() -> None:
     assert 0.75 < ratio < 0.97  # paper: -12 % at 7 m/s, 10 deg
 
 
-@pytest.mark.xfail(strict=True, reason="known: this SISM's rigid rear axle rolls less than the ISM's struts")
-def test_sism_llt_exceeds_ism_at_equal_inputs() -> None:
+def _steady(p: QuadBikeParams, speed: float, steering_deg: float) -> dict[str, float]:
+    """Means over the last second of a 10 s run: speed ramp to ``speed`` [m/s] over 3 s,
+    steering ramp to ``steering_deg`` (left) from 4 to 6 s; the paper's Fig. 16-19 points."""
+    model = build_quad_bike(p)
+    model.initialize()
+    out = []
+    for k in range(1000):
+        t = k * H
+        s = min(1.0, max(0.0, (t - 4.0) / 2.0))
+        model.set_inputs(
+            PlantInputs(steering=np.radians(steering_deg) * s, speed_ref=speed * min(1.0, t / 3.0))
+        )
+        out.append(model.step(t, H))
+    assert not any(o.rollover for o in out)
+    last = out[-100:]
+    axle_speed = [
+        0.5 * (o.slip_ratios[0] + o.slip_ratios[1]) - 0.5 * (o.slip_ratios[2] + o.slip_ratios[3])
+        for o in last
+    ]
+    return {
+        "llt": float(np.mean([o.llt for o in last])),
+        "roll": float(np.mean([o.roll for o in last])),
+        "yaw_rate": float(np.mean([o.yaw_rate for o in last])),
+        "slip_front_minus_rear": float(np.mean(axle_speed)),
+    }
+
+
+def _paper_ism_and_sism(arm_roll_stiffness: float = math.inf) -> tuple[QuadBikeParams, QuadBikeParams]:
+    """Fig. 16: the paper's ISM (front and rear anti-roll bars, sect. 2.1) and the SISM
+    (no bars) with all design parameters equal (the ISM's geometry)."""
     ism = default_params()
+    ism = replace(ism, suspension=replace(ism.suspension, front_arb_rate=8000.0, rear_arb_rate=8000.0))
     sism = replace(default_params(Morphology.SISM), geometry=ism.geometry)
-    llt_ism = _mean_llt(_manoeuvre(ism, t_end=14.0), 13.0, 14.0)
-    llt_sism = _mean_llt(_manoeuvre(sism, t_end=14.0), 13.0, 14.0)
-    assert llt_sism > llt_ism
+    sism = replace(sism, suspension=replace(sism.suspension, arm_roll_stiffness=arm_roll_stiffness))
+    return ism, sism
+
+
+@pytest.mark.xfail(strict=True, reason="open (docs/plant.md): a rigid-axle SISM rolls less than the ISM")
+def test_sism_llt_exceeds_ism_at_equal_inputs() -> None:
+    """Paper Fig. 16: SISM's LLT above ISM's. Here 0.464 against 0.495 (ISM with its bars) at
+    5 m/s, 8 deg, and against 0.586 for the bare ISM."""
+    ism, sism = _paper_ism_and_sism()
+    assert _steady(sism, 5.0, 8.0)["llt"] > _steady(ism, 5.0, 8.0)["llt"]
+
+
+def test_sism_arm_roll_compliance_raises_roll_and_llt() -> None:
+    """A roll-compliant swing-arm pivot lets the chassis roll more and moves the CG out: the
+    mechanism the SISM would need to exceed the ISM (5 m/s, 6 deg; measured 0.346 -> 0.381)."""
+    _, rigid = _paper_ism_and_sism()
+    _, soft = _paper_ism_and_sism(arm_roll_stiffness=5000.0)
+    a, b = _steady(rigid, 5.0, 6.0), _steady(soft, 5.0, 6.0)
+    assert b["roll"] > 3.0 * a["roll"] > 0.0
+    assert b["llt"] > a["llt"] + 0.02
+
+
+def test_locked_center_coupling_understeers_slightly() -> None:
+    """4WD with a locked centre shaft (no centre differential) makes the front and rear axles
+    turn at one surface speed: the front wheels drag, the rear push, the yaw rate drops
+    (tight-corner understeer) and the LLT with it, by well under 1 % (5 m/s, 8 deg)."""
+    p = default_params()
+    open_ = replace(p, drivetrain=replace(p.drivetrain, drive=Drive.AWD))
+    locked = replace(open_, drivetrain=replace(open_.drivetrain, center_coupling=1.0e5))
+    a, b = _steady(open_, 5.0, 8.0), _steady(locked, 5.0, 8.0)
+    # open: every wheel rolls freely (g = 0); locked: the front axle, whose path is longer by
+    # 1/cos(delta), is held to the rear's speed, so g_front - g_rear = cos(8 deg) - 1 = -0.0097
+    assert abs(a["slip_front_minus_rear"]) < 1e-3
+    assert -0.012 < b["slip_front_minus_rear"] < -0.006
+    assert b["yaw_rate"] < a["yaw_rate"] - 0.001
+    assert b["llt"] < a["llt"]
+    assert b["llt"] > 0.98 * a["llt"]
 
 
 def test_pilot_lateral_lean_matters_fore_aft_barely() -> None:

@@ -76,6 +76,17 @@ def test_at_rest_static_equilibrium(morphology: Morphology, pilot: bool) -> None
     assert np.linalg.norm(np.array(last.position[:2])) < 1e-3
 
 
+def test_at_rest_with_roll_compliant_arm_and_locked_4wd() -> None:
+    """The optional SISM pivot roll spring and the 4WD centre coupling carry no static load."""
+    p = default_params(Morphology.SISM)
+    p = replace(p, suspension=replace(p.suspension, arm_roll_stiffness=5000.0))
+    p = replace(p, drivetrain=replace(p.drivetrain, drive=Drive.AWD, center_coupling=1.0e5))
+    model = _started(p)
+    out = _run(model, lambda t: PlantInputs(), 1.0)
+    assert sum(out[-1].normal_forces) == pytest.approx(model.total_mass * G, rel=5e-3)
+    assert abs(out[-1].llt) < 1e-3 and abs(out[-1].roll) < 1e-4
+
+
 @pytest.fixture(scope="module")
 def left_circle() -> list[PlantOutputs]:
     """ISM, high grip, 3 m/s, 10 deg steering to the left, 12 s."""
