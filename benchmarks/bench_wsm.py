@@ -29,7 +29,7 @@ from fmus.plant import build_plant_fmu  # noqa: E402
 from fmus.wsm.build import HERE as WSM_DIR  # noqa: E402
 from fmus.wsm.build import build_wsm_fmu  # noqa: E402
 
-FIG14 = REPO / "scenarios" / "paper" / "fig14_indicator_slippery.toml"
+FIG14 = REPO / "scenarios" / "systems" / "fig14_plant_wsm_system.toml"
 
 
 def bare_c(tmp: Path, steps: int) -> float:

@@ -5,7 +5,9 @@ Commands::
     atvsim run SYSTEM.toml [-o OUTDIR] [--no-progress] [--plot VAR ...]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml ...
+    atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
     atvsim build-fmus [-o DIR]
+    atvsim campaign run|plan CAMPAIGN.toml ...   (cosim.campaign.cli)
 
 Exit codes (also in the README):
 
@@ -17,6 +19,7 @@ Exit codes (also in the README):
 3   invalid input: a missing or malformed system file or FMU, an invalid system
 4   the simulation failed (an FMU call failed); results up to the last
     completed step are written
+5   ``atvsim check``: an expectation failed
 ==  =====================================================================
 
 Errors go to stderr as one message, without a Python traceback unless ``--debug``.
@@ -32,7 +35,7 @@ from pathlib import Path
 
 from .errors import AtvsimError, ConditionError, InvalidSystemError, SystemFileError
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED, EXIT_EXPECTATIONS = 0, 1, 2, 3, 4, 5
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 
@@ -42,7 +45,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     system = Path(args.system)
     outdir = Path(args.output) if args.output else Path("out") / system.stem
     try:
-        result = simulate(system, outdir, progress=not args.no_progress)
+        if is_scenario_file(system):
+            from .scenario import load_scenario, run_scenario
+
+            result = run_scenario(load_scenario(system), outdir, progress=not args.no_progress)
+        else:
+            result = simulate(system, outdir, progress=not args.no_progress)
     except AtvsimError as err:
         partial = getattr(err, "result", None)
         if partial is None:
@@ -70,6 +78,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
     return EXIT_OK
+
+
+def is_scenario_file(path: Path) -> bool:
+    """A scenario file has no [components] table (a system file must have one)."""
+    import tomllib
+
+    try:
+        return "components" not in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return False  # let the system loader report the problem
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -135,6 +153,52 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_INVALID if bad else EXIT_OK
 
 
+def scenario_files(targets: Sequence[str]) -> list[Path]:
+    """The scenario files named, and those with expectations in the folders named."""
+    out: list[Path] = []
+    for target in map(Path, targets):
+        if target.is_dir():
+            import tomllib
+
+            for f in sorted(target.rglob("*.toml")):
+                if is_scenario_file(f) and "expect" in tomllib.loads(f.read_text(encoding="utf-8")):
+                    out.append(f)
+        else:
+            out.append(target)
+    return out
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .expectations import evaluate, to_junit
+    from .scenario import load_scenario, run_scenario
+
+    files = scenario_files(args.targets)
+    if not files:
+        print("atvsim: no scenario with expectations found", file=sys.stderr)
+        return EXIT_INVALID
+    suites: dict = {}
+    failures = 0
+    for f in files:
+        try:
+            doc = load_scenario(f)
+            result = run_scenario(doc, Path(args.output) / f.stem)
+        except AtvsimError as err:
+            suites[str(f)] = str(err)
+            failures += 1
+            print(f"ERROR {f}: {str(err).splitlines()[0]}")
+            continue
+        outcomes = evaluate(doc.get("expect", []), result.data)
+        suites[str(f)] = outcomes
+        for o in outcomes:
+            failures += not o.passed
+            print(f"{'PASS' if o.passed else 'FAIL'} {f.name}: {o.name}: {o.message}")
+    junit = to_junit(suites, Path(args.junit) if args.junit else Path(args.output) / "junit.xml")
+    total = sum(len(v) if not isinstance(v, str) else 1 for v in suites.values())
+    print(f"{total - failures} passed, {failures} failed")
+    print(f"JUnit XML: {junit}")
+    return EXIT_OK if failures == 0 else EXIT_EXPECTATIONS
+
+
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
     from fmus.plant import build_plant_fmu
@@ -150,8 +214,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="atvsim", description="Co-simulation of ATV rollover studies.")
     p.add_argument("--debug", action="store_true", help="show Python tracebacks and debug logs")
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a system file")
-    run.add_argument("system", help="the system TOML file")
+    run = sub.add_parser("run", help="run a scenario or system file")
+    run.add_argument("system", help="the scenario or system TOML file")
     run.add_argument("-o", "--output", help="output folder (default: out/<system name>)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
     run.add_argument(
@@ -167,9 +231,17 @@ def _parser() -> argparse.ArgumentParser:
     val = sub.add_parser("validate", help="validate FMUs or system files")
     val.add_argument("targets", nargs="+", metavar="FMU|SYSTEM.toml")
     val.set_defaults(func=_cmd_validate)
+    check = sub.add_parser("check", help="run scenarios and check their expectations (a test suite)")
+    check.add_argument("targets", nargs="+", metavar="SCENARIO_OR_DIR")
+    check.add_argument("-o", "--output", default=str(Path("out") / "check"), help="results folder")
+    check.add_argument("--junit", help="JUnit XML file (default: OUTPUT/junit.xml)")
+    check.set_defaults(func=_cmd_check)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")
     build.set_defaults(func=_cmd_build_fmus)
+    from .campaign.cli import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)
     return p
 
 

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# Scenarios build atvsim's FMUs on demand into a cache (fmus/catalog.py): keep the test
+# session's builds apart from the user's cache.
+os.environ.setdefault("ATVSIM_FMU_CACHE", tempfile.mkdtemp(prefix="atvsim-test-fmus-"))
 
 from fmus.build import build_examples
 

@@ -22,7 +22,8 @@ from cosim import SystemSpec, load_system, simulate
 from cosim.plotting import plot_overlay
 
 ROOT = Path(__file__).resolve().parents[1]
-FIG14 = ROOT / "scenarios" / "paper" / "fig14_indicator_slippery.toml"
+FIG14 = ROOT / "scenarios" / "systems" / "fig14_plant_wsm_system.toml"
+FIG14_SCENARIO = ROOT / "scenarios" / "paper" / "fig14_indicator_slippery.toml"
 
 
 @pytest.fixture(scope="module")

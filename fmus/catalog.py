@@ -1,0 +1,78 @@
+"""atvsim's own FMUs, built on demand into a cache keyed by their sources.
+
+``standard_fmu("plant")`` returns the path of the plant FMU, building it first if no FMU
+of the current sources exists yet. Scenarios use this, so a scenario runs on a fresh
+machine (or a Dask worker) without a separate build step. The cache is
+``$ATVSIM_FMU_CACHE`` or ``$XDG_CACHE_HOME/atvsim/fmus`` (default ``~/.cache/atvsim/fmus``),
+one folder per source hash; builds are atomic, so concurrent processes may race safely.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def _sources(name: str) -> list[Path]:
+    if name == "plant":
+        return [
+            HERE / "plant" / "atvsim_plant.py",
+            HERE / "build.py",
+            *sorted((ROOT / "plant_exudyn").glob("*.py")),
+        ]
+    if name == "wsm":
+        return [
+            *sorted((HERE / "wsm").glob("*.[ch]")),
+            HERE / "wsm" / "build.py",
+            HERE / "wsm" / "wsm_parameters.json",
+            *sorted((HERE / "c" / "common").glob("*.[ch]")),
+            HERE / "native.py",
+        ]
+    raise KeyError(name)
+
+
+def _builder(name: str) -> Callable[[Path], Path]:
+    if name == "plant":
+        from fmus.plant import build_plant_fmu
+
+        return build_plant_fmu
+    from fmus.wsm.build import build_wsm_fmu
+
+    return build_wsm_fmu
+
+
+STANDARD = ("plant", "wsm")
+
+
+def cache_dir() -> Path:
+    if os.environ.get("ATVSIM_FMU_CACHE"):
+        return Path(os.environ["ATVSIM_FMU_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "atvsim" / "fmus"
+
+
+def source_hash(name: str) -> str:
+    h = hashlib.sha256()
+    for path in _sources(name):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def standard_fmu(name: str) -> Path:
+    """The path of atvsim's FMU ``name`` (one of STANDARD), built if needed."""
+    if name not in STANDARD:
+        raise KeyError(f"no standard FMU '{name}'; valid: {', '.join(STANDARD)}")
+    folder = cache_dir() / f"{name}-{source_hash(name)}"
+    identifier = {"plant": "atvsim_plant", "wsm": "atvsim_wsm"}[name]
+    fmu = folder / f"{identifier}.fmu"
+    if not fmu.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        built = _builder(name)(folder)
+        assert built == fmu, (built, fmu)
+    return fmu

@@ -1,0 +1,163 @@
+"""Scenario files: validation, profiles, expectations, and the shipped paper scenarios
+run as a test suite with ``atvsim check`` (real plant and WSM FMUs)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from cosim import InvalidSystemError, SystemFileError
+from cosim.expectations import evaluate, to_junit
+from cosim.scenario import load_scenario, profile_table, scenario_system
+from cosim.system import Interpolation
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "scenario.toml"
+    p.write_text(text)
+    return p
+
+
+def test_every_problem_names_the_file_key_and_valid_range(tmp_path):
+    path = write(
+        tmp_path,
+        """
+system = "tricycle"
+stop = -1.0
+speed = 3
+[vehicle]
+morphology = "ATV"
+lean = "in"
+[ground]
+mu = 7.0
+[inputs.steering]
+kind = "zigzag"
+[inputs.throttle]
+value = 1.0
+""",
+    )
+    with pytest.raises(InvalidSystemError) as info:
+        load_scenario(path)
+    msgs = [str(p) for p in info.value.problems]
+    assert all(str(path) in m for m in msgs)
+    joined = "\n".join(msgs)
+    for needle in (
+        "system: 'tricycle' is not valid",
+        "stop: must be a finite number in [0, inf]",
+        "speed: unknown key",
+        "vehicle.morphology: 'ATV' is not valid; valid values: 'ISM', 'SISM'",
+        "vehicle.lean: a lean behaviour needs a pilot",
+        "ground.mu: must be a finite number in [0.01, 2]",
+        "inputs.steering.kind: 'zigzag' is not valid",
+        "inputs.throttle: unknown input",
+    ):
+        assert needle in joined, needle
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(SystemFileError, match="no such scenario file"):
+        load_scenario(tmp_path / "none.toml")
+    with pytest.raises(SystemFileError, match="not valid TOML"):
+        load_scenario(write(tmp_path, "stop = [1,"))
+
+
+def test_profiles_become_tables():
+    assert profile_table({"kind": "ramp", "start": 1, "end": 3, "from": 0, "to": 6}, 10, 0.01)[:2] == (
+        (0.0, 1.0, 3.0),
+        (0, 0, 6),
+    )
+    t, v, interp = profile_table({"kind": "step", "time": 2, "from": 1, "to": 0, "unit": "deg"}, 10, 0.01)
+    assert interp is Interpolation.PREVIOUS and v == pytest.approx((np.radians(1), 0.0))
+    t, v, _ = profile_table({"kind": "sine", "amplitude": 2.0, "frequency": 0.5}, 2.0, 0.01)
+    assert len(t) == 201 and v[50] == pytest.approx(2.0 * np.sin(np.pi * 0.5))
+    assert profile_table(3.5, 10, 0.01)[1] == (3.5,)
+
+
+def test_a_scenario_becomes_a_system():
+    doc = load_scenario(ROOT / "scenarios" / "paper" / "fig17_pilot.toml")
+    spec = scenario_system(doc)
+    plant = spec.component("plant")
+    assert plant.parameters["pilot"] is True and plant.parameters["morphology"] == 0
+    targets = {p.target for p in spec.inputs}
+    assert {"plant.speed_ref", "plant.steering", "plant.lean_lateral"} <= targets
+    lean = next(p for p in spec.inputs if p.target == "plant.lean_lateral")
+    assert max(lean.values) == pytest.approx(1.5 * np.radians(6.0))  # leaning in follows the steering
+    assert "plant.rollover >= 1" in spec.simulation.stop_when
+
+
+def test_expectation_failures_say_the_value_and_the_time(tmp_path):
+    t = np.linspace(0, 10, 101)
+    data = {"time": t, "plant.LLT": 0.1 * t, "wsm.alarm": t > 6.0, "plant.rollover": t > 20}
+    outcomes = evaluate(
+        [
+            {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.9},
+            {"kind": "alarm_before", "variable": "wsm.alarm", "time": 5.0},
+            {"kind": "band", "variable": "plant.LLT", "min": 0.0, "max": 0.5, "start": 2.0},
+            {"kind": "no_rollover"},
+        ],
+        data,
+    )
+    assert [o.passed for o in outcomes] == [False, False, False, True]
+    assert "max |plant.LLT| = 1 at t = 10.000 s (limit 0.9)" in outcomes[0].message
+    assert outcomes[1].time == pytest.approx(6.1) and "required by 5 s" in outcomes[1].message
+    assert "t = 5.100 s" in outcomes[2].message
+    xml = ET.parse(
+        to_junit({"s.toml": outcomes, "bad.toml": "run failed\nbecause"}, tmp_path / "j.xml")
+    ).getroot()
+    suites = {s.get("name"): s for s in xml}
+    assert suites["s.toml"].get("failures") == "3" and suites["bad.toml"].get("errors") == "1"
+
+
+def test_shipped_paper_scenarios_pass_atvsim_check(tmp_path):
+    junit = tmp_path / "junit.xml"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cosim.cli",
+            "check",
+            str(ROOT / "scenarios" / "paper"),
+            "-o",
+            str(tmp_path / "out"),
+            "--junit",
+            str(junit),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
+    root = ET.parse(junit).getroot()
+    assert len(root) >= 8  # every paper experiment
+    assert sum(int(s.get("failures")) + int(s.get("errors")) for s in root) == 0
+    assert sum(int(s.get("tests")) for s in root) >= 15
+
+
+def test_a_failed_expectation_makes_check_exit_5(tmp_path):
+    path = write(
+        tmp_path,
+        """
+system = "plant"
+stop = 1.0
+[inputs.speed]
+value = 2.0
+[[expect]]
+kind = "final_above"
+variable = "plant.speed"
+above = 100.0
+""",
+    )
+    p = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "check", str(path), "-o", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 5 and "FAIL" in p.stdout and "final plant.speed" in p.stdout
