@@ -56,7 +56,7 @@ def demo() -> int:
     atvsim = BIN / "atvsim"
     return _run(atvsim, "build-fmus") or _run(
         atvsim, "run", "scenarios/paper/fig06_rollover_high_grip.toml", "-o", "out/fig06",
-        "--plot", "plant.LLT", "--plot", "plant.speed", "--plot", "plant.steering")
+        "--plot", "plant.LLT", "--plot", "plant.speed", "--plot", "plant.steering_angle")
 
 
 def test(pytest_args: list[str]) -> int:
