@@ -1,0 +1,334 @@
+"""Run a campaign on Dask distributed: resolve, skip what is complete, submit, store.
+
+Call order::
+
+    summary = run_campaign("campaign.toml", "out/campaign")            # embedded LocalCluster
+    summary = run_campaign(path, outdir, scheduler="tcp://host:8786")  # an existing cluster
+
+1. :func:`~cosim.campaign.spec.load_campaign` validates the file; the base scenario is
+   loaded (``load_fn``, default :func:`cosim.scenario.load_scenario`) and the runs
+   resolved, each with its id (the SHA-256 of its resolved scenario).
+2. The store (``outdir``) is opened; every run is planned in the index; runs already
+   complete (index says done *and* their Parquet file reads) are skipped.
+3. Each remaining run is submitted as one Dask task (``pure=False``) running
+   :func:`execute_run` in a worker process; it calls ``run_fn(scenario, None)``
+   (default :func:`cosim.scenario.run_scenario`), computes the metrics and returns a
+   :class:`~cosim.campaign.store.RunOutcome` holding the time series.
+4. The driver (this process, the only writer) stores each outcome as it arrives:
+   Parquet file atomically, then the index row in one transaction.
+
+Failures: an exception inside the run (invalid scenario, failing FMU, missing metric
+variable) is a failed run with its message, never retried. A worker that dies under a
+run (``KilledWorker``) gets the run resubmitted, up to ``retries`` more attempts, then
+the run is recorded failed with the error; the campaign goes on. Losing the scheduler
+aborts the campaign (completed runs stay stored; a rerun resumes).
+
+One run per process: pythonfmu FMUs share their process's interpreter, so each task
+holds a process-wide lock while it runs; a worker started with several threads still
+runs its tasks one at a time (the driver warns about such workers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import resource
+import shutil
+import socket
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import AtvsimError
+from .spec import MetricSpec, RunSpec, load_campaign, resolve_runs
+from .store import CampaignStore, RunOutcome, Status, utc_now
+
+log = logging.getLogger("atvsim")
+
+RunFn = Callable[[dict[str, Any], Path | None], Any]
+"""``run_fn(scenario, outdir) -> RunResult``-like (``.data``, ``.status``, ``.reason``,
+``.events``, ``.end_time``); it must be picklable (a module-level function)."""
+LoadFn = Callable[[Path], dict[str, Any]]
+
+DEFAULT_RETRIES = 2
+_PROCESS_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """What a worker needs for one attempt of one run (shipped by Dask with cloudpickle)."""
+
+    id: str
+    scenario: dict[str, Any]
+    metrics: tuple[MetricSpec, ...]
+    run_fn: RunFn
+    attempt: int = 1
+
+
+@dataclass
+class CampaignSummary:
+    """The outcome of :func:`run_campaign`.
+
+    ``total`` runs planned = ``done + failed + skipped`` (+ any left pending by an
+    interruption). ``wall_s`` [s] is the whole call; ``startup_s`` [s] the part spent
+    connecting to or starting the cluster. ``failures`` maps run id -> error message.
+    """
+
+    name: str
+    outdir: Path
+    total: int
+    done: int = 0
+    failed: int = 0
+    skipped: int = 0
+    wall_s: float = 0.0
+    startup_s: float = 0.0
+    workers: int = 0
+    failures: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def runs_per_hour(self) -> float:
+        """Throughput of the runs executed now [1/h], cluster start-up excluded."""
+        busy = self.wall_s - self.startup_s
+        return (self.done + self.failed) * 3600.0 / busy if busy > 0 else float("nan")
+
+    def __str__(self) -> str:
+        on = f" on {self.workers} worker(s)" if self.workers else ""
+        return (
+            f"campaign {self.name}: {self.total} runs: {self.done} done, {self.failed} failed, "
+            f"{self.skipped} skipped (already done); {self.wall_s:.1f} s wall{on}"
+        )
+
+
+# --------------------------------------------------------------------------- worker side
+
+
+def _scenario_run(scenario: dict[str, Any], outdir: Path | None) -> Any:
+    from ..scenario import run_scenario
+
+    return run_scenario(scenario, outdir)
+
+
+def _scenario_load(path: Path) -> dict[str, Any]:
+    from ..scenario import load_scenario
+
+    return load_scenario(path)
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process [MiB] (Linux reports ru_maxrss in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _event_dict(event: Any) -> dict[str, Any]:
+    if dataclasses.is_dataclass(event):
+        return {k: (str(v) if not isinstance(v, int | float | None) else v) for k, v in vars(event).items()}
+    return {"message": str(event)}
+
+
+def execute_run(task: RunTask) -> RunOutcome:
+    """Run one scenario in this worker process and return its outcome (never raises).
+
+    Holds the process-wide lock for the whole run. An exception from ``run_fn`` or a
+    metric becomes a failed outcome with ``"Type: message"``; partial results carried
+    by the error (``err.result``) are kept.
+    """
+    with _PROCESS_LOCK:
+        out = RunOutcome(task.id, Status.DONE, attempts=task.attempt, started=utc_now())
+        out.worker = f"{socket.gethostname()}:{os.getpid()}"
+        t0 = time.perf_counter()
+        result = None
+        try:
+            result = task.run_fn(task.scenario, None)
+            out.metrics = {m.name: m.evaluate(result.data) for m in task.metrics}
+        except Exception as err:
+            out.status = Status.FAILED
+            out.error = f"{type(err).__name__}: {err}"
+            result = result if result is not None else getattr(err, "result", None)
+        out.wall_s = time.perf_counter() - t0
+        out.finished = utc_now()
+        if result is not None:
+            out.data = {k: np.asarray(v) for k, v in getattr(result, "data", {}).items()}
+            out.sim_status = str(getattr(result, "status", "") or "")
+            out.reason = str(getattr(result, "reason", "") or "")
+            out.end_time = float(getattr(result, "end_time", float("nan")))
+            out.events = [_event_dict(e) for e in getattr(result, "events", [])]
+        out.peak_rss_mb = _peak_rss_mb()
+        return out
+
+
+# --------------------------------------------------------------------------- driver side
+
+
+def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    """A Dask client, and the embedded cluster it owns (None for an external scheduler)."""
+    from distributed import Client, LocalCluster
+
+    if not log.isEnabledFor(logging.DEBUG):  # Dask logs every start and stop at INFO
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+    if scheduler:
+        client = Client(scheduler, timeout="30s")
+        try:
+            client.wait_for_workers(1, timeout=120)
+        except TimeoutError as err:
+            client.close()
+            raise AtvsimError(f"no Dask worker joined the scheduler {scheduler} within 120 s") from err
+        threaded = [a for a, w in client.scheduler_info()["workers"].items() if w.get("nthreads", 1) > 1]
+        if threaded:
+            log.warning(
+                "workers %s have several threads; their runs serialize (one run per process). "
+                "Start workers with --nthreads 1 and more --nworkers instead.",
+                ", ".join(threaded),
+            )
+        return client, None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",  # a free port (only if bokeh is installed)
+        silence_logs=logging.ERROR,
+        # every worker death surfaces as KilledWorker, so the driver counts attempts
+        scheduler_kwargs={"allowed_failures": 0},
+    )
+    return Client(cluster), cluster
+
+
+def _n_workers(client: Any) -> int:
+    return len(client.scheduler_info().get("workers", {}))
+
+
+def _prepare(
+    path: Path, outdir: Path | None, load_fn: LoadFn | None
+) -> tuple[Any, list[RunSpec], CampaignStore]:
+    spec = load_campaign(path)
+    base = (load_fn or _scenario_load)(spec.base)
+    runs = resolve_runs(spec, base)
+    outdir = Path(outdir) if outdir is not None else Path("out") / spec.source.stem
+    store = CampaignStore(outdir)
+    tmp = outdir / ".campaign.toml.tmp"
+    shutil.copyfile(spec.source, tmp)
+    os.replace(tmp, outdir / "campaign.toml")
+    store.plan(runs)
+    return spec, runs, store
+
+
+def run_campaign(
+    path: Path | str,
+    outdir: Path | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    run_fn: RunFn | None = None,
+    retries: int = DEFAULT_RETRIES,
+    progress: bool = True,
+    load_fn: LoadFn | None = None,
+) -> CampaignSummary:
+    """Run (or resume) the campaign ``path`` into ``outdir`` (default ``out/<file stem>``).
+
+    ``scheduler``: the address of an existing Dask scheduler (``tcp://HOST:PORT``); by
+    default an embedded ``LocalCluster`` of ``workers`` processes (default: the number
+    of cores), one thread each. ``retries``: extra attempts for a run whose worker dies.
+    ``run_fn``/``load_fn``: run and load a scenario (default :mod:`cosim.scenario`).
+
+    Raises:
+        SystemFileError, InvalidSystemError: the campaign or its base scenario is invalid
+            (before anything runs).
+        AtvsimError: the cluster could not be reached or was lost.
+    """
+    t0 = time.perf_counter()
+    spec, runs, store = _prepare(Path(path), Path(outdir) if outdir else None, load_fn)
+    summary = CampaignSummary(spec.name, store.root, total=len(runs))
+    try:
+        todo = [r for r in runs if not store.is_complete(r.id)]
+        summary.skipped = len(runs) - len(todo)
+        if todo:
+            client, cluster = _connect(scheduler, workers)
+            summary.startup_s = time.perf_counter() - t0
+            summary.workers = _n_workers(client)
+            try:
+                _execute(
+                    client, spec.metrics, todo, store, summary, run_fn or _scenario_run, retries, progress
+                )
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    finally:
+        store.close()
+        summary.wall_s = time.perf_counter() - t0
+    return summary
+
+
+def _execute(
+    client: Any,
+    metrics: tuple[MetricSpec, ...],
+    todo: list[RunSpec],
+    store: CampaignStore,
+    summary: CampaignSummary,
+    run_fn: RunFn,
+    retries: int,
+    progress: bool,
+) -> None:
+    """Submit every run, store outcomes as they complete, resubmit after worker deaths."""
+    from distributed import as_completed
+    from distributed.client import FutureCancelledError
+    from distributed.scheduler import KilledWorker
+    from tqdm import tqdm
+
+    by_id = {r.id: r for r in todo}
+    prior = {r.id: store.attempts(r.id) for r in todo}
+
+    def submit(run: RunSpec, attempt: int) -> Any:
+        task = RunTask(run.id, run.scenario, metrics, run_fn, attempt=prior[run.id] + attempt)
+        fut = client.submit(execute_run, task, key=f"run-{run.id[:16]}-{attempt}", pure=False)
+        futures[fut.key] = (fut, run.id, attempt)
+        return fut
+
+    futures: dict[str, tuple[Any, str, int]] = {}
+    pending = as_completed([submit(r, 1) for r in todo])
+    bar = tqdm(total=len(todo), desc=summary.name, unit="run", disable=not progress, dynamic_ncols=True)
+    try:
+        for fut in pending:
+            _, rid, attempt = futures.pop(fut.key)
+            try:
+                outcome: RunOutcome = fut.result()
+            except KilledWorker as err:
+                if attempt <= retries:
+                    log.info("run %s: worker died (attempt %d); resubmitting", rid[:12], attempt)
+                    pending.add(submit(by_id[rid], attempt + 1))
+                    continue
+                outcome = RunOutcome(rid, Status.FAILED, attempts=prior[rid] + attempt, finished=utc_now())
+                outcome.error = f"worker died {attempt} time(s) under this run: KilledWorker: {err}"
+            except (FutureCancelledError, OSError) as err:
+                raise AtvsimError(f"campaign {summary.name}: lost the Dask cluster: {err}") from err
+            except Exception as err:  # e.g. the task could not be (un)pickled
+                outcome = RunOutcome(rid, Status.FAILED, attempts=prior[rid] + attempt, finished=utc_now())
+                outcome.error = f"{type(err).__name__}: {err}"
+            finally:
+                fut.release()
+            store.record(outcome, by_id[rid].parameters)
+            if outcome.status is Status.DONE:
+                summary.done += 1
+            else:
+                summary.failed += 1
+                summary.failures[rid] = outcome.error
+            bar.update(1)
+            bar.set_postfix(done=summary.done, failed=summary.failed, refresh=False)
+    except BaseException:
+        client.cancel([f for f, _, _ in futures.values()], force=True)
+        raise
+    finally:
+        bar.close()
+
+
+def summary_rows(summary: CampaignSummary) -> Mapping[str, Any]:
+    """The summary as a flat dict (for JSON reports and benchmarks)."""
+    d = dataclasses.asdict(summary)
+    d["outdir"] = str(summary.outdir)
+    d["runs_per_hour"] = summary.runs_per_hour
+    return d
