@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sqlite3
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,15 +21,17 @@ from cosim.campaign import (
     MetricKind,
     MetricSpec,
     RunOutcome,
+    RunTask,
     Status,
     apply_override,
     canonical_json,
+    execute_run,
     load_campaign,
     resolve_runs,
     run_id,
 )
 from cosim.campaign.spec import format_key, parse_key
-from cosim.errors import InvalidSystemError, SystemFileError
+from cosim.errors import InvalidSystemError, Problem, SystemFileError
 
 BASE = {
     "system": "plant",
@@ -289,3 +293,39 @@ def test_a_failed_run_keeps_its_partial_data_but_is_not_complete(tmp_path):
         assert store.parquet_path(rid).exists()
         assert not store.is_complete(rid)
         assert store.rows()[0]["error"] == "FmuCallError: boom"
+
+
+# ------------------------------------------------------------------ the task, in this process
+
+
+@dataclass
+class Result:
+    data: dict
+    status: str = "completed"
+    reason: str = "stop time reached"
+    end_time: float = 1.0
+    events: list = field(default_factory=list)
+
+
+def returns_series(doc: dict, outdir: Path | None) -> Result:
+    t = np.linspace(0.0, doc["stop"], 11)
+    return Result({"time": t, "a.y": 3 * t})
+
+
+def raises(doc: dict, outdir: Path | None) -> Result:
+    raise InvalidSystemError([Problem("base.toml: key 'stop'", "must be >= 0")], "base.toml")
+
+
+def test_execute_run_returns_outcomes_and_never_raises():
+    ok = execute_run(
+        RunTask("1" * 64, {"stop": 2.0}, (MetricSpec("y", MetricKind.FINAL, "a.y"),), returns_series)
+    )
+    assert ok.status is Status.DONE and ok.metrics == {"y": 6.0} and ok.wall_s >= 0
+    assert ok.peak_rss_mb > 10 and ok.worker.endswith(f":{os.getpid()}")
+    missing = (MetricSpec("llt", MetricKind.MAX_ABS, "plant.LLT"),)
+    bad_metric = execute_run(RunTask("2" * 64, {"stop": 2.0}, missing, returns_series))
+    assert bad_metric.status is Status.FAILED and "'plant.LLT' was not recorded" in bad_metric.error
+    assert list(bad_metric.data) == ["time", "a.y"], "the series is kept for a failed metric"
+    failed = execute_run(RunTask("3" * 64, {}, (), raises))
+    assert failed.status is Status.FAILED and failed.error.startswith("InvalidSystemError: invalid system")
+    assert "key 'stop'" in failed.error and not failed.data

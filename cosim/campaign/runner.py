@@ -38,6 +38,7 @@ import shutil
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -274,56 +275,77 @@ def _execute(
     retries: int,
     progress: bool,
 ) -> None:
-    """Submit every run, store outcomes as they complete, resubmit after worker deaths."""
+    """Keep every worker thread busy with one run; store outcomes as they complete.
+
+    At most as many runs are in flight as the cluster has threads (asked again after
+    each completion, so workers may join or leave): each worker then holds one task, a
+    dying worker takes only its own run with it, and finished results do not pile up in
+    worker memory. A run whose worker died goes back to the front of the queue.
+    """
     from distributed import as_completed
-    from distributed.client import FutureCancelledError
-    from distributed.scheduler import KilledWorker
     from tqdm import tqdm
 
     by_id = {r.id: r for r in todo}
     prior = {r.id: store.attempts(r.id) for r in todo}
+    queue: deque[tuple[str, int]] = deque((r.id, 1) for r in todo)
+    in_flight: dict[str, tuple[Any, str, int]] = {}
+    finished = as_completed()
 
-    def submit(run: RunSpec, attempt: int) -> Any:
-        task = RunTask(run.id, run.scenario, metrics, run_fn, attempt=prior[run.id] + attempt)
-        fut = client.submit(execute_run, task, key=f"run-{run.id[:16]}-{attempt}", pure=False)
-        futures[fut.key] = (fut, run.id, attempt)
-        return fut
+    def fill() -> None:
+        window = max(1, sum(client.nthreads().values()))
+        while queue and len(in_flight) < window:
+            rid, attempt = queue.popleft()
+            task = RunTask(rid, by_id[rid].scenario, metrics, run_fn, attempt=prior[rid] + attempt)
+            fut = client.submit(execute_run, task, key=f"run-{rid[:16]}-{attempt}", pure=False)
+            in_flight[fut.key] = (fut, rid, attempt)
+            finished.add(fut)
 
-    futures: dict[str, tuple[Any, str, int]] = {}
-    pending = as_completed([submit(r, 1) for r in todo])
     bar = tqdm(total=len(todo), desc=summary.name, unit="run", disable=not progress, dynamic_ncols=True)
     try:
-        for fut in pending:
-            _, rid, attempt = futures.pop(fut.key)
-            try:
-                outcome: RunOutcome = fut.result()
-            except KilledWorker as err:
-                if attempt <= retries:
-                    log.info("run %s: worker died (attempt %d); resubmitting", rid[:12], attempt)
-                    pending.add(submit(by_id[rid], attempt + 1))
-                    continue
-                outcome = RunOutcome(rid, Status.FAILED, attempts=prior[rid] + attempt, finished=utc_now())
-                outcome.error = f"worker died {attempt} time(s) under this run: KilledWorker: {err}"
-            except (FutureCancelledError, OSError) as err:
-                raise AtvsimError(f"campaign {summary.name}: lost the Dask cluster: {err}") from err
-            except Exception as err:  # e.g. the task could not be (un)pickled
-                outcome = RunOutcome(rid, Status.FAILED, attempts=prior[rid] + attempt, finished=utc_now())
-                outcome.error = f"{type(err).__name__}: {err}"
-            finally:
-                fut.release()
-            store.record(outcome, by_id[rid].parameters)
-            if outcome.status is Status.DONE:
-                summary.done += 1
+        fill()
+        for fut in finished:
+            _, rid, attempt = in_flight.pop(fut.key)
+            outcome = _collect(fut, rid, prior[rid] + attempt, attempt <= retries, summary.name)
+            if outcome is None:
+                log.info("run %s: its worker died (attempt %d); resubmitting", rid[:12], attempt)
+                queue.appendleft((rid, attempt + 1))
             else:
-                summary.failed += 1
-                summary.failures[rid] = outcome.error
-            bar.update(1)
-            bar.set_postfix(done=summary.done, failed=summary.failed, refresh=False)
+                store.record(outcome, by_id[rid].parameters)
+                summary.done += outcome.status is Status.DONE
+                if outcome.status is not Status.DONE:
+                    summary.failed += 1
+                    summary.failures[rid] = outcome.error
+                bar.update(1)
+                bar.set_postfix(done=summary.done, failed=summary.failed, refresh=False)
+            fill()
     except BaseException:
-        client.cancel([f for f, _, _ in futures.values()], force=True)
+        client.cancel([f for f, _, _ in in_flight.values()], force=True)
         raise
     finally:
         bar.close()
+
+
+def _collect(fut: Any, rid: str, attempts: int, may_retry: bool, name: str) -> RunOutcome | None:
+    """The outcome of a finished future; None if its worker died and it may be retried."""
+    from distributed.client import FutureCancelledError
+    from distributed.scheduler import KilledWorker
+
+    try:
+        return fut.result()
+    except KilledWorker as err:
+        if may_retry:
+            return None
+        out = RunOutcome(rid, Status.FAILED, attempts=attempts, finished=utc_now())
+        out.error = f"worker died {attempts} time(s) under this run: KilledWorker: {err}"
+        return out
+    except (FutureCancelledError, OSError) as err:
+        raise AtvsimError(f"campaign {name}: lost the Dask cluster: {err}") from err
+    except Exception as err:  # e.g. the task could not be (un)pickled on the worker
+        out = RunOutcome(rid, Status.FAILED, attempts=attempts, finished=utc_now())
+        out.error = f"{type(err).__name__}: {err}"
+        return out
+    finally:
+        fut.release()
 
 
 def summary_rows(summary: CampaignSummary) -> Mapping[str, Any]:
