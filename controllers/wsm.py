@@ -150,14 +150,15 @@ def normal_forces(phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmP
 
 
 def load_transfer(Fn1: float, Fn2: float) -> float:
-    """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4), within [−1, 1]; 0 when there is no load.
+    """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4), within [−1, 1]; ±1 when the total is not
+    positive (the roll frame is past tipping), 0 if then both sides are equal.
 
     The model's forces are not clamped, so a side can go negative past lift-off: the
     LLT is then clamped at ±1 (two wheels of one side off the ground).
     """
     total = Fn1 + Fn2
-    if total <= 0:
-        return 0.0
+    if total <= 0:  # the model's vertical balance is gone: past tipping, toward the loaded side
+        return 0.0 if Fn2 == Fn1 else math.copysign(1.0, Fn2 - Fn1)
     return max(-1.0, min(1.0, (Fn2 - Fn1) / total))
 
 

@@ -35,7 +35,7 @@ from .system import (
     load_system,
 )
 
-STANDARD_SYSTEMS = ("plant", "plant+wsm")
+STANDARD_SYSTEMS = ("plant", "plant+wsm", "plant+wsm+controller")
 MORPHOLOGIES = {"ISM": 0, "SISM": 1}
 DRIVES = {"2WD": 2, "4WD": 4}
 LEANS = ("none", "in", "out", "back", "forward")
@@ -51,6 +51,17 @@ WSM_CONNECTIONS = (
     ("plant.steering_angle", "wsm.delta"),
     ("plant.yaw_rate", "wsm.yaw_rate_measured"),
 )
+#: The closed loop: the rider's commands go to the controller, its commands to the plant.
+#: The class reaches the controller one sample late (a delay): it depends on the steering
+#: the controller itself commands, and the loop would otherwise be algebraic.
+CONTROLLER_CONNECTIONS = (
+    ("controller.v_cmd", "plant.speed_ref", False),
+    ("controller.brake", "plant.brake", False),
+    ("controller.delta_cmd", "plant.steering", False),
+    ("plant.speed", "controller.v_measured", False),
+    ("wsm.selected_class", "controller.selected_class", True),
+)
+CLOSED_LOOP_INPUTS = {"speed": "controller.v_rider", "steering": "controller.delta_rider"}
 
 _TOP = {
     "description",
@@ -65,6 +76,7 @@ _TOP = {
     "outputs",
     "expect",
     "wsm",
+    "controller",
     "algorithm",
     "__source__",
 }
@@ -365,7 +377,7 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
     if system in STANDARD_SYSTEMS:
         comps = [ComponentSpec("plant", standard_fmu("plant"), parameters=_plant_parameters(doc))]
         conns: list[Connection] = []
-        if system == "plant+wsm":
+        if system in ("plant+wsm", "plant+wsm+controller"):
             wsm = doc.get("wsm", {})
             comps.append(
                 ComponentSpec(
@@ -376,6 +388,17 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
                 )
             )
             conns = [Connection(a, b) for a, b in WSM_CONNECTIONS]
+        if system == "plant+wsm+controller":
+            ctl = doc.get("controller", {})
+            comps.append(
+                ComponentSpec(
+                    "controller",
+                    standard_fmu("controller"),
+                    parameters=dict(ctl.get("parameters", {})),
+                    step=float(ctl.get("step", 2 * dt)),
+                )
+            )
+            conns += [Connection(a, b, delay=d) for a, b, d in CONTROLLER_CONNECTIONS]
         base = SystemSpec(comps, SimulationSpec(step=dt, stop=stop), conns, source=source)
     else:
         path = Path(system)
@@ -384,11 +407,12 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
         base = load_system(path)
     inputs: list[InputProfile] = []
     steering = None
+    named = {**NAMED_INPUTS, **(CLOSED_LOOP_INPUTS if system == "plant+wsm+controller" else {})}
     for name, prof in doc.get("inputs", {}).items():
-        target = NAMED_INPUTS.get(name, name)
+        target = named.get(name, name)
         table = profile_table(prof, stop, dt)
         inputs.append(InputProfile(target, *table))
-        if target == "plant.steering":
+        if name == "steering":
             steering = table
     if steering is not None:
         inputs += _lean_profiles(doc, steering, stop, dt)

@@ -19,6 +19,12 @@ ROOT = HERE.parent
 
 
 def _sources(name: str) -> list[Path]:
+    native = [*sorted((HERE / "c" / "common").glob("*.[ch]")), HERE / "native.py", HERE / "ctable.py"]
+    wsm = [
+        *sorted((HERE / "wsm").glob("*.[ch]")),
+        HERE / "wsm" / "build.py",
+        HERE / "wsm" / "wsm_parameters.json",
+    ]
     if name == "plant":
         return [
             HERE / "plant" / "atvsim_plant.py",
@@ -26,12 +32,14 @@ def _sources(name: str) -> list[Path]:
             *sorted((ROOT / "plant_exudyn").glob("*.py")),
         ]
     if name == "wsm":
+        return [*wsm, *native, ROOT / "controllers" / "indicator.py"]
+    if name == "controller":
         return [
-            *sorted((HERE / "wsm").glob("*.[ch]")),
-            HERE / "wsm" / "build.py",
-            HERE / "wsm" / "wsm_parameters.json",
-            *sorted((HERE / "c" / "common").glob("*.[ch]")),
-            HERE / "native.py",
+            *sorted((HERE / "controller").glob("*.[ch]")),
+            HERE / "controller" / "build.py",
+            ROOT / "controllers" / "limiter.py",
+            *wsm,
+            *native,
         ]
     raise KeyError(name)
 
@@ -41,12 +49,17 @@ def _builder(name: str) -> Callable[[Path], Path]:
         from fmus.plant import build_plant_fmu
 
         return build_plant_fmu
+    if name == "controller":
+        from fmus.controller.build import build_controller_fmu
+
+        return build_controller_fmu
     from fmus.wsm.build import build_wsm_fmu
 
     return build_wsm_fmu
 
 
-STANDARD = ("plant", "wsm")
+STANDARD = ("plant", "wsm", "controller")
+IDENTIFIERS = {"plant": "atvsim_plant", "wsm": "atvsim_wsm", "controller": "atvsim_controller"}
 
 
 def cache_dir() -> Path:
@@ -69,7 +82,7 @@ def standard_fmu(name: str) -> Path:
     if name not in STANDARD:
         raise KeyError(f"no standard FMU '{name}'; valid: {', '.join(STANDARD)}")
     folder = cache_dir() / f"{name}-{source_hash(name)}"
-    identifier = {"plant": "atvsim_plant", "wsm": "atvsim_wsm"}[name]
+    identifier = IDENTIFIERS[name]
     fmu = folder / f"{identifier}.fmu"
     if not fmu.is_file():
         folder.mkdir(parents=True, exist_ok=True)

@@ -58,7 +58,7 @@ void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, co
 /* wsm.load_transfer */
 double wsm_load_transfer(double Fn1, double Fn2) {
     double total = Fn1 + Fn2;
-    if (total <= 0) return 0.0;
+    if (total <= 0) return Fn2 == Fn1 ? 0.0 : copysign(1.0, Fn2 - Fn1); /* past tipping */
     return fmax(-1.0, fmin(1.0, (Fn2 - Fn1) / total));
 }
 

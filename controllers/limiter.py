@@ -1,0 +1,177 @@
+"""The corrective controller: a speed limiter from the predicted steady-state LLT.
+
+The paper stops at the alarm; its future work is a stabilising law acting on the speed
+(and possibly the steering). The group's later work limits the speed, as here:
+
+1. Predict the rider's steering H ahead, δ_H = δ + H·δ̇ (eq. 11), with δ̇ from the same
+   dirty-derivative filter as the indicator's, applied to the rider's steering (the
+   rider's intention, not the corrected command).
+2. With the ground class the indicator selected, find by bisection the largest speed
+   v_max whose steady-state LLT at δ_H equals the limit (default 0.8): ``max_safe_speed``.
+3. If v_max is below the rider's reference, command the next point of a first-order PFC
+   reference trajectory from the measured speed v to v_max:
+   v_cmd = v_max + λ (v − v_max), λ = exp(−3 Ts / T_close), with T_close the closing
+   time (95 % of the way in T_close). Otherwise pass the rider's reference through.
+   The command is never above the rider's: v_cmd = min(v_rider, ·).
+4. Brake when the measured speed exceeds v_cmd by more than ``brake_margin``,
+   proportionally, up to full braking.
+
+5. Steering correction (optional, bounded): while the vehicle is still faster than v_max
+   (speed cannot drop at once), the steering is limited to the largest angle whose
+   steady LLT at the measured speed equals the limit, changing the rider's steering by
+   at most ``max_steering_correction`` [rad]. 0 turns it off.
+
+Pure functions: ``initial_state(p)``, then ``step(state, inputs, dt, p) -> (state,
+outputs)`` once per sample. The C FMU (``fmus/controller``) implements the same step on
+the same core as the WSM FMU (``fmus/wsm/wsm_core.c``), checked on shared vectors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from . import wsm
+from .indicator import IndicatorParams, _filter
+
+
+@dataclass(frozen=True)
+class LimiterParams:
+    """Parameters of the speed limiter.
+
+    Attributes:
+        indicator: the vehicle and ground-class table (shared with the WSM).
+        llt_limit: the steady-state LLT the admissible speed is computed for [1].
+        horizon: steering prediction horizon H [s].
+        tau_derivative: time constant of the steering-rate filter [s].
+        closing_time: PFC closing time T_close of the reference trajectory [s].
+        v_search_max: the highest speed the bisection considers [m/s].
+        brake_margin: overspeed tolerated before braking [m/s].
+        brake_gain: brake command per m/s of overspeed beyond the margin [s/m].
+        min_speed: v_max is never below this [m/s]: the vehicle may always crawl.
+        max_steering_correction: the largest change of the rider's steering [rad]; 0: off.
+    """
+
+    indicator: IndicatorParams
+    llt_limit: float = 0.8
+    horizon: float = 2.0
+    tau_derivative: float = 0.3
+    closing_time: float = 1.0
+    v_search_max: float = 15.0
+    brake_margin: float = 0.3
+    brake_gain: float = 0.5
+    min_speed: float = 1.0
+    max_steering_correction: float = 0.06
+
+    def problems(self) -> list[str]:
+        out = self.indicator.problems()
+        if not 0 < self.llt_limit < 1:
+            out.append(f"llt_limit = {self.llt_limit!r}: must be in (0, 1)")
+        for name in ("horizon", "tau_derivative", "brake_margin", "brake_gain", "max_steering_correction"):
+            if not getattr(self, name) >= 0:
+                out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
+        if not self.closing_time > 0:
+            out.append(f"closing_time = {self.closing_time!r}: must be > 0")
+        if not self.v_search_max > self.min_speed > 0:
+            out.append(
+                f"v_search_max = {self.v_search_max!r}, min_speed = {self.min_speed!r}: "
+                "need v_search_max > min_speed > 0"
+            )
+        return out
+
+
+@dataclass(frozen=True)
+class LimiterInputs:
+    """One sample's inputs: the rider's commands and what the vehicle and the WSM report."""
+
+    v_rider: float  #: rider's reference speed [m/s]
+    delta_rider: float  #: rider's steering [rad]
+    v_measured: float  #: measured speed at the rear axle [m/s]
+    selected_class: int  #: the WSM's ground class
+
+
+@dataclass(frozen=True)
+class LimiterState:
+    v_ref: float  #: the last command [m/s]
+    delta_filtered: float  #: low-pass of the rider's steering [rad]
+    started: bool
+
+
+@dataclass(frozen=True)
+class LimiterOutputs:
+    v_cmd: float  #: commanded speed [m/s]
+    brake: float  #: brake command in [0, 1]
+    delta_cmd: float  #: commanded steering [rad] (the rider's)
+    v_max: float  #: admissible speed at the predicted steering [m/s]
+    intervening: bool  #: the command is below the rider's by more than 0.05 m/s
+
+
+def max_safe_speed(
+    delta: float, p: wsm.WsmParams, llt_limit: float, v_lo: float, v_hi: float, iterations: int = 30
+) -> float:
+    """The largest v in [v_lo, v_hi] whose steady |LLT| at δ stays <= llt_limit (bisection).
+
+    Returns v_hi if even v_hi is admissible, v_lo if even v_lo is not.
+    """
+    if abs(wsm.steady_state(v_hi, delta, p).LLT) <= llt_limit:
+        return v_hi
+    if abs(wsm.steady_state(v_lo, delta, p).LLT) > llt_limit:
+        return v_lo
+    lo, hi = v_lo, v_hi
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if abs(wsm.steady_state(mid, delta, p).LLT) <= llt_limit:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def max_safe_steering(
+    v: float, p: wsm.WsmParams, llt_limit: float, delta_hi: float = 0.6, iterations: int = 30
+) -> float:
+    """The largest |δ| in [0, delta_hi] whose steady |LLT| at speed v stays <= llt_limit."""
+    if abs(wsm.steady_state(v, delta_hi, p).LLT) <= llt_limit:
+        return delta_hi
+    lo, hi = 0.0, delta_hi
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if abs(wsm.steady_state(v, mid, p).LLT) <= llt_limit:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def initial_state(p: LimiterParams) -> LimiterState:
+    return LimiterState(v_ref=0.0, delta_filtered=0.0, started=False)
+
+
+def step(
+    state: LimiterState, u: LimiterInputs, dt: float, p: LimiterParams
+) -> tuple[LimiterState, LimiterOutputs]:
+    """One sample of dt [s]."""
+    k = min(max(int(u.selected_class), 0), len(p.indicator.classes) - 1)
+    cp = replace(p.indicator.vehicle, C=p.indicator.classes[k].C, S=p.indicator.classes[k].S)
+    if state.started:
+        df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
+    else:
+        df, delta_dot = u.delta_rider, 0.0
+    delta_h = u.delta_rider + p.horizon * delta_dot
+    v_max = max_safe_speed(delta_h, cp, p.llt_limit, p.min_speed, p.v_search_max)
+    if v_max >= u.v_rider:
+        v_cmd = u.v_rider
+    else:
+        lam = math.exp(-3.0 * dt / p.closing_time)
+        v_cmd = min(u.v_rider, v_max + lam * (u.v_measured - v_max) if u.v_measured > v_max else v_max)
+    over = u.v_measured - v_cmd - p.brake_margin
+    brake = min(1.0, p.brake_gain * over) if over > 0 else 0.0
+    delta_cmd = u.delta_rider
+    if p.max_steering_correction > 0 and u.v_measured > v_max:
+        limit = max_safe_steering(u.v_measured, cp, p.llt_limit)
+        mag = abs(u.delta_rider)
+        if mag > limit:
+            delta_cmd = math.copysign(max(limit, mag - p.max_steering_correction), u.delta_rider)
+    intervening = v_cmd < u.v_rider - 0.05 or delta_cmd != u.delta_rider
+    out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
+    return LimiterState(v_cmd, df, True), out

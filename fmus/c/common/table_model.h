@@ -1,0 +1,33 @@
+/*
+ * table_model.h -- table-driven FMI variables for models whose data block is a
+ * plain-old-data struct: each value reference maps to (field offset, causality, start).
+ *
+ * A model built this way provides its struct, a generated vars.c (fmus/ctable.py: the
+ * tables below and ATV_MODEL_GUID, from the same table as modelDescription.xml), and:
+ *   model_size(), model_reset_hook(), model_initialize(), model_do_step()
+ * table_model.c implements model_reset() and every model_get_x/model_set_x of
+ * atvsim_model.h from the tables.
+ */
+#ifndef ATVSIM_TABLE_MODEL_H
+#define ATVSIM_TABLE_MODEL_H
+
+#include <stddef.h>
+
+enum { TABLE_INPUT = 0, TABLE_PARAMETER = 1, TABLE_OUTPUT = 2 };
+
+typedef struct {
+    size_t offset;  /* of the field in the model's data block */
+    int causality;  /* TABLE_INPUT, TABLE_PARAMETER or TABLE_OUTPUT */
+    double start;   /* start value (Integer and Boolean: converted) */
+} TableVar;
+
+/* Defined by the generated vars.c; Real fields are double, Integer and Boolean int. */
+extern const TableVar TABLE_REAL[];
+extern const TableVar TABLE_INTEGER[];
+extern const TableVar TABLE_BOOLEAN[];
+extern const unsigned TABLE_N_REAL, TABLE_N_INTEGER, TABLE_N_BOOLEAN;
+
+/* Called by model_reset() after every variable got its start value. */
+void model_reset_hook(void *model);
+
+#endif /* ATVSIM_TABLE_MODEL_H */

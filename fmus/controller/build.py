@@ -1,0 +1,79 @@
+"""Build the corrective controller (speed limiter) as a native FMI 2.0 co-simulation FMU.
+
+It shares its steady-state model with the WSM FMU (``fmus/wsm/wsm_core.c`` is compiled
+in, not copied) and the ground-class table format. Parameter start values: the WSM's
+parameter file (vehicle and classes) and ``controllers.limiter.LimiterParams``' defaults.
+
+Call order: ``build_controller_fmu(dest, parameters=None) -> Path`` of ``atvsim_controller.fmu``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+from controllers.indicator import DEFAULT_PARAMETERS, load_params
+from controllers.limiter import LimiterParams
+from fmus.ctable import TableModel, Var, build_table_fmu, vehicle_and_class_starts, vehicle_and_classes
+
+HERE = Path(__file__).resolve().parent
+WSM_DIR = HERE.parent / "wsm"
+_SETTINGS = (
+    ("llt_limit", "1", "steady-state LLT the admissible speed is computed for"),
+    ("horizon", "s", "steering prediction horizon H"),
+    ("tau_derivative", "s", "time constant of the steering-rate filter"),
+    ("closing_time", "s", "PFC closing time of the reference trajectory"),
+    ("v_search_max", "m/s", "highest speed considered"),
+    ("brake_margin", "m/s", "overspeed tolerated before braking"),
+    ("brake_gain", "s/m", "brake command per m/s of overspeed"),
+    ("min_speed", "m/s", "the admissible speed is never below this"),
+    ("max_steering_correction", "rad", "largest change of the rider's steering; 0: off"),
+)
+
+VARIABLES = (
+    Var("v_rider", "Real", "input", "v_rider", "m/s", "rider's reference speed"),
+    Var("delta_rider", "Real", "input", "delta_rider", "rad", "rider's steering"),
+    Var("v_measured", "Real", "input", "v_measured", "m/s", "measured speed at the rear axle"),
+    Var("selected_class", "Integer", "input", "selected_class", None, "the WSM's ground class"),
+    *vehicle_and_classes("p."),
+    *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _SETTINGS),
+    Var("v_cmd", "Real", "output", "out.v_cmd", "m/s", "commanded speed"),
+    Var("brake", "Real", "output", "out.brake", "1", "brake command in [0, 1]"),
+    Var("delta_cmd", "Real", "output", "out.delta_cmd", "rad", "commanded steering"),
+    Var("v_max", "Real", "output", "out.v_max", "m/s", "admissible speed at the predicted steering"),
+    Var(
+        "intervening",
+        "Boolean",
+        "output",
+        "out.intervening",
+        None,
+        "the controller changes the rider's commands",
+    ),
+)
+
+MODEL = TableModel(
+    identifier="atvsim_controller",
+    description="Corrective controller: speed limiter from the predicted steady-state LLT, "
+    "bounded steering correction",
+    variables=VARIABLES,
+    data_type="CtlData",
+    data_header=HERE / "ctl_data.h",
+    sources=(WSM_DIR / "wsm_core.c", HERE / "limiter_core.c", HERE / "model.c"),
+    include_dirs=(HERE, WSM_DIR),
+)
+
+
+def start_values(params: LimiterParams) -> dict[str, float | int]:
+    values = vehicle_and_class_starts(params.indicator.vehicle, params.indicator.classes)
+    values.update({n: getattr(params, n) for n, _, _ in _SETTINGS})
+    return values
+
+
+def default_params(parameters: Path | str = DEFAULT_PARAMETERS) -> LimiterParams:
+    return LimiterParams(indicator=load_params(parameters))
+
+
+def build_controller_fmu(dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS) -> Path:
+    """Build ``atvsim_controller.fmu`` into ``dest``."""
+    assert {n for n, _, _ in _SETTINGS} == {f.name for f in fields(LimiterParams)} - {"indicator"}
+    return build_table_fmu(MODEL, start_values(default_params(parameters)), dest)

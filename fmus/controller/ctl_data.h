@@ -1,0 +1,16 @@
+/* ctl_data.h -- the controller FMU's data block (plain old data). */
+#ifndef ATVSIM_CTL_DATA_H
+#define ATVSIM_CTL_DATA_H
+
+#include "limiter_core.h"
+
+typedef struct {
+    double v_rider, delta_rider, v_measured; /* inputs [m/s], [rad], [m/s] */
+    int selected_class;                                /* input: the WSM's ground class       */
+    LimiterParams p;
+    LimiterState s;
+    LimiterOutputs out;
+    char message[512];
+} CtlData;
+
+#endif

@@ -1,0 +1,120 @@
+/* limiter_core.c -- see limiter_core.h; each function names its Python twin. */
+#include "limiter_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* limiter.max_safe_speed */
+double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit, double v_lo, double v_hi) {
+    if (fabs(wsm_steady_state(v_hi, delta, p, NULL).llt) <= llt_limit) return v_hi;
+    if (fabs(wsm_steady_state(v_lo, delta, p, NULL).llt) > llt_limit) return v_lo;
+    double lo = v_lo, hi = v_hi;
+    for (int i = 0; i < 30; i++) {
+        double mid = 0.5 * (lo + hi);
+        if (fabs(wsm_steady_state(mid, delta, p, NULL).llt) <= llt_limit)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+/* limiter.max_safe_steering */
+double limiter_max_safe_steering(double v, const WsmParams *p, double llt_limit, double delta_hi) {
+    if (fabs(wsm_steady_state(v, delta_hi, p, NULL).llt) <= llt_limit) return delta_hi;
+    double lo = 0.0, hi = delta_hi;
+    for (int i = 0; i < 30; i++) {
+        double mid = 0.5 * (lo + hi);
+        if (fabs(wsm_steady_state(v, mid, p, NULL).llt) <= llt_limit)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+static void append(char *message, int size, const char *what) {
+    size_t used = strlen(message);
+    if ((int)used < size - 1) snprintf(message + used, (size_t)size - used, "%s%s", used ? "; " : "", what);
+}
+
+/* LimiterParams.problems (the vehicle's and the classes' as in indicator_check) */
+int limiter_check(const LimiterParams *p, char *message, int size) {
+    IndicatorParams ip;
+    memset(&ip, 0, sizeof(ip));
+    ip.vehicle = p->vehicle;
+    ip.n_classes = p->n_classes;
+    memcpy(ip.classes, p->classes, sizeof(ip.classes));
+    ip.threshold = 0.5;
+    ip.substeps = 1;
+    indicator_check(&ip, message, size);
+    char buf[160];
+    if (!(p->llt_limit > 0 && p->llt_limit < 1)) {
+        snprintf(buf, sizeof(buf), "llt_limit = %g: must be in (0, 1)", p->llt_limit);
+        append(message, size, buf);
+    }
+    const char *names[] = {"horizon", "tau_derivative", "brake_margin", "brake_gain", "max_steering_correction"};
+    const double values[] = {p->horizon, p->tau_derivative, p->brake_margin, p->brake_gain,
+                             p->max_steering_correction};
+    for (int i = 0; i < 5; i++)
+        if (!(values[i] >= 0)) {
+            snprintf(buf, sizeof(buf), "%s = %g: must be >= 0", names[i], values[i]);
+            append(message, size, buf);
+        }
+    if (!(p->closing_time > 0)) {
+        snprintf(buf, sizeof(buf), "closing_time = %g: must be > 0", p->closing_time);
+        append(message, size, buf);
+    }
+    if (!(p->v_search_max > p->min_speed && p->min_speed > 0)) {
+        snprintf(buf, sizeof(buf), "v_search_max = %g, min_speed = %g: need v_search_max > min_speed > 0",
+                 p->v_search_max, p->min_speed);
+        append(message, size, buf);
+    }
+    return message[0] != '\0';
+}
+
+/* limiter.step */
+/* indicator._filter */
+static void filter(double prev, double x, double dt, double tau, double *out, double *rate) {
+    if (tau <= 0.0) {
+        *out = x;
+        *rate = dt > 0 ? (x - prev) / dt : 0.0;
+        return;
+    }
+    *out = prev + dt / (tau + dt) * (x - prev);
+    *rate = (x - *out) / tau;
+}
+
+LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
+                            double dt, const LimiterParams *p) {
+    int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
+    WsmParams cp = p->vehicle;
+    cp.C = p->classes[k].C;
+    cp.S = p->classes[k].S;
+    double df = delta_rider, delta_dot = 0.0;
+    if (s->started) filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
+    double delta_h = delta_rider + p->horizon * delta_dot;
+    double v_max = limiter_max_safe_speed(delta_h, &cp, p->llt_limit, p->min_speed, p->v_search_max);
+    double v_cmd;
+    if (v_max >= v_rider) {
+        v_cmd = v_rider;
+    } else {
+        double lam = exp(-3.0 * dt / p->closing_time);
+        double target = v_measured > v_max ? v_max + lam * (v_measured - v_max) : v_max;
+        v_cmd = fmin(v_rider, target);
+    }
+    double over = v_measured - v_cmd - p->brake_margin;
+    double brake = over > 0 ? fmin(1.0, p->brake_gain * over) : 0.0;
+    double delta_cmd = delta_rider;
+    if (p->max_steering_correction > 0 && v_measured > v_max) {
+        double limit = limiter_max_safe_steering(v_measured, &cp, p->llt_limit, 0.6);
+        double mag = fabs(delta_rider);
+        if (mag > limit) delta_cmd = copysign(fmax(limit, mag - p->max_steering_correction), delta_rider);
+    }
+    LimiterOutputs out = {v_cmd, brake, delta_cmd, v_max, v_cmd < v_rider - 0.05 || delta_cmd != delta_rider};
+    s->v_ref = v_cmd;
+    s->delta_filtered = df;
+    s->started = 1;
+    return out;
+}

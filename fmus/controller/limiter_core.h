@@ -1,0 +1,36 @@
+/*
+ * limiter_core.h -- the corrective controller (speed limiter with a bounded steering
+ * correction), a line-by-line port of controllers/limiter.py. It uses the WSM's
+ * steady-state solve (fmus/wsm/wsm_core.c) rather than a copy of it.
+ */
+#ifndef ATVSIM_LIMITER_CORE_H
+#define ATVSIM_LIMITER_CORE_H
+
+#include "wsm_core.h"
+
+typedef struct {
+    WsmParams vehicle;
+    int n_classes;
+    WsmClass classes[WSM_MAX_CLASSES];
+    double llt_limit, horizon, tau_derivative, closing_time, v_search_max, brake_margin, brake_gain, min_speed;
+    double max_steering_correction;
+} LimiterParams;
+
+typedef struct {
+    double v_ref, delta_filtered;
+    int started;
+} LimiterState;
+
+typedef struct {
+    double v_cmd, brake, delta_cmd, v_max;
+    int intervening;
+} LimiterOutputs;
+
+double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit, double v_lo, double v_hi);
+double limiter_max_safe_steering(double v, const WsmParams *p, double llt_limit, double delta_hi);
+/* Returns 0 when valid; otherwise writes a message naming every invalid parameter. */
+int limiter_check(const LimiterParams *p, char *message, int size);
+LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
+                            double dt, const LimiterParams *p);
+
+#endif

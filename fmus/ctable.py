@@ -1,0 +1,232 @@
+"""Native table-driven FMUs: one Python table makes modelDescription.xml and vars.c.
+
+A model (fmus/wsm, fmus/controller) describes each FMU variable once (:class:`Var`: name,
+type, causality, unit, the C field of its data block). From that table and the start
+values, :func:`model_description` writes ``modelDescription.xml`` and
+:func:`vars_source` the C file of (offset, causality, start) tables read by
+``fmus/c/common/table_model.c``, so the two cannot disagree.
+
+Call order: ``build_table_fmu(model, starts, dest)`` → the ``.fmu`` path.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import uuid
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from fmus.native import C_DIR, build_c_fmu
+
+MAX_CLASSES = 8  # WSM_MAX_CLASSES in fmus/wsm/wsm_core.h
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable and the C field (in the model's data struct) behind it."""
+
+    name: str
+    type: str  # Real | Integer | Boolean
+    causality: str  # input | output | parameter
+    field: str
+    unit: str | None = None
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class TableModel:
+    """A native model: its identifier, description, variables, C data type and sources."""
+
+    identifier: str
+    description: str
+    variables: tuple[Var, ...]
+    data_type: str  # the C struct of the data block
+    data_header: Path  # declares data_type
+    sources: tuple[Path, ...]  # the model's own C files (model.c, cores)
+    include_dirs: tuple[Path, ...]
+
+
+VEHICLE_PARAMETERS = (
+    ("m", "kg", "suspended mass of the roll frame"),
+    ("I_x", "kg.m2", "roll inertia at G"),
+    ("I_y", "kg.m2", "pitch inertia at G"),
+    ("I_z", "kg.m2", "yaw inertia at G"),
+    ("m_yaw", "kg", "whole-vehicle mass of the yaw frame"),
+    ("I_z_yaw", "kg.m2", "whole-vehicle yaw inertia"),
+    ("a", "m", "O' to front axle"),
+    ("b", "m", "O' to rear axle"),
+    ("c", "m", "track"),
+    ("h", "m", "O' to G (identified)"),
+    ("k_r", "N.m/rad", "roll stiffness (identified)"),
+    ("b_r", "N.m.s/rad", "roll damping (identified)"),
+    ("u_min", "m/s", "below this speed the yaw frame is held"),
+)
+
+
+def vehicle_and_classes(prefix: str) -> list[Var]:
+    """The WSM vehicle parameters and the ground-class table, at C field ``prefix``."""
+    out = [Var(n, "Real", "parameter", f"{prefix}vehicle.{n}", u, d) for n, u, d in VEHICLE_PARAMETERS]
+    out.append(
+        Var("n_classes", "Integer", "parameter", f"{prefix}n_classes", None, "number of ground classes used")
+    )
+    for k in range(MAX_CLASSES):
+        out += [
+            Var(
+                f"class_C_{k}",
+                "Real",
+                "parameter",
+                f"{prefix}classes[{k}].C",
+                "N/rad",
+                f"cornering stiffness of ground class {k}",
+            ),
+            Var(
+                f"class_S_{k}",
+                "Real",
+                "parameter",
+                f"{prefix}classes[{k}].S",
+                "rad",
+                f"slip threshold of ground class {k}",
+            ),
+        ]
+    return out
+
+
+def vehicle_and_class_starts(vehicle, classes) -> dict[str, float | int]:
+    """Start values of :func:`vehicle_and_classes` (unused class slots get C = S = 1)."""
+    values: dict[str, float | int] = {n: getattr(vehicle, n) for n, _, _ in VEHICLE_PARAMETERS}
+    values["n_classes"] = len(classes)
+    for k in range(MAX_CLASSES):
+        cls = classes[k] if k < len(classes) else None
+        values[f"class_C_{k}"] = cls.C if cls else 1.0
+        values[f"class_S_{k}"] = cls.S if cls else 1.0
+    return values
+
+
+def value_references(variables: Sequence[Var]) -> dict[str, int]:
+    """Per type, value references 0, 1, 2, ... in table order."""
+    counters: dict[str, int] = {}
+    refs = {}
+    for var in variables:
+        refs[var.name] = counters.get(var.type, 0)
+        counters[var.type] = refs[var.name] + 1
+    return refs
+
+
+def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
+    refs = value_references(model.variables)
+    units = sorted({v.unit for v in model.variables if v.unit})
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{model.identifier}" guid="{guid}"',
+        f"  description={quoteattr(model.description)}",
+        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
+        '    canGetAndSetFMUstate="true" canSerializeFMUstate="true" needsExecutionTool="false"/>',
+        "  <UnitDefinitions>",
+        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logEvents"/>',
+        '    <Category name="logStatusError"/>',
+        '    <Category name="logFmiCalls"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
+        "  <ModelVariables>",
+    ]
+    outputs = []
+    for i, var in enumerate(model.variables, start=1):
+        attrs = [
+            f"name={quoteattr(var.name)}",
+            f'valueReference="{refs[var.name]}"',
+            f"description={quoteattr(var.description)}",
+            f'causality="{var.causality}"',
+        ]
+        if var.causality == "parameter":
+            attrs.append('variability="fixed"')
+        elif var.type != "Real":
+            attrs.append('variability="discrete"')
+        type_attrs = [f"unit={quoteattr(var.unit)}"] if var.unit else []
+        if var.causality == "parameter":
+            attrs.append('initial="exact"')
+            start = starts[var.name]
+            text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
+            type_attrs.append(f'start="{text}"')
+        elif var.causality == "input":
+            type_attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
+        else:
+            outputs.append(i)
+        lines += [
+            f"    <ScalarVariable {' '.join(attrs)}>",
+            f"      <{var.type} {' '.join(type_attrs)}/>",
+            "    </ScalarVariable>",
+        ]
+    unknowns = [f'      <Unknown index="{i}"/>' for i in outputs]
+    lines += [
+        "  </ModelVariables>",
+        "  <ModelStructure>",
+        "    <Outputs>",
+        *unknowns,
+        "    </Outputs>",
+        "    <InitialUnknowns>",
+        *unknowns,
+        "    </InitialUnknowns>",
+        "  </ModelStructure>",
+        "</fmiModelDescription>",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def vars_source(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
+    """``vars.c``: the GUID and, per type, the (offset, causality, start) tables."""
+    refs = value_references(model.variables)
+    out = [
+        f"/* Generated by fmus/ctable.py for {model.identifier}: do not edit. */",
+        "#include <stddef.h>",
+        f'#include "{model.data_header.name}"',
+        '#include "table_model.h"',
+        f'const char ATV_MODEL_GUID[] = "{guid}";',
+    ]
+    caus = {"input": "TABLE_INPUT", "parameter": "TABLE_PARAMETER", "output": "TABLE_OUTPUT"}
+    for typ in ("Real", "Integer", "Boolean"):
+        rows = sorted((v for v in model.variables if v.type == typ), key=lambda v: refs[v.name])
+        out.append(f"const unsigned TABLE_N_{typ.upper()} = {len(rows)};")
+        out.append(f"const TableVar TABLE_{typ.upper()}[{max(len(rows), 1)}] = {{")
+        for var in rows:
+            start = float(starts.get(var.name, 0.0))
+            out.append(
+                f"    {{offsetof({model.data_type}, {var.field}), {caus[var.causality]}, {start!r}}}, "
+                f"/* {var.name} */"
+            )
+        if not rows:
+            out.append("    {0, 0, 0.0},")
+        out.append("};")
+    return "\n".join(out) + "\n"
+
+
+def build_table_fmu(model: TableModel, starts: Mapping[str, float | int], dest: Path | str) -> Path:
+    """Generate, compile and package ``<identifier>.fmu`` into ``dest``."""
+    guid = (
+        "{"
+        + str(
+            uuid.uuid5(
+                uuid.NAMESPACE_URL, f"atvsim-{model.identifier}:" + model_description(model, starts, "")
+            )
+        )
+        + "}"
+    )
+    with tempfile.TemporaryDirectory(prefix=f"{model.identifier}_") as tmp:
+        vars_c = Path(tmp) / "vars.c"
+        vars_c.write_text(vars_source(model, starts, guid))
+        common = C_DIR / "common"
+        sources = [common / "fmi2_cs.c", common / "table_model.c", *model.sources, vars_c]
+        return build_c_fmu(
+            model.identifier,
+            sources,
+            model_description(model, starts, guid),
+            Path(dest),
+            include_dirs=[common, *model.include_dirs],
+            extra_cflags=["-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden", "-ffp-contract=off"],
+        )

@@ -1,0 +1,65 @@
+"""Write tests/data/controller_vectors.json: inputs and the Python limiter's outputs.
+
+Shared test vectors of the corrective controller: ``tests/test_controller.py`` checks
+both the Python reference (controllers/limiter.py) and the C FMU (fmus/controller).
+Regenerate only when the law changes on purpose:
+
+    .venv/bin/python tests/data/make_controller_vectors.py
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from controllers import indicator as ind
+from controllers import limiter as lim
+
+OUT = Path(__file__).with_name("controller_vectors.json")
+PARAMETERS = Path(__file__).with_name("wsm_vectors_parameters.json")
+FIELDS = ("v_cmd", "brake", "delta_cmd", "v_max", "intervening")
+DT, N = 0.02, 400
+
+
+def scenarios():
+    """(name, inputs per step: v_rider, delta_rider, v_measured, selected_class)."""
+    rows = []
+    for k in range(N):  # steering ramp at 7 m/s; the vehicle slows as commanded
+        t = k * DT
+        rows.append([7.0, math.radians(1.5 * t), 7.0 - 0.2 * max(0.0, t - 3.0), 0])
+    yield "ramp on high grip", rows
+    rows = []
+    for k in range(N):  # steering steps, the class changes to slippery at 4 s
+        t = k * DT
+        rows.append([6.0, math.radians(4.0 if t < 2 else 9.0 if t < 5 else 2.0), 6.0, 0 if t < 4 else 2])
+    yield "steps and a class change", rows
+
+
+def main() -> None:
+    params = lim.LimiterParams(indicator=ind.load_params(PARAMETERS))
+    cases = []
+    for name, rows in scenarios():
+        state, outs = lim.initial_state(params), []
+        for v, d, vm, c in rows:
+            state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c)), DT, params)
+            outs.append([float(getattr(out, f)) for f in FIELDS])
+        cases.append({"name": name, "dt": DT, "inputs": rows, "outputs": outs})
+    OUT.write_text(
+        json.dumps(
+            {
+                "format": "atvsim-controller-vectors",
+                "version": 1,
+                "parameters": PARAMETERS.name,
+                "output_fields": FIELDS,
+                "cases": cases,
+            },
+            separators=(",", ":"),
+        )
+        + "\n"
+    )
+    print(f"wrote {OUT} ({OUT.stat().st_size // 1024} KiB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""The corrective controller: its Python reference and C FMU on shared vectors, and the
+closed loop on the real plant: the open loop rolls over, the closed loop does not."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from controllers import indicator as ind
+from controllers import limiter as lim
+from cosim import RunStatus
+from cosim.scenario import load_scenario, run_scenario
+from fmus.controller.build import build_controller_fmu
+
+DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).resolve().parents[1]
+VECTORS = json.loads((DATA / "controller_vectors.json").read_text())
+PARAMS = lim.LimiterParams(indicator=ind.load_params(DATA / VECTORS["parameters"]))
+
+
+def close(actual, expected, what):
+    np.testing.assert_allclose(
+        np.asarray(actual, float), np.asarray(expected, float), rtol=1e-9, atol=1e-12, err_msg=what
+    )
+
+
+def test_max_safe_speed_is_where_the_steady_llt_meets_the_limit():
+    p = PARAMS.indicator.class_params(0)
+    v = lim.max_safe_speed(math.radians(8.0), p, 0.8, 1.0, 15.0)
+    from controllers import wsm
+
+    assert pytest.approx(0.8, abs=1e-6) == wsm.steady_state(v, math.radians(8.0), p).LLT
+    assert lim.max_safe_speed(0.0, p, 0.8, 1.0, 15.0) == 15.0  # straight: no limit
+
+
+@pytest.mark.parametrize("case", VECTORS["cases"], ids=lambda c: c["name"])
+def test_python_reference_reproduces_the_vectors(case):
+    state, rows = lim.initial_state(PARAMS), []
+    for v, d, vm, c in case["inputs"]:
+        state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c)), case["dt"], PARAMS)
+        rows.append([float(getattr(out, f)) for f in VECTORS["output_fields"]])
+    close(rows, case["outputs"], case["name"])
+
+
+@pytest.fixture(scope="module")
+def controller_fmu(tmp_path_factory):
+    return build_controller_fmu(tmp_path_factory.mktemp("ctl"), DATA / VECTORS["parameters"])
+
+
+def test_controller_fmu_validates(controller_fmu):
+    assert validate_fmu(str(controller_fmu)) == []
+
+
+@pytest.mark.parametrize("case", VECTORS["cases"], ids=lambda c: c["name"])
+def test_c_fmu_reproduces_the_vectors(controller_fmu, case):
+    md = read_model_description(str(controller_fmu))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(controller_fmu)),
+        modelIdentifier="atvsim_controller",
+        instanceName="ctl",
+    )
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    rows = []
+    for k, (v, d, vm, c) in enumerate(case["inputs"]):
+        s.setReal([refs["v_rider"], refs["delta_rider"], refs["v_measured"]], [v, d, vm])
+        s.setInteger([refs["selected_class"]], [int(c)])
+        s.doStep(k * case["dt"], case["dt"])
+        reals = s.getReal([refs[f] for f in VECTORS["output_fields"][:4]])
+        rows.append([*reals, float(s.getBoolean([refs["intervening"]])[0])])
+    s.terminate()
+    s.freeInstance()
+    close(rows, case["outputs"], f"FMU: {case['name']}")
+
+
+def test_invalid_parameters_fail_initialisation(controller_fmu):
+    from cosim import ComponentSpec, FmuCallError, SimulationSpec, SystemSpec, simulate
+
+    spec = SystemSpec(
+        [ComponentSpec("c", controller_fmu, parameters={"llt_limit": 1.5, "closing_time": 0.0})],
+        SimulationSpec(step=0.02, stop=0.1),
+    )
+    with pytest.raises(FmuCallError) as info:
+        simulate(spec)
+    log = "\n".join(info.value.log)
+    assert "llt_limit = 1.5: must be in (0, 1)" in log and "closing_time = 0: must be > 0" in log
+
+
+def test_open_loop_rolls_over_and_the_closed_loop_does_not():
+    open_run = run_scenario(load_scenario(ROOT / "scenarios" / "paper" / "fig06_rollover_high_grip.toml"))
+    closed_run = run_scenario(load_scenario(ROOT / "scenarios" / "control" / "fig06_closed_loop.toml"))
+    assert open_run.status is RunStatus.TERMINATED and bool(open_run["plant.rollover"][-1])
+    assert closed_run.status is RunStatus.COMPLETED and not np.any(closed_run["plant.rollover"])
+    assert np.abs(closed_run["plant.LLT"]).max() <= 0.9
+    assert np.any(closed_run["controller.intervening"])
+    # it gave up speed only while needed: at the end it still drives above 5 m/s
+    assert closed_run["plant.speed"][-1] > 5.0
