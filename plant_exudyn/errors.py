@@ -1,10 +1,20 @@
-"""Errors of the plant, in atvsim's one hierarchy (:class:`cosim.errors.AtvsimError`)."""
+"""Errors of the plant, in atvsim's one hierarchy (:class:`cosim.errors.AtvsimError`).
+
+The plant FMU carries only ``plant_exudyn`` in its resources, so a host with exudyn and
+numpy but without atvsim must still import this module: then a local base class stands in.
+"""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from cosim.errors import AtvsimError
+try:
+    from cosim.errors import AtvsimError
+except ModuleNotFoundError:  # inside the plant FMU on a host without atvsim: only plant_exudyn travels
+
+    class AtvsimError(Exception):  # type: ignore[no-redef]
+        """Stand-in for ``cosim.errors.AtvsimError`` when the ``cosim`` package is absent."""
+
 
 if TYPE_CHECKING:
     from plant_exudyn.model import PlantState
