@@ -20,8 +20,9 @@ What it measures (every ratio against a baseline measured in the same run):
    computed each chunk) against one ``exudyn.SolveDynamic`` over the same model, loads and
    pre-step function. Goal: <= 1.3.
 
-Each case runs ``--repeat`` times (cases taken in turn); best and median are reported. The
-garbage collector is off while timing.
+Each case runs ``--repeat`` times (cases taken in turn; the FMU comparison twice as often);
+best and median are reported. The garbage collector is off while timing. The machine must
+be otherwise idle: on a 2-CPU VM a load on the other CPU slows the pinned one by 10-30 %.
 """
 
 from __future__ import annotations
@@ -193,7 +194,7 @@ def run(repeat: int) -> list[str]:
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"affinity {sorted(os.sched_getaffinity(0))}; Python {platform.python_version()}, "
-        f"Exudyn {exu.config.Version()}. Best / median of {repeat}.",
+        f"Exudyn {exu.config.Version()}. Best / median of {repeat} ({2 * repeat} for the FMU path).",
         "",
         "### Real-time factor, direct stepping API (Fig. 6-8 profile to 14 s, 10 ms comm, 2 ms internal)",
         "",
@@ -222,7 +223,7 @@ def run(repeat: int) -> list[str]:
         spec, short = fmu_spec(fmu), fmu_spec(fmu, H)
         fmu_fig6_total(spec)  # warm-up: first import of the FMU's module
         d_walls, f_walls, d_short, f_short = [], [], [], []
-        for _ in range(repeat):
+        for _ in range(2 * repeat):  # the smallest ratio: twice the repeats, interleaved
             d_walls.append(direct_fig6_total(ism))
             f_walls.append(fmu_fig6_total(spec))
             d_short.append(direct_fig6_total(ism, H))
