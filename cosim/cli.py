@@ -199,6 +199,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK if failures == 0 else EXIT_EXPECTATIONS
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    path = write_report(Path(args.campaign), args.output, metric=args.metric)
+    print(f"report: {path}")
+    return EXIT_OK
+
+
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
     from fmus.plant import build_plant_fmu
@@ -236,6 +244,11 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("-o", "--output", default=str(Path("out") / "check"), help="results folder")
     check.add_argument("--junit", help="JUnit XML file (default: OUTPUT/junit.xml)")
     check.set_defaults(func=_cmd_check)
+    report = sub.add_parser("report", help="plots and a Markdown report of a campaign directory")
+    report.add_argument("campaign", metavar="CAMPAIGN_DIR")
+    report.add_argument("-o", "--output", help="report folder (default: CAMPAIGN_DIR/report)")
+    report.add_argument("--metric", default="llt_ss", help="the metric mapped (default llt_ss)")
+    report.set_defaults(func=_cmd_report)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")
     build.set_defaults(func=_cmd_build_fmus)

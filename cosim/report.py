@@ -1,0 +1,241 @@
+"""``atvsim report CAMPAIGN_DIR``: plots and a Markdown report of a finished campaign.
+
+From the campaign store (``index.sqlite`` and ``runs/<id>.parquet``):
+
+- a heat map of a metric (default the steady LLT, ``llt_ss``) over speed × steering for
+  each configuration (every other swept key), on one colour scale, and the difference
+  of each configuration against the first (the paper's Fig. 16–19 style);
+- LLT-versus-time plots of the most loaded run of each configuration (Fig. 8, 20 style);
+- a table like the paper's Table 3: the maximum of the metric per configuration and its
+  improvement against the first configuration (the nominal one).
+
+A run the plant ended by rollover has no steady state: its LLT metrics count as 1.
+
+Call order: ``write_report(campaign_dir, outdir=None) -> Path`` of ``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from .errors import SystemFileError
+from .observers import atomic_write
+
+
+@dataclass(frozen=True)
+class CampaignRun:
+    id: str
+    parameters: dict
+    status: str
+    sim_status: str | None
+    metrics: dict[str, float]
+
+
+def read_campaign(root: Path) -> list[CampaignRun]:
+    """Every run of the campaign directory ``root`` with its parameters and metrics."""
+    index = root / "index.sqlite"
+    if not index.is_file():
+        raise SystemFileError(f"{root}: not a campaign directory (no index.sqlite)")
+    db = sqlite3.connect(index)
+    try:
+        metrics: dict[str, dict[str, float]] = defaultdict(dict)
+        for rid, name, value in db.execute("SELECT id, name, value FROM metrics"):
+            metrics[rid][name] = value
+        rows = db.execute("SELECT id, parameters, status, sim_status FROM runs").fetchall()
+    finally:
+        db.close()
+    return [CampaignRun(rid, json.loads(p), st, sim, metrics.get(rid, {})) for rid, p, st, sim in rows]
+
+
+def _axes(runs: list[CampaignRun]) -> tuple[str | None, str | None, list[str]]:
+    keys = sorted({k for r in runs for k in r.parameters})
+    varying = [k for k in keys if len({json.dumps(r.parameters.get(k)) for r in runs}) > 1]
+    x = next((k for k in varying if "speed" in k), None)
+    y = next((k for k in varying if "steering" in k), None)
+    return x, y, [k for k in varying if k not in (x, y)]
+
+
+def value(run: CampaignRun, metric: str) -> float:
+    """The run's metric; a run the plant ended by rollover counts as LLT-type value 1."""
+    if run.sim_status == "terminated" and metric.startswith("llt"):
+        return 1.0
+    return run.metrics.get(metric, math.nan)
+
+
+def _label(run: CampaignRun, config_keys: list[str]) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={run.parameters.get(k)}" for k in config_keys) or "all"
+
+
+def _heatmaps(groups, x, y, metric, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = list(groups)
+    xs = sorted({r.parameters[x] for g in groups.values() for r in g})
+    ys = sorted({r.parameters[y] for g in groups.values() for r in g})
+    grids = {}
+    for label, runs in groups.items():
+        z = np.full((len(ys), len(xs)), np.nan)
+        for r in runs:
+            z[ys.index(r.parameters[y]), xs.index(r.parameters[x])] = value(r, metric)
+        grids[label] = z
+    n = len(labels) + (len(labels) - 1)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    vmax = np.nanmax([np.nanmax(np.abs(g)) for g in grids.values()]) if grids else 1.0
+    for ax, label in zip(axes[0], labels, strict=False):
+        im = ax.imshow(
+            grids[label],
+            origin="lower",
+            aspect="auto",
+            vmin=0.0,
+            vmax=vmax,
+            cmap="viridis",
+            extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
+        )
+        ax.set_title(label, fontsize=8)
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        fig.colorbar(im, ax=ax, label=metric)
+    for ax, label in zip(axes[0][len(labels) :], labels[1:], strict=False):
+        diff = grids[label] - grids[labels[0]]
+        lim = np.nanmax(np.abs(diff)) or 1.0
+        im = ax.imshow(
+            diff,
+            origin="lower",
+            aspect="auto",
+            vmin=-lim,
+            vmax=lim,
+            cmap="RdBu_r",
+            extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
+        )
+        ax.set_title(f"{label}\nminus {labels[0]}", fontsize=8)
+        ax.set_xlabel(x)
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    drawn = 0
+    for label, run in picks.items():
+        f = root / "runs" / f"{run.id}.parquet"
+        if not f.is_file():
+            continue
+        table = pq.read_table(f)
+        if variable not in table.column_names:
+            continue
+        ax.plot(table.column("time").to_numpy(), table.column(variable).to_numpy(), lw=1.2, label=label)
+        drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(variable)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
+    plt.close(fig)
+    return path
+
+
+NOMINAL = 0.7  #: the paper's Table 3 compares configurations where the nominal LLT is 0.7
+
+
+def improvement_table(
+    groups: dict[str, list[CampaignRun]], metric: str, x: str | None, y: str | None
+) -> tuple[str, list[tuple[str, float, float, int]]]:
+    """The paper's Table 3: at the inputs where the first (nominal) configuration's metric
+    is closest to 0.7, each configuration's value, its improvement (nominal − value) /
+    nominal, and its number of runs ended by rollover. Returns (where, rows)."""
+    labels = list(groups)
+    if not labels:
+        return "", []
+
+    def key(r: CampaignRun) -> tuple:
+        return (r.parameters.get(x), r.parameters.get(y))
+
+    nominal = {key(r): value(r, metric) for r in groups[labels[0]]}
+    finite = {k: v for k, v in nominal.items() if math.isfinite(v) and v < 1.0}
+    if not finite:
+        return "no inputs where the nominal configuration stays below rollover", []
+    at = min(finite, key=lambda k: abs(finite[k] - NOMINAL))
+    where = f"{x} = {at[0]}, {y} = {at[1]} (nominal {metric} {finite[at]:.3f})"
+    rows = []
+    for label in labels:
+        v = next((value(r, metric) for r in groups[label] if key(r) == at), math.nan)
+        rolled = sum(r.sim_status == "terminated" for r in groups[label])
+        rows.append((label, v, (finite[at] - v) / finite[at], rolled))
+    return where, rows
+
+
+def write_report(
+    root: Path | str, outdir: Path | str | None = None, metric: str = "llt_ss", variable: str = "plant.LLT"
+) -> Path:
+    """Write ``report.md`` and its PNGs for the campaign directory ``root``."""
+    root = Path(root)
+    out = Path(outdir) if outdir else root / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    runs = read_campaign(root)
+    done = [r for r in runs if r.status == "done"]
+    x, y, config = _axes(done)
+    groups: dict[str, list[CampaignRun]] = {}
+    for r in sorted(done, key=lambda r: json.dumps([r.parameters.get(k) for k in config])):
+        groups.setdefault(_label(r, config), []).append(r)
+    lines = [
+        f"# Campaign report: {root.name}",
+        "",
+        f"{len(runs)} runs: {len(done)} done, {sum(r.status == 'failed' for r in runs)} failed; "
+        f"{sum(r.sim_status == 'terminated' for r in done)} ended by the plant (rollover).",
+        "",
+    ]
+    if x and y:
+        png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png")
+        lines += [f"## {metric} over {x} × {y}", "", f"![{metric}]({png.name})", ""]
+    picks = {
+        label: max(g, key=lambda r: r.metrics.get("llt_max", r.metrics.get(metric, -math.inf)))
+        for label, g in groups.items()
+    }
+    png = _time_plot(root, picks, variable, out / f"{root.name}_time.png")
+    if png:
+        lines += [
+            f"## {variable} against time, the most loaded run of each configuration",
+            "",
+            f"![time]({png.name})",
+            "",
+        ]
+    where, rows = improvement_table(groups, metric, x, y)
+    lines += [
+        "## Improvement against the nominal configuration (the paper's Table 3)",
+        "",
+        f"At {where}.",
+        "",
+        f"| configuration | {metric} | improvement against the first | runs ended by rollover |",
+        "|---|---:|---:|---:|",
+    ]
+    for label, v, gain, rolled in rows:
+        lines.append(f"| {label} | {v:.3f} | {100 * gain:+.1f} % | {rolled} |")
+    report = out / "report.md"
+    with atomic_write(report) as f:
+        f.write("\n".join(lines) + "\n")
+    return report
