@@ -13,7 +13,7 @@ def test_report_of_a_small_morphology_campaign(tmp_path):
     campaign = tmp_path / "mini.toml"
     campaign.write_text(f"""
 name = "mini"
-base = "{(ROOT / 'scenarios' / 'paper' / 'fig16_morphology.toml').as_posix()}"
+base = "{(ROOT / "scenarios" / "paper" / "fig16_morphology.toml").as_posix()}"
 [[sweep]]
 kind = "grid"
 "vehicle.morphology" = ["ISM", "SISM"]
@@ -27,11 +27,27 @@ variable = "plant.LLT"
 seconds = 1.0
 """)
     out = tmp_path / "camp"
-    run = subprocess.run([sys.executable, "-m", "cosim.cli", "campaign", "run", str(campaign), "-o", str(out),
-                          "--workers", "2"], capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cosim.cli",
+            "campaign",
+            "run",
+            str(campaign),
+            "-o",
+            str(out),
+            "--workers",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
-    rep = subprocess.run([sys.executable, "-m", "cosim.cli", "report", str(out)], capture_output=True, text=True,
-                         timeout=120)
+    rep = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "report", str(out)], capture_output=True, text=True, timeout=120
+    )
     assert rep.returncode == 0, rep.stderr
     md = (out / "report" / "report.md").read_text()
     assert "8 runs: 8 done, 0 failed" in md
