@@ -3,6 +3,7 @@
 Usage (one process, pinned to one CPU; about 1 minute)::
 
     .venv/bin/python benchmarks/bench_plant.py [--out build/bench/plant.md] [--cpu 0] [--repeat 3]
+        [--clock wall|cpu]
 
 What it measures (every ratio against a baseline measured in the same run):
 
@@ -60,14 +61,18 @@ T_CONST = 10.0  # [s]
 CONST_INPUTS = PlantInputs(steering=math.radians(3.0), speed_control=False, drive_torque=60.0)
 
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+_clock = CLOCKS["wall"]
+
+
 def _timed(fn: Callable[[], float]) -> tuple[float, float]:
-    """(wall time [s], the value fn returns), with the garbage collector off."""
+    """(time [s] on the chosen clock, the value fn returns), with the garbage collector off."""
     gc.collect()
     gc.disable()
     try:
-        t0 = time.perf_counter()
+        t0 = _clock()
         value = fn()
-        return time.perf_counter() - t0, value
+        return _clock() - t0, value
     finally:
         gc.enable()
 
@@ -84,10 +89,10 @@ def _models() -> dict[str, QuadBikeParams]:
 def direct_fig6(p: QuadBikeParams, t_end: float = T_FIG6) -> tuple[float, float, float]:
     """(build+initialize wall [s], stepping wall [s], simulated [s]) of the Fig. 6 profile."""
     profile = Fig6Profile()
-    t0 = time.perf_counter()
+    t0 = _clock()
     model = build_quad_bike(p)
     model.initialize()
-    t_init = time.perf_counter() - t0
+    t_init = _clock() - t0
 
     def loop() -> float:
         for k in range(round(t_end / H)):
@@ -189,12 +194,15 @@ def _stats(values: list[float]) -> tuple[float, float]:
     return min(values), statistics.median(values)
 
 
-def run(repeat: int) -> list[str]:
+def run(repeat: int, clock: str) -> list[str]:
     models = _models()
+    load = os.getloadavg()[0]
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"affinity {sorted(os.sched_getaffinity(0))}; Python {platform.python_version()}, "
-        f"Exudyn {exu.config.Version()}. Best / median of {repeat} ({2 * repeat} for the FMU path).",
+        f"Exudyn {exu.config.Version()}. Best / median of {repeat} ({2 * repeat} for the FMU path). "
+        f"Clock: {clock} ({'process CPU time' if clock == 'cpu' else 'wall time'}). "
+        f"Load average at start: {load:.2f}.",
         "",
         "### Real-time factor, direct stepping API (Fig. 6-8 profile to 14 s, 10 ms comm, 2 ms internal)",
         "",
@@ -234,7 +242,7 @@ def run(repeat: int) -> list[str]:
         "",
         "### FMU path against the direct API (ISM, Fig. 6-8 profile to 14 s)",
         "",
-        "| path | wall best [s] | wall median [s] | fixed cost [s] (one 10 ms step) |",
+        f"| path | {clock} best [s] | {clock} median [s] | fixed cost [s] (one 10 ms step) |",
         "|---|---:|---:|---:|",
         f"| direct stepping API (baseline) | {db:.3f} | {dm:.3f} | {ds:.3f} |",
         f"| plant FMU through `cosim.simulate` | {fb:.3f} | {fm:.3f} | {fs:.3f} |",
@@ -257,7 +265,7 @@ def run(repeat: int) -> list[str]:
         "",
         "### Chunked stepping against one long solve (ISM, 10 s, 60 N m, 3 deg)",
         "",
-        "| run | wall best [s] | wall median [s] | RTF best |",
+        f"| run | {clock} best [s] | {clock} median [s] | RTF best |",
         "|---|---:|---:|---:|",
         f"| one `SolveDynamic` (baseline) | {lb:.3f} | {lm:.3f} | {T_CONST / lb:.1f}x |",
         f"| 10 ms `SolveSteps` chunks (`step`, outputs each chunk) | {cb:.3f} | {cm:.3f} "
@@ -266,6 +274,13 @@ def run(repeat: int) -> list[str]:
         "",
         f"Goal: ratio <= 1.3. Final chassis speed: chunked {xs[0][0]:.5f} m/s, long {xs[0][1]:.5f} m/s.",
     ]
+    end_load = os.getloadavg()[0]
+    if max(load, end_load) > 1.2:
+        lines += [
+            "",
+            f"**Warning:** load average {load:.2f} at start, {end_load:.2f} at the end: other processes "
+            "ran, so these numbers are unreliable (less so with `--clock cpu`). Rerun on an idle machine.",
+        ]
     return lines
 
 
@@ -274,11 +289,19 @@ def main() -> int:
     parser.add_argument("--out", type=Path, help="also write the Markdown tables here")
     parser.add_argument("--cpu", type=int, default=0, help="CPU to pin to (default 0); -1: no pinning")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument(
+        "--clock",
+        choices=sorted(CLOCKS),
+        default="wall",
+        help="wall (default) or cpu: process CPU time, less sensitive to other load on the machine",
+    )
     args = parser.parse_args()
+    global _clock
+    _clock = CLOCKS[args.clock]
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     warnings.simplefilter("ignore", DeprecationWarning)
-    lines = run(args.repeat)
+    lines = run(args.repeat, args.clock)
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
