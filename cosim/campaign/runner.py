@@ -142,7 +142,7 @@ def execute_run(task: RunTask) -> RunOutcome:
     with _PROCESS_LOCK:
         out = RunOutcome(task.id, Status.DONE, attempts=task.attempt, started=utc_now())
         out.worker = f"{socket.gethostname()}:{os.getpid()}"
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = None
         try:
             result = task.run_fn(task.scenario, None)
@@ -152,6 +152,7 @@ def execute_run(task: RunTask) -> RunOutcome:
             out.error = f"{type(err).__name__}: {err}"
             result = result if result is not None else getattr(err, "result", None)
         out.wall_s = time.perf_counter() - t0
+        out.cpu_s = time.process_time() - c0
         out.finished = utc_now()
         if result is not None:
             out.data = {k: np.asarray(v) for k, v in getattr(result, "data", {}).items()}
@@ -168,6 +169,7 @@ def execute_run(task: RunTask) -> RunOutcome:
 
 def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """A Dask client, and the embedded cluster it owns (None for an external scheduler)."""
+    import dask
     from distributed import Client, LocalCluster
 
     if not log.isEnabledFor(logging.DEBUG):  # Dask logs every start and stop at INFO
@@ -188,16 +190,33 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             )
         return client, None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",  # a free port (only if bokeh is installed)
-        silence_logs=logging.ERROR,
-        # every worker death surfaces as KilledWorker, so the driver counts attempts
-        scheduler_kwargs={"allowed_failures": 0},
-    )
+    # the worker's statistical profiler samples every thread's stack each 10 ms: no use here
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # a free port (only if bokeh is installed)
+            silence_logs=logging.ERROR,
+            # every worker death surfaces as KilledWorker, so the driver counts attempts
+            scheduler_kwargs={"allowed_failures": 0},
+        )
     return Client(cluster), cluster
+
+
+def warm_up() -> None:
+    """Import the run's modules in a worker before its first run (counted as start-up).
+
+    The master (``cosim.scenario``, FMPy, NumPy) and, when installed, Exudyn, which the
+    plant FMU imports into this same interpreter on its first instantiation.
+    """
+    import importlib
+
+    for name in ("cosim.scenario", "exudyn"):
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            log.debug("warm-up: %s not importable on this worker", name)
 
 
 def _n_workers(client: Any) -> int:
@@ -249,6 +268,7 @@ def run_campaign(
         summary.skipped = len(runs) - len(todo)
         if todo:
             client, cluster = _connect(scheduler, workers)
+            client.run(warm_up)
             summary.startup_s = time.perf_counter() - t0
             summary.workers = _n_workers(client)
             try:

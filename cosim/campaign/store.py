@@ -2,7 +2,7 @@
 
 Layout of a campaign directory::
 
-    DIR/index.sqlite          runs(id, parameters, status, error, started, finished, wall_s,
+    DIR/index.sqlite          runs(id, parameters, status, error, started, finished, wall_s, cpu_s,
                                    attempts, sim_status, reason, end_time, worker, peak_rss_mb)
                               metrics(id, name, value)
     DIR/runs/<id>.parquet     the run's recorded time series ("time" first), with the run's
@@ -51,6 +51,7 @@ CREATE TABLE IF NOT EXISTS runs (
     started TEXT,
     finished TEXT,
     wall_s REAL,
+    cpu_s REAL,
     attempts INTEGER NOT NULL DEFAULT 0,
     sim_status TEXT,
     reason TEXT,
@@ -87,9 +88,11 @@ class RunOutcome:
     """What one attempt of a run produced, returned by the worker to the driver.
 
     ``started``/``finished`` are UTC ISO 8601 timestamps; ``wall_s`` [s] is the run
-    function's wall time in the worker; ``peak_rss_mb`` [MiB] is the worker process's
-    peak resident memory so far (``getrusage``). ``data`` is the recorded time series
-    (possibly partial for a failed run, or empty).
+    function's wall time in the worker, ``cpu_s`` [s] its CPU time (the worker process's,
+    all threads: a ``cpu_s`` well below ``wall_s`` means the worker waited for a core);
+    ``peak_rss_mb`` [MiB] is the worker process's peak resident memory so far
+    (``getrusage``). ``data`` is the recorded time series (possibly partial for a failed
+    run, or empty).
     """
 
     id: str
@@ -98,6 +101,7 @@ class RunOutcome:
     started: str = ""
     finished: str = ""
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     attempts: int = 1
     sim_status: str = ""
     reason: str = ""
@@ -210,7 +214,7 @@ class CampaignStore:
                 (outcome.id, _json(parameters), Status.PENDING.value),
             )
             self.db.execute(
-                "UPDATE runs SET status=?, error=?, started=?, finished=?, wall_s=?, attempts=?, "
+                "UPDATE runs SET status=?, error=?, started=?, finished=?, wall_s=?, cpu_s=?, attempts=?, "
                 "sim_status=?, reason=?, end_time=?, worker=?, peak_rss_mb=? WHERE id=?",
                 (
                     outcome.status.value,
@@ -218,6 +222,7 @@ class CampaignStore:
                     outcome.started or None,
                     outcome.finished or None,
                     outcome.wall_s,
+                    outcome.cpu_s,
                     outcome.attempts,
                     outcome.sim_status or None,
                     outcome.reason or None,
