@@ -190,19 +190,45 @@ def long_const(p: QuadBikeParams) -> tuple[float, float]:
     return wall, float(math.hypot(v[0], v[1]))
 
 
+def _cpu_ticks() -> dict[str, tuple[int, int]]:
+    """(busy, total) jiffies per CPU from /proc/stat ({} where it does not exist)."""
+    ticks = {}
+    try:
+        with open("/proc/stat") as f:
+            for line in f:
+                if line.startswith("cpu") and line[3].isdigit():
+                    name, *vals = line.split()
+                    v = [int(x) for x in vals]
+                    idle = v[3] + (v[4] if len(v) > 4 else 0)
+                    ticks[name] = (sum(v) - idle, sum(v))
+    except OSError:
+        pass
+    return ticks
+
+
+def _others_busy(before: dict[str, tuple[int, int]], after: dict[str, tuple[int, int]]) -> float:
+    """Mean busy fraction of the CPUs this process is not pinned to, between two readings."""
+    mine = {f"cpu{c}" for c in os.sched_getaffinity(0)}
+    fractions = [
+        (after[c][0] - before[c][0]) / max(1, after[c][1] - before[c][1])
+        for c in before
+        if c in after and c not in mine
+    ]
+    return sum(fractions) / len(fractions) if fractions else 0.0
+
+
 def _stats(values: list[float]) -> tuple[float, float]:
     return min(values), statistics.median(values)
 
 
 def run(repeat: int, clock: str) -> list[str]:
     models = _models()
-    load = os.getloadavg()[0]
+    ticks0 = _cpu_ticks()
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"affinity {sorted(os.sched_getaffinity(0))}; Python {platform.python_version()}, "
         f"Exudyn {exu.config.Version()}. Best / median of {repeat} ({2 * repeat} for the FMU path). "
-        f"Clock: {clock} ({'process CPU time' if clock == 'cpu' else 'wall time'}). "
-        f"Load average at start: {load:.2f}.",
+        f"Clock: {clock} ({'process CPU time' if clock == 'cpu' else 'wall time'}).",
         "",
         "### Real-time factor, direct stepping API (Fig. 6-8 profile to 14 s, 10 ms comm, 2 ms internal)",
         "",
@@ -274,13 +300,13 @@ def run(repeat: int, clock: str) -> list[str]:
         "",
         f"Goal: ratio <= 1.3. Final chassis speed: chunked {xs[0][0]:.5f} m/s, long {xs[0][1]:.5f} m/s.",
     ]
-    end_load = os.getloadavg()[0]
-    if max(load, end_load) > 1.2:
-        lines += [
-            "",
-            f"**Warning:** load average {load:.2f} at start, {end_load:.2f} at the end: other processes "
-            "ran, so these numbers are unreliable (less so with `--clock cpu`). Rerun on an idle machine.",
-        ]
+    busy = _others_busy(ticks0, _cpu_ticks())
+    lines += ["", f"The other CPUs were {100 * busy:.0f} % busy during the run."]
+    if busy > 0.1:
+        lines[-1] += (
+            " **Other processes ran: the numbers are unreliable** (less so with `--clock cpu`);"
+            " rerun on an idle machine."
+        )
     return lines
 
 
