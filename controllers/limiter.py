@@ -8,18 +8,22 @@ The paper stops at the alarm; its future work is a stabilising law acting on the
    rider's intention, not the corrected command).
 2. With the ground class the indicator selected, find by bisection the largest speed
    v_max whose steady-state LLT at δ_H equals the limit (default 0.8): ``max_safe_speed``.
-3. If v_max is below the rider's reference, command the next point of a first-order PFC
-   reference trajectory from the measured speed v to v_max:
-   v_cmd = v_max + λ (v − v_max), λ = exp(−3 Ts / T_close), with T_close the closing
-   time (95 % of the way in T_close). Otherwise pass the rider's reference through.
-   The command is never above the rider's: v_cmd = min(v_rider, ·).
-4. Brake when the measured speed exceeds v_cmd by more than ``brake_margin``,
-   proportionally, up to full braking.
+3. While v_max is below the rider's reference, a first-order PFC reference trajectory
+   v_ref ← v_max + λ (v_ref − v_max), λ = exp(−3 Ts / T_close), leads from the speed
+   measured when the intervention began to v_max (95 % of the way in the closing time
+   T_close), and the command is v_cmd = min(v_rider, v_ref). Otherwise the rider's
+   reference passes through and the trajectory is released.
+4. Optionally brake when the measured speed exceeds v_cmd by more than
+   ``brake_margin``, proportionally (``brake_gain``), up to full braking. It is off by
+   default: braking in the turn, on top of the PI driver's engine braking, lifted the
+   wheels of this plant (as the group's field device did, the limiter acts on the
+   throttle only).
 
-5. Steering correction (optional, bounded): while the vehicle is still faster than v_max
-   (speed cannot drop at once), the steering is limited to the largest angle whose
-   steady LLT at the measured speed equals the limit, changing the rider's steering by
-   at most ``max_steering_correction`` [rad]. 0 turns it off.
+5. Steering correction (bounded): while the vehicle is still faster than v_max (speed
+   cannot drop at once), the steering is limited to the largest angle whose steady LLT
+   at the measured speed is STEER_MARGIN below the limit, changing the rider's steering
+   by at most ``max_steering_correction`` [rad] (0 turns it off). The correction is
+   released at most at RELEASE_RATE: a quick release is itself a steering step.
 
 Pure functions: ``initial_state(p)``, then ``step(state, inputs, dt, p) -> (state,
 outputs)`` once per sample. The C FMU (``fmus/controller``) implements the same step on
@@ -59,7 +63,7 @@ class LimiterParams:
     closing_time: float = 1.0
     v_search_max: float = 15.0
     brake_margin: float = 0.3
-    brake_gain: float = 0.5
+    brake_gain: float = 0.0
     min_speed: float = 1.0
     max_steering_correction: float = 0.06
 
@@ -92,8 +96,10 @@ class LimiterInputs:
 
 @dataclass(frozen=True)
 class LimiterState:
-    v_ref: float  #: the last command [m/s]
+    v_ref: float  #: the PFC reference trajectory [m/s]
     delta_filtered: float  #: low-pass of the rider's steering [rad]
+    active: bool  #: the reference trajectory is engaged (v_max below the rider's speed)
+    correction: float  #: the steering correction applied [rad] (reduction of |δ|)
     started: bool
 
 
@@ -106,18 +112,30 @@ class LimiterOutputs:
     intervening: bool  #: the command is below the rider's by more than 0.05 m/s
 
 
+SCAN = 0.5  #: speed step [m/s] of the scan for the first inadmissible speed
+
+
 def max_safe_speed(
     delta: float, p: wsm.WsmParams, llt_limit: float, v_lo: float, v_hi: float, iterations: int = 30
 ) -> float:
-    """The largest v in [v_lo, v_hi] whose steady |LLT| at δ stays <= llt_limit (bisection).
+    """The largest v in [v_lo, v_hi] below which the steady |LLT| at δ stays <= llt_limit.
 
-    Returns v_hi if even v_hi is admissible, v_lo if even v_lo is not.
+    A scan upward in steps of SCAN finds the first inadmissible speed, then bisection
+    refines it: the steady LLT need not be monotonic in v (a saturated yaw frame has
+    other equilibria at high speed), and the first crossing is the one that matters.
+    Returns v_hi if no speed up to v_hi is inadmissible, v_lo if even v_lo is not.
     """
-    if abs(wsm.steady_state(v_hi, delta, p).LLT) <= llt_limit:
-        return v_hi
     if abs(wsm.steady_state(v_lo, delta, p).LLT) > llt_limit:
         return v_lo
-    lo, hi = v_lo, v_hi
+    lo, hi, v = v_lo, None, v_lo
+    while v < v_hi:
+        v = min(v + SCAN, v_hi)
+        if abs(wsm.steady_state(v, delta, p).LLT) > llt_limit:
+            hi = v
+            break
+        lo = v
+    if hi is None:
+        return v_hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         if abs(wsm.steady_state(mid, delta, p).LLT) <= llt_limit:
@@ -143,8 +161,15 @@ def max_safe_steering(
     return lo
 
 
+#: The steering correction aims this much below the LLT limit: it acts on a fast transient
+#: (a steering step), where the plant's roll overshoots its steady state.
+STEER_MARGIN = 0.1
+#: The steering correction is released at most this fast [rad/s] (2 deg/s).
+RELEASE_RATE = math.radians(2.0)
+
+
 def initial_state(p: LimiterParams) -> LimiterState:
-    return LimiterState(v_ref=0.0, delta_filtered=0.0, started=False)
+    return LimiterState(v_ref=0.0, delta_filtered=0.0, active=False, correction=0.0, started=False)
 
 
 def step(
@@ -159,19 +184,25 @@ def step(
         df, delta_dot = u.delta_rider, 0.0
     delta_h = u.delta_rider + p.horizon * delta_dot
     v_max = max_safe_speed(delta_h, cp, p.llt_limit, p.min_speed, p.v_search_max)
-    if v_max >= u.v_rider:
-        v_cmd = u.v_rider
+    active = v_max < u.v_rider
+    if active:
+        start = state.v_ref if state.active else min(u.v_measured, u.v_rider)
+        v_ref = v_max + math.exp(-3.0 * dt / p.closing_time) * (start - v_max)
+        v_cmd = min(u.v_rider, v_ref)
     else:
-        lam = math.exp(-3.0 * dt / p.closing_time)
-        v_cmd = min(u.v_rider, v_max + lam * (u.v_measured - v_max) if u.v_measured > v_max else v_max)
+        v_ref = v_cmd = u.v_rider
     over = u.v_measured - v_cmd - p.brake_margin
     brake = min(1.0, p.brake_gain * over) if over > 0 else 0.0
-    delta_cmd = u.delta_rider
+    correction = 0.0  # how much |δ| is reduced [rad]
     if p.max_steering_correction > 0 and u.v_measured > v_max:
-        limit = max_safe_steering(u.v_measured, cp, p.llt_limit)
-        mag = abs(u.delta_rider)
-        if mag > limit:
-            delta_cmd = math.copysign(max(limit, mag - p.max_steering_correction), u.delta_rider)
+        limit = max_safe_steering(u.v_measured, cp, p.llt_limit - STEER_MARGIN)
+        correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
+    # released gently (a quick release is itself a steering step)
+    correction = max(correction, state.correction - RELEASE_RATE * dt)
+    correction = min(correction, abs(u.delta_rider))
+    delta_cmd = (
+        math.copysign(abs(u.delta_rider) - correction, u.delta_rider) if correction > 0 else u.delta_rider
+    )
     intervening = v_cmd < u.v_rider - 0.05 or delta_cmd != u.delta_rider
     out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
-    return LimiterState(v_cmd, df, True), out
+    return LimiterState(v_ref, df, active, correction, True), out

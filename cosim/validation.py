@@ -251,7 +251,9 @@ class _Checker:
                         continue
                     if fnmatch.fnmatchcase(ref, pattern) or (pattern == "*" and wildcard):
                         hits.append(ref)
-            if not hits and len(self.packages) == len(self.spec.components):
+            # A wildcard may match nothing (a pattern shared by systems with and without a
+            # component); an exact name must exist.
+            if not hits and not wildcard and len(self.packages) == len(self.spec.components):
                 self.add(
                     f"record.variables '{pattern}'",
                     "matches no variable (wildcards match outputs; name other variables exactly)",

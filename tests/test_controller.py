@@ -106,3 +106,28 @@ def test_open_loop_rolls_over_and_the_closed_loop_does_not():
     assert np.any(closed_run["controller.intervening"])
     # it gave up speed only while needed: at the end it still drives above 5 m/s
     assert closed_run["plant.speed"][-1] > 5.0
+
+
+BENIGN = __import__("tomllib").loads((ROOT / "scenarios" / "benign" / "indicator_cases.toml").read_text())[
+    "case"
+]
+
+
+@pytest.mark.parametrize("case", BENIGN, ids=[c["name"] for c in BENIGN])
+def test_the_controller_does_not_intervene_on_benign_manoeuvres(case):
+    steer = case["steering_deg"]
+    doc = {
+        "system": "plant+wsm+controller",
+        "stop": float(max(case["speed"]["times"][-1], steer["times"][-1])),
+        "ground": {"mu": case["mu"]},
+        "inputs": {
+            "speed": {"kind": "table", **case["speed"]},
+            "steering": {"kind": "table", "unit": "deg", **steer},
+        },
+        "outputs": {"variables": ["controller.*", "plant.LLT"]},
+    }
+    r = run_scenario(doc)
+    assert r.status is RunStatus.COMPLETED
+    assert not np.any(r["controller.intervening"]), (
+        f"intervened at t = {r['time'][np.argmax(r['controller.intervening'])]:.2f} s"
+    )

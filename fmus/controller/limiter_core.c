@@ -5,11 +5,20 @@
 #include <stdio.h>
 #include <string.h>
 
-/* limiter.max_safe_speed */
+/* limiter.max_safe_speed: scan for the first inadmissible speed, then bisect */
 double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit, double v_lo, double v_hi) {
-    if (fabs(wsm_steady_state(v_hi, delta, p, NULL).llt) <= llt_limit) return v_hi;
+    const double scan = 0.5; /* limiter.SCAN */
     if (fabs(wsm_steady_state(v_lo, delta, p, NULL).llt) > llt_limit) return v_lo;
-    double lo = v_lo, hi = v_hi;
+    double lo = v_lo, hi = -1.0, v = v_lo;
+    while (v < v_hi) {
+        v = fmin(v + scan, v_hi);
+        if (fabs(wsm_steady_state(v, delta, p, NULL).llt) > llt_limit) {
+            hi = v;
+            break;
+        }
+        lo = v;
+    }
+    if (hi < 0) return v_hi;
     for (int i = 0; i < 30; i++) {
         double mid = 0.5 * (lo + hi);
         if (fabs(wsm_steady_state(mid, delta, p, NULL).llt) <= llt_limit)
@@ -96,25 +105,30 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     if (s->started) filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     double delta_h = delta_rider + p->horizon * delta_dot;
     double v_max = limiter_max_safe_speed(delta_h, &cp, p->llt_limit, p->min_speed, p->v_search_max);
-    double v_cmd;
-    if (v_max >= v_rider) {
-        v_cmd = v_rider;
+    const int active = v_max < v_rider;
+    double v_ref, v_cmd;
+    if (active) {
+        double start = s->active ? s->v_ref : fmin(v_measured, v_rider);
+        v_ref = v_max + exp(-3.0 * dt / p->closing_time) * (start - v_max);
+        v_cmd = fmin(v_rider, v_ref);
     } else {
-        double lam = exp(-3.0 * dt / p->closing_time);
-        double target = v_measured > v_max ? v_max + lam * (v_measured - v_max) : v_max;
-        v_cmd = fmin(v_rider, target);
+        v_ref = v_cmd = v_rider;
     }
     double over = v_measured - v_cmd - p->brake_margin;
     double brake = over > 0 ? fmin(1.0, p->brake_gain * over) : 0.0;
-    double delta_cmd = delta_rider;
+    double correction = 0.0; /* reduction of |delta| [rad] */
     if (p->max_steering_correction > 0 && v_measured > v_max) {
-        double limit = limiter_max_safe_steering(v_measured, &cp, p->llt_limit, 0.6);
-        double mag = fabs(delta_rider);
-        if (mag > limit) delta_cmd = copysign(fmax(limit, mag - p->max_steering_correction), delta_rider);
+        double limit = limiter_max_safe_steering(v_measured, &cp, p->llt_limit - LIMITER_STEER_MARGIN, 0.6);
+        correction = fmin(fmax(fabs(delta_rider) - limit, 0.0), p->max_steering_correction);
     }
+    correction = fmax(correction, s->correction - LIMITER_RELEASE_RATE * dt); /* released gently */
+    correction = fmin(correction, fabs(delta_rider));
+    double delta_cmd = correction > 0 ? copysign(fabs(delta_rider) - correction, delta_rider) : delta_rider;
     LimiterOutputs out = {v_cmd, brake, delta_cmd, v_max, v_cmd < v_rider - 0.05 || delta_cmd != delta_rider};
-    s->v_ref = v_cmd;
+    s->correction = correction;
+    s->v_ref = v_ref;
     s->delta_filtered = df;
+    s->active = active;
     s->started = 1;
     return out;
 }

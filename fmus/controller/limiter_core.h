@@ -17,9 +17,12 @@ typedef struct {
 } LimiterParams;
 
 typedef struct {
-    double v_ref, delta_filtered;
-    int started;
+    double v_ref, delta_filtered, correction;
+    int active, started;
 } LimiterState;
+
+#define LIMITER_STEER_MARGIN 0.1                        /* limiter.STEER_MARGIN */
+#define LIMITER_RELEASE_RATE (2.0 * 3.14159265358979323846 / 180.0) /* limiter.RELEASE_RATE */
 
 typedef struct {
     double v_cmd, brake, delta_cmd, v_max;
