@@ -1,9 +1,13 @@
 """Design checks of the speed limiter with python-control (issue 6 §1).
 
-The controller commands a speed; the plant's own PI driver turns it into wheel torque.
-So the loop the limiter closes is:
+The controller commands a speed; the plant's own PI driver turns it into wheel torque:
 
-    v_cmd ─▶ [PI driver + vehicle: T_in(s)] ─▶ v ─▶ limiter: v_cmd = (1 − λ) v_max + λ v
+    limiter: v_ref trajectory ─▶ v_cmd ─▶ [PI driver + vehicle: T_in(s)] ─▶ v
+
+Once engaged, the PFC reference trajectory runs from the speed measured at the start of
+the intervention and does not feed back the measured speed, so the speed loop's
+stability is the PI driver's on the vehicle. (``outer_loop`` analyses the alternative,
+a trajectory restarted from the measured speed every sample: v_cmd = (1 − λ) v_max + λ v.)
 
 1. ``identify_longitudinal``: the vehicle's longitudinal response to wheel torque,
    m_eff v̇ = T / r − c v, identified by least squares from a torque-step record of the
