@@ -6,8 +6,8 @@ From the campaign store (``index.sqlite`` and ``runs/<id>.parquet``):
   each configuration (every other swept key), on one colour scale, and the difference
   of each configuration against the first (the paper's Fig. 16–19 style);
 - LLT-versus-time plots of the most loaded run of each configuration (Fig. 8, 20 style);
-- a table like the paper's Table 3: the maximum of the metric per configuration and its
-  improvement against the first configuration (the nominal one).
+- a table like the paper's Table 3: the metric of each configuration where the nominal
+  one (the first value declared in the campaign file) reaches 0.7, and its improvement.
 
 A run the plant ended by rollover has no steady state: its LLT metrics count as 1.
 
@@ -68,6 +68,23 @@ def value(run: CampaignRun, metric: str) -> float:
     if run.sim_status == "terminated" and metric.startswith("llt"):
         return 1.0
     return run.metrics.get(metric, math.nan)
+
+
+def _declared_order(root: Path) -> dict[str, list]:
+    """Each swept key's values in the campaign file's order (its copy in the store): the
+    first declared value is the nominal configuration."""
+    import tomllib
+
+    path = root / "campaign.toml"
+    if not path.is_file():
+        return {}
+    doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    order: dict[str, list] = {}
+    for sweep in doc.get("sweep", []):
+        for key, values in sweep.items():
+            if key not in ("kind", "samples", "seed") and isinstance(values, list):
+                order.setdefault(key, []).extend(v for v in values if v not in order.get(key, []))
+    return order
 
 
 def _label(run: CampaignRun, config_keys: list[str]) -> str:
@@ -200,7 +217,17 @@ def write_report(
     done = [r for r in runs if r.status == "done"]
     x, y, config = _axes(done)
     groups: dict[str, list[CampaignRun]] = {}
-    for r in sorted(done, key=lambda r: json.dumps([r.parameters.get(k) for k in config])):
+    order = _declared_order(root)
+
+    def rank(r: CampaignRun) -> tuple:
+        return tuple(
+            order.get(k, []).index(r.parameters.get(k))
+            if r.parameters.get(k) in order.get(k, [])
+            else len(order.get(k, []))
+            for k in config
+        ) + (json.dumps([r.parameters.get(k) for k in config]),)
+
+    for r in sorted(done, key=rank):
         groups.setdefault(_label(r, config), []).append(r)
     lines = [
         f"# Campaign report: {root.name}",
