@@ -220,12 +220,13 @@ def write_report(
     order = _declared_order(root)
 
     def rank(r: CampaignRun) -> tuple:
-        return tuple(
-            order.get(k, []).index(r.parameters.get(k))
-            if r.parameters.get(k) in order.get(k, [])
-            else len(order.get(k, []))
-            for k in config
-        ) + (json.dumps([r.parameters.get(k) for k in config]),)
+        """Declared order of each configuration key's value (undeclared values last)."""
+        positions = []
+        for k in config:
+            declared = order.get(k, [])
+            v = r.parameters.get(k)
+            positions.append(declared.index(v) if v in declared else len(declared))
+        return (*positions, json.dumps([r.parameters.get(k) for k in config]))
 
     for r in sorted(done, key=rank):
         groups.setdefault(_label(r, config), []).append(r)
