@@ -142,6 +142,18 @@ def done_count(outdir: Path) -> int:
         return 0
 
 
+def wait_until_busy(address: str, name: str, timeout: float = 30.0) -> None:
+    """Wait until the worker ``name`` is executing a run, so that a kill lands mid-run."""
+    from distributed import Client
+
+    with Client(address, timeout=10) as client:
+        workers = client.scheduler_info()["workers"]
+        addr = next(a for a, w in workers.items() if w.get("name") == name)
+        deadline = time.monotonic() + timeout
+        while not client.processing().get(addr) and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+
 def kill_a_running_worker(worker: subprocess.Popen) -> int:
     """SIGKILL the worker process (the nanny's child) that executes the runs."""
     children = psutil.Process(worker.pid).children(recursive=True)
@@ -166,6 +178,7 @@ def test_a_worker_killed_mid_campaign_loses_and_duplicates_nothing(tmp_path, fmu
         while done_count(outdir) < 2 and driver.poll() is None and time.monotonic() - t0 < 60:
             time.sleep(0.05)
         assert driver.poll() is None, (tmp_path / "driver.log").read_text()
+        wait_until_busy(address, "w0")
         done_at_kill = done_count(outdir)
         kill_a_running_worker(workers[0])
         assert driver.wait(timeout=60) == 0, (tmp_path / "driver.log").read_text()
