@@ -366,6 +366,27 @@ def _plant_parameters(doc: Mapping) -> dict[str, Any]:
     return params
 
 
+def _learnt_parameters(doc: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """The WSM's and the controller's parameters learnt for the scenario's vehicle.
+
+    ``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json`` (``fmus/wsm/learn.py --all``):
+    the indicator and the controller must know the vehicle they are on. Without such a
+    file the FMUs' defaults (the ISM without pilot) stay. Scenario parameters override.
+    """
+    from controllers.indicator import load_params
+    from controllers.limiter import LimiterParams
+    from fmus.controller.build import start_values as controller_starts
+    from fmus.wsm.build import start_values as wsm_starts
+    from fmus.wsm.learn import vehicle_file
+
+    veh = doc.get("vehicle", {})
+    path = vehicle_file(veh.get("morphology", "ISM"), bool(veh.get("pilot", False)))
+    if not path.is_file():
+        return {"wsm": {}, "controller": {}}
+    params = load_params(path)
+    return {"wsm": wsm_starts(params), "controller": controller_starts(LimiterParams(indicator=params))}
+
+
 def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
     """The :class:`SystemSpec` of a checked scenario document."""
     from fmus.catalog import standard_fmu
@@ -379,12 +400,13 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
         conns: list[Connection] = []
         if system in ("plant+wsm", "plant+wsm+controller"):
             wsm = doc.get("wsm", {})
+            learnt = _learnt_parameters(doc)
             comps.append(
                 ComponentSpec(
                     "wsm",
                     standard_fmu("wsm"),
-                    parameters=dict(wsm.get("parameters", {})),
                     step=float(wsm.get("step", 2 * dt)),
+                    parameters={**learnt["wsm"], **wsm.get("parameters", {})},
                 )
             )
             conns = [Connection(a, b) for a, b in WSM_CONNECTIONS]
@@ -394,8 +416,8 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
                 ComponentSpec(
                     "controller",
                     standard_fmu("controller"),
-                    parameters=dict(ctl.get("parameters", {})),
                     step=float(ctl.get("step", 2 * dt)),
+                    parameters={**learnt["controller"], **ctl.get("parameters", {})},
                 )
             )
             conns += [Connection(a, b, delay=d) for a, b, d in CONTROLLER_CONNECTIONS]

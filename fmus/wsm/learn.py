@@ -7,6 +7,7 @@ FMU build reads (``fmus/wsm/build.py``). Measured, not identified: masses, inert
 track and axle distances, from the plant's parameters.
 
     .venv/bin/python -m fmus.wsm.learn [-o fmus/wsm/wsm_parameters.json]
+    .venv/bin/python -m fmus.wsm.learn --all      # one file per ISM/SISM x pilot, fmus/wsm/vehicles/
 """
 
 from __future__ import annotations
@@ -115,6 +116,9 @@ def measured_vehicle(p: QuadBikeParams) -> wsm.WsmParams:
     )
 
 
+FALLBACK_RMS = 0.05  #: a class fit worse than this (steady LLT RMS) is replaced by the Coulomb limit
+
+
 def steady_records(base: QuadBikeParams, runs, log) -> tuple[list, list]:
     """Run each; keep the runs that reached a steady state without lifting a wheel."""
     records, points = [], []
@@ -141,6 +145,17 @@ def learn(base: QuadBikeParams, log=print) -> dict:
     for name, (mu, runs) in CLASSES.items():
         _, points = steady_records(base, runs, log)
         fit = identify.fit_class(points, nsm.params, mu)
+        if fit.rms["steady_llt"] > FALLBACK_RMS or len(points) < 3:
+            # too few steady points (the runs rolled over or diverged) or a failed fit:
+            # the Coulomb limit of this grip, F = mu m g / 2 per axle, at the stiffness bound
+            C = 1e5
+            fit = identify.Fit(
+                replace(nsm.params, C=C, S=mu * nsm.params.m_yaw * wsm.G / 2 / C),
+                {**fit.rms, "fallback": 1.0},
+                fit.success,
+                "fallback to the Coulomb limit",
+            )
+            log(f"  class '{name}': fit unusable, the Coulomb limit is used instead")
         log(
             f"class '{name}' (mu = {mu}): C = {fit.params.C:.0f} N/rad, S = {fit.params.S:.5f} rad "
             f"(C S = {fit.params.C * fit.params.S:.0f} N); RMS "
@@ -163,13 +178,46 @@ def learn(base: QuadBikeParams, log=print) -> dict:
     }
 
 
+VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
+
+
+def vehicle_file(morphology: str, pilot: bool) -> Path:
+    """The learnt parameter file of one vehicle configuration (``fmus/wsm/vehicles/``)."""
+    return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
+
+
+def configured(morphology: str, pilot: bool) -> QuadBikeParams:
+    from plant_exudyn.params import Morphology
+
+    p = default_params(Morphology(morphology))
+    return replace(p, pilot=replace(p.pilot, enabled=pilot))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("-o", "--output", default=str(DEFAULT_PARAMETERS))
+    ap.add_argument(
+        "-o",
+        "--output",
+        help="output file (default: fmus/wsm/wsm_parameters.json, or the "
+        "vehicle's file in fmus/wsm/vehicles/ with --all)",
+    )
+    ap.add_argument("--all", action="store_true", help="learn every configuration (ISM/SISM x pilot)")
     args = ap.parse_args()
+    if args.all:
+        VEHICLE_DIR.mkdir(exist_ok=True)
+        for morphology in ("ISM", "SISM"):
+            for pilot in (False, True):
+                doc = learn(configured(morphology, pilot))
+                doc["source"] = (
+                    f"learnt on the Exudyn plant ({morphology}, {'pilot' if pilot else 'no pilot'})"
+                )
+                vehicle_file(morphology, pilot).write_text(json.dumps(doc, indent=2) + "\n")
+                print(f"wrote {vehicle_file(morphology, pilot)} in {doc['fit']['seconds']} s")
+        return
+    out = Path(args.output or DEFAULT_PARAMETERS)
     doc = learn(default_params())
-    Path(args.output).write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"wrote {args.output} in {doc['fit']['seconds']} s")
+    out.write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"wrote {out} in {doc['fit']['seconds']} s")
 
 
 if __name__ == "__main__":
