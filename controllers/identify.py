@@ -79,6 +79,11 @@ class Fit:
     message: str
 
 
+#: Upper bound of the identified h [m]. A vehicle that barely rolls (the SISM's rigid rear
+#: axle) otherwise drives h, which the roll angle pins, to tens of metres.
+H_MAX = 5.0
+
+
 @dataclass(frozen=True)
 class SteadyPoint:
     """The plant's steady state at constant speed v [m/s] and steering δ [rad]: the
@@ -124,7 +129,7 @@ def identify_nsm(
         return np.array(out)
 
     x0 = np.array([max(vehicle.h, 0.3), max(vehicle.k_r, 1e3) / 1e4])
-    sol = least_squares(steady_residuals, x0, bounds=([0.05, 0.01], [20.0, 500.0]), x_scale="jac")
+    sol = least_squares(steady_residuals, x0, bounds=([0.05, 0.01], [H_MAX, 500.0]), x_scale="jac")
     p = replace(vehicle, h=float(sol.x[0]), k_r=float(sol.x[1]) * 1e4)
 
     def dyn_residuals(x: np.ndarray) -> np.ndarray:
