@@ -84,17 +84,6 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
 }
 
 /* limiter.step */
-/* indicator._filter */
-static void filter(double prev, double x, double dt, double tau, double *out, double *rate) {
-    if (tau <= 0.0) {
-        *out = x;
-        *rate = dt > 0 ? (x - prev) / dt : 0.0;
-        return;
-    }
-    *out = prev + dt / (tau + dt) * (x - prev);
-    *rate = (x - *out) / tau;
-}
-
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
                             double dt, const LimiterParams *p) {
     int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
@@ -102,7 +91,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     cp.C = p->classes[k].C;
     cp.S = p->classes[k].S;
     double df = delta_rider, delta_dot = 0.0;
-    if (s->started) filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
+    if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     double delta_h = delta_rider + p->horizon * delta_dot;
     double v_max = limiter_max_safe_speed(delta_h, &cp, p->llt_limit, p->min_speed, p->v_search_max);
     const int active = v_max < v_rider;

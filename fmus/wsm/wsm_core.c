@@ -314,8 +314,8 @@ void indicator_init(IndicatorState *s, const IndicatorParams *p) {
     memset(s, 0, sizeof(*s));
 }
 
-/* indicator._filter */
-static void filter(double prev, double x, double dt, double tau, double *out, double *rate) {
+/* indicator._filter: the dirty-derivative filter (also the controller's) */
+void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate) {
     if (tau <= 0.0) {
         *out = x;
         *rate = dt > 0 ? (x - prev) / dt : 0.0;
@@ -341,8 +341,8 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
         df = delta;
         v_dot = delta_dot = 0.0;
     } else {
-        filter(s->v_filtered, v, dt, p->tau_derivative, &vf, &v_dot);
-        filter(s->delta_filtered, delta, dt, p->tau_derivative, &df, &delta_dot);
+        indicator_filter(s->v_filtered, v, dt, p->tau_derivative, &vf, &v_dot);
+        indicator_filter(s->delta_filtered, delta, dt, p->tau_derivative, &df, &delta_dot);
     }
     const double u[3] = {v, v_dot, delta};
     const double a_err = dt / (p->tau_error + dt);

@@ -79,6 +79,8 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
 /* Returns 0 when valid; otherwise writes a message naming the first invalid parameter. */
 int indicator_check(const IndicatorParams *p, char *message, int size);
 void indicator_init(IndicatorState *s, const IndicatorParams *p);
+/* The dirty-derivative filter s/(tau s + 1), backward Euler: new low-pass value and rate. */
+void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate);
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
                                 const IndicatorParams *p);
 
