@@ -20,6 +20,7 @@ GUIDS = {
     "bouncingball": "{1a5c2e44-0b9e-4c52-9d7e-3e5f6c7d8e90}",
     "counter": "{0d4bd1a9-6a7e-4f55-8e3f-2b1c0a9d8e7f}",
     "alltypes": "{5e6f7a8b-9c0d-4e1f-a2b3-c4d5e6f7a8b9}",
+    "sink": "{6f7a8b9c-0d1e-4f2a-b3c4-d5e6f7a8b9c0}",
 }
 # (name, type, causality, value reference, start or None)
 VARIABLES = {
@@ -46,6 +47,7 @@ VARIABLES = {
         ("s_param", "String", "parameter", 0, "hello"),
         ("s_out", "String", "output", 1, None),
     ],
+    "sink": [("u", "Real", "input", 0, 0.0), ("total", "Real", "local", 1, None)],
 }
 
 
@@ -57,7 +59,7 @@ def model_description(name: str) -> str:
             if caus == "parameter"
             else (' variability="discrete"' if typ != "Real" else "")
         )
-        init = ' initial="exact"' if caus == "parameter" else ""
+        init = {"parameter": ' initial="exact"', "local": ' initial="calculated"'}.get(caus, "")
         type_attr = "" if start is None else f' start="{start}"'
         rows.append(
             f'<ScalarVariable name="{var}" valueReference="{vr}" causality="{caus}"{extra}{init}>'
@@ -66,11 +68,14 @@ def model_description(name: str) -> str:
         if caus == "output":
             outputs.append(i)
     unknowns = "".join(f'<Unknown index="{i}"/>' for i in outputs)
+    structure = (
+        f"<Outputs>{unknowns}</Outputs><InitialUnknowns>{unknowns}</InitialUnknowns>" if outputs else ""
+    )
     return (
         f'<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" modelName="{name}" '
         f'guid="{GUIDS[name]}" generationTool="tests/fmus3p"><CoSimulation modelIdentifier="{name}"/>'
-        f"<ModelVariables>{''.join(rows)}</ModelVariables><ModelStructure><Outputs>{unknowns}</Outputs>"
-        f"<InitialUnknowns>{unknowns}</InitialUnknowns></ModelStructure></fmiModelDescription>"
+        f"<ModelVariables>{''.join(rows)}</ModelVariables><ModelStructure>{structure}</ModelStructure>"
+        "</fmiModelDescription>"
     )
 
 
@@ -146,3 +151,18 @@ def test_every_variable_type(third_party):
     )
     np.testing.assert_allclose(r["c.y"], ref["y"], rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(np.asarray(r["c.n_out"], int), np.asarray(ref["n_out"], int))
+
+
+def test_an_fmu_with_no_outputs_fed_by_one_with_no_inputs(third_party):
+    from cosim import Connection
+
+    spec = SystemSpec(
+        [ComponentSpec("osc", third_party["vanderpol"]), ComponentSpec("log", third_party["sink"])],
+        SimulationSpec(step=0.01, stop=1.0),
+        [Connection("osc.x0", "log.u")],
+        record=RecordSpec(("osc.x0", "log.total")),
+    )
+    r = simulate(spec)
+    # the sink integrates the oscillator's output held over each step (Jacobi: one step late)
+    x0 = np.asarray(r["osc.x0"])
+    np.testing.assert_allclose(r["log.total"][-1], np.sum(x0[:-1]) * 0.01, rtol=1e-12)
