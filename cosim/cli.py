@@ -2,10 +2,11 @@
 
 Commands::
 
-    atvsim run SYSTEM.toml [-o OUTDIR] [--no-progress] [--plot VAR ...]
+    atvsim run SYSTEM.toml|SCENARIO.toml|X.ssp [-o OUTDIR] [--step H] [--no-progress] [--plot VAR ...]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
+    atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
     atvsim build-fmus [-o DIR]
     atvsim campaign run|plan CAMPAIGN.toml ...   (cosim.campaign.cli)
 
@@ -45,7 +46,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     system = Path(args.system)
     outdir = Path(args.output) if args.output else Path("out") / system.stem
     try:
-        if is_scenario_file(system):
+        if system.suffix.lower() in (".ssp", ".ssd"):
+            from .ssp import load_ssp
+
+            result = simulate(load_ssp(system, step=args.step), outdir, progress=not args.no_progress)
+        elif is_scenario_file(system):
             from .scenario import load_scenario, run_scenario
 
             result = run_scenario(load_scenario(system), outdir, progress=not args.no_progress)
@@ -77,6 +82,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return EXIT_INVALID
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
+    return EXIT_OK
+
+
+def load_any(path: Path):
+    """The :class:`SystemSpec` of a system TOML, a scenario TOML or an SSP file."""
+    if path.suffix.lower() in (".ssp", ".ssd"):
+        from .ssp import load_ssp
+
+        return load_ssp(path)
+    if is_scenario_file(path):
+        from .scenario import load_scenario, scenario_system
+
+        return scenario_system(load_scenario(path))
+    from .system import load_system
+
+    return load_system(path)
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from .ssp import export_ssp
+
+    system = Path(args.system)
+    dest = Path(args.output) if args.output else Path(system.stem + ".ssp")
+    export_ssp(load_any(system), dest)
+    print(f"wrote {dest}")
     return EXIT_OK
 
 
@@ -223,7 +253,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help="show Python tracebacks and debug logs")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario or system file")
-    run.add_argument("system", help="the scenario or system TOML file")
+    run.add_argument("system", help="the scenario or system TOML file, or an SSP archive (.ssp, .ssd)")
+    run.add_argument("--step", type=float, help="communication step of an SSP file that does not give one")
     run.add_argument("-o", "--output", help="output folder (default: out/<system name>)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
     run.add_argument(
@@ -233,6 +264,10 @@ def _parser() -> argparse.ArgumentParser:
         help="plot a recorded variable against time into OUTDIR/plot.png (repeatable)",
     )
     run.set_defaults(func=_cmd_run)
+    exp = sub.add_parser("export-ssp", help="write a system or scenario as an SSP 1.0 archive with its FMUs")
+    exp.add_argument("system", help="the scenario or system TOML file")
+    exp.add_argument("-o", "--output", help="the .ssp file (default: <system name>.ssp)")
+    exp.set_defaults(func=_cmd_export_ssp)
     info = sub.add_parser("info", help="describe an FMU: variables, causality, units, capabilities")
     info.add_argument("fmu")
     info.set_defaults(func=_cmd_info)

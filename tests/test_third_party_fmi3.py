@@ -109,8 +109,12 @@ def test_fmi3_fmu_validates(fmi3, name):
 def test_fmi3_master_equals_fmpy_simulate(fmi3):
     r, outs = ours(fmi3["vanderpol3"], "vanderpol3", 10.0, 0.01, {"mu": 1.5})
     ref = simulate_fmu(
-        str(fmi3["vanderpol3"]), stop_time=10.0, step_size=0.01, output_interval=0.01,
-        start_values={"mu": 1.5}, output=outs,
+        str(fmi3["vanderpol3"]),
+        stop_time=10.0,
+        step_size=0.01,
+        output_interval=0.01,
+        start_values={"mu": 1.5},
+        output=outs,
     )
     assert r.status is RunStatus.COMPLETED
     np.testing.assert_allclose(r["time"], ref["time"], rtol=0, atol=1e-12)
@@ -128,8 +132,12 @@ def test_fmi3_int32_boolean_and_termination(fmi3):
     assert list(r["c.b_out"])[1:] == [False] * 4
     np.testing.assert_allclose(r["c.y"][1:], 3.0, atol=1e-12)
     ref = simulate_fmu(
-        str(fmi3["types3"]), stop_time=1.0, step_size=0.01, output_interval=0.01,
-        start_values=start, output=["y", "n_out", "b_out"],
+        str(fmi3["types3"]),
+        stop_time=1.0,
+        step_size=0.01,
+        output_interval=0.01,
+        start_values=start,
+        output=["y", "n_out", "b_out"],
     )
     n = min(len(ref), len(r["time"]))
     np.testing.assert_allclose(r["c.y"][:n], ref["y"][:n], rtol=1e-12, atol=1e-12)

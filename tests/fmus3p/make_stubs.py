@@ -13,10 +13,23 @@ from pathlib import Path
 
 import fmpy
 
-IMPLEMENTED = {"fmi3InstantiateCoSimulation", "fmi3FreeInstance", "fmi3GetVersion", "fmi3SetDebugLogging",
-               "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
-               "fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32",
-               "fmi3GetBoolean", "fmi3SetBoolean"}
+IMPLEMENTED = {
+    "fmi3InstantiateCoSimulation",
+    "fmi3FreeInstance",
+    "fmi3GetVersion",
+    "fmi3SetDebugLogging",
+    "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode",
+    "fmi3Terminate",
+    "fmi3Reset",
+    "fmi3DoStep",
+    "fmi3GetFloat64",
+    "fmi3SetFloat64",
+    "fmi3GetInt32",
+    "fmi3SetInt32",
+    "fmi3GetBoolean",
+    "fmi3SetBoolean",
+}
 
 
 def stubs() -> str:

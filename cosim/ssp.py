@@ -1,0 +1,366 @@
+"""SSP 1.0 (System Structure and Parameterization): export a system, import one.
+
+Export (:func:`export_ssp`) writes an ``.ssp`` archive: ``SystemStructure.ssd``, the
+FMUs under ``resources/``, one ``ssd:Component`` per component with a connector for every
+input, output and parameter of its FMU, ``ssd:Connection`` elements with
+``ssc:LinearTransformation`` for gains and offsets, parameter values inline as
+``ssv:ParameterSet`` and the default experiment. What SSP 1.0 has no element for (the
+step size and algorithm, multirate steps, delayed connections, input profiles, stop
+conditions, what to record) goes into one annotation of type ``org.atvsim.system``
+(JSON), which other tools ignore and :func:`load_ssp` reads back, so TOML -> SSP -> run
+gives the same results as the TOML.
+
+Import (:func:`load_ssp`) takes an ``.ssp`` archive or an ``.ssd`` file (FMUs relative to
+its folder). The SSD is validated against the SSP 1.0 schema that FMPy ships
+(:func:`fmpy.ssp.ssd.validate_tree`). Components must be FMUs in the top-level system
+(nested systems and signal dictionaries are reported as unsupported). Parameter sets
+bound to a component (inline or ``.ssv`` files) become its parameters; parameter sets
+named ``atvsim.start`` become start values.
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .errors import SystemFileError
+from .system import (
+    Algorithm,
+    ComponentSpec,
+    Connection,
+    Extrapolation,
+    InputProfile,
+    Interpolation,
+    RecordSpec,
+    SimulationSpec,
+    StartValue,
+    SystemSpec,
+    split_ref,
+)
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+ANNOTATION = "org.atvsim.system"
+START_SET = "atvsim.start"
+_KINDS = {k: k for k in ("input", "output", "parameter", "calculatedParameter")}
+_SSC_TYPES = {
+    "Real": "Real", "Float64": "Real", "Float32": "Real",
+    "Integer": "Integer", "Int32": "Integer", "Int64": "Integer", "Int16": "Integer", "Int8": "Integer",
+    "UInt32": "Integer", "UInt16": "Integer", "UInt8": "Integer", "UInt64": "Integer",
+    "Boolean": "Boolean", "String": "String",
+}  # fmt: skip
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _value_element(value: StartValue) -> tuple[str, str]:
+    if isinstance(value, bool):
+        return "Boolean", "true" if value else "false"
+    if isinstance(value, int):
+        return "Integer", str(value)
+    if isinstance(value, float):
+        return "Real", repr(value)
+    return "String", str(value)
+
+
+def _parse_value(kind: str, text: str | None) -> StartValue:
+    text = text or ""
+    if kind == "Real":
+        return float(text)
+    if kind == "Integer":
+        return int(text)
+    if kind == "Boolean":
+        return text.strip() in ("true", "1")
+    return text
+
+
+def _parameter_set(name: str, values: Mapping[str, StartValue]):
+    from lxml import etree
+
+    ps = etree.Element(_q("ssv", "ParameterSet"), version="1.0", name=name, nsmap={"ssv": NS["ssv"]})
+    params = etree.SubElement(ps, _q("ssv", "Parameters"))
+    for var, value in values.items():
+        p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
+        kind, text = _value_element(value)
+        etree.SubElement(p, _q("ssv", kind), value=text)
+    return ps
+
+
+def _settings(spec: SystemSpec) -> dict[str, Any]:
+    sim = spec.simulation
+    return {
+        "simulation": {
+            "step": sim.step,
+            "algorithm": str(sim.algorithm),
+            "extrapolation": str(sim.extrapolation),
+            "stop_when": list(sim.stop_when),
+        },
+        "steps": {c.name: c.step for c in spec.components if c.step is not None},
+        "delays": [[c.source, c.target] for c in spec.connections if c.delay],
+        "inputs": [
+            {
+                "target": p.target,
+                "times": list(p.times),
+                "values": list(p.values),
+                "interpolation": str(p.interpolation),
+            }
+            for p in spec.inputs
+        ],
+        "record": {"variables": list(spec.record.variables), "interval": spec.record.interval},
+    }
+
+
+def ssd_document(spec: SystemSpec, resources: Mapping[str, str], name: str = "atvsim"):
+    """The ``SystemStructure.ssd`` tree of ``spec``; ``resources`` maps component names to
+    their FMU's path inside the archive."""
+    from fmpy import read_model_description
+    from lxml import etree
+
+    root = etree.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name, nsmap=NS)
+    system = etree.SubElement(root, _q("ssd", "System"), name=name)
+    elements = etree.SubElement(system, _q("ssd", "Elements"))
+    for comp in spec.components:
+        el = etree.SubElement(
+            elements,
+            _q("ssd", "Component"),
+            name=comp.name,
+            source=resources[comp.name],
+            type="application/x-fmu-sharedlibrary",
+        )
+        md = read_model_description(str(comp.fmu), validate=False)
+        connectors = etree.SubElement(el, _q("ssd", "Connectors"))
+        for v in md.modelVariables:
+            kind = _KINDS.get(v.causality)
+            if kind is None:
+                continue
+            c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=kind)
+            if v.type in _SSC_TYPES:
+                etree.SubElement(c, _q("ssc", _SSC_TYPES[v.type]))
+        if len(connectors) == 0:
+            el.remove(connectors)
+        sets = [(n, vals) for n, vals in (("parameters", comp.parameters), (START_SET, comp.start)) if vals]
+        if sets:
+            bindings = etree.SubElement(el, _q("ssd", "ParameterBindings"))
+            for set_name, values in sets:
+                b = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
+                etree.SubElement(b, _q("ssd", "ParameterValues")).append(_parameter_set(set_name, values))
+    if spec.connections:
+        conns = etree.SubElement(system, _q("ssd", "Connections"))
+        for conn in spec.connections:
+            (se, sc), (ee, ec) = split_ref(conn.source), split_ref(conn.target)
+            c = etree.SubElement(
+                conns,
+                _q("ssd", "Connection"),
+                startElement=se,
+                startConnector=sc,
+                endElement=ee,
+                endConnector=ec,
+            )
+            if conn.gain is not None or conn.offset is not None:
+                etree.SubElement(
+                    c,
+                    _q("ssc", "LinearTransformation"),
+                    factor=repr(1.0 if conn.gain is None else conn.gain),
+                    offset=repr(0.0 if conn.offset is None else conn.offset),
+                )
+    sim = spec.simulation
+    etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(sim.start), stopTime=repr(sim.stop))
+    notes = etree.SubElement(root, _q("ssd", "Annotations"))
+    note = etree.SubElement(notes, _q("ssc", "Annotation"), type=ANNOTATION)
+    etree.SubElement(note, "{urn:atvsim}settings", nsmap={"atvsim": "urn:atvsim"}).text = json.dumps(
+        _settings(spec), indent=1
+    )
+    return root
+
+
+def export_ssp(spec: SystemSpec, dest: Path | str, name: str | None = None) -> Path:
+    """Write ``spec`` as the SSP archive ``dest`` with its FMUs inside; returns ``dest``."""
+    from fmpy.ssp.ssd import validate_tree
+    from lxml import etree
+
+    dest = Path(dest)
+    resources: dict[str, str] = {}
+    files: dict[str, Path] = {}
+    for comp in spec.components:
+        fmu = Path(comp.fmu)
+        if not fmu.is_file():
+            raise SystemFileError(f"component {comp.name!r}: FMU {fmu} does not exist; build it first")
+        arc = next((a for a, p in files.items() if p.resolve() == fmu.resolve()), None)
+        if arc is None:
+            arc = f"resources/{fmu.stem}.fmu"
+            while arc in files:
+                arc = arc.removesuffix(".fmu") + "_.fmu"
+            files[arc] = fmu
+        resources[comp.name] = arc
+    root = ssd_document(spec, resources, name or dest.stem)
+    validate_tree(root, "SystemStructureDescription.xsd")  # ours must be valid: a bug if not
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(dest.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(
+            "SystemStructure.ssd",
+            etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8"),
+        )
+        for arc, fmu in files.items():
+            zf.write(fmu, arc)
+    tmp.replace(dest)
+    return dest
+
+
+def _extract(archive: Path) -> Path:
+    where = Path(tempfile.mkdtemp(prefix="atvsim-ssp-"))
+    atexit.register(shutil.rmtree, where, True)
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            for info in zf.infolist():
+                target = (where / info.filename).resolve()
+                if not target.is_relative_to(where.resolve()):
+                    raise SystemFileError(f"{archive}: member {info.filename!r} points outside the archive")
+            zf.extractall(where)
+    except zipfile.BadZipFile as err:
+        raise SystemFileError(f"{archive}: not an SSP archive (not a zip file): {err}") from err
+    return where
+
+
+def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
+    """Read an ``.ssp`` archive or ``.ssd`` file as a :class:`SystemSpec`.
+
+    ``step`` is the communication step; it is needed only when the file has no
+    ``org.atvsim.system`` annotation (SSP 1.0 has no element for it).
+
+    Raises:
+        SystemFileError: the file is missing, not an archive, not valid against the SSP
+            1.0 schema, or uses what atvsim does not support (every problem named).
+    """
+    from fmpy.ssp.ssd import validate_tree
+    from lxml import etree
+
+    path = Path(path)
+    if not path.is_file():
+        raise SystemFileError(f"{path}: no such SSP file")
+    if path.suffix.lower() == ".ssp":
+        base = _extract(path)
+        ssd = base / "SystemStructure.ssd"
+        if not ssd.is_file():
+            raise SystemFileError(f"{path}: the archive has no SystemStructure.ssd at its root")
+    else:
+        base, ssd = path.parent, path
+    try:
+        root = etree.parse(str(ssd)).getroot()
+    except etree.XMLSyntaxError as err:
+        raise SystemFileError(f"{path}: SystemStructure.ssd is not well-formed XML: {err}") from err
+    try:
+        validate_tree(root, "SystemStructureDescription.xsd")
+    except Exception as err:  # FMPy raises a bare Exception listing the schema errors
+        raise SystemFileError(f"{path}: not valid against the SSP 1.0 schema: {err}") from err
+
+    settings: dict[str, Any] = {}
+    for note in root.iterfind("ssd:Annotations/ssc:Annotation", NS):
+        if note.get("type") == ANNOTATION and len(note):
+            try:
+                settings = json.loads(note[0].text or "{}")
+            except json.JSONDecodeError as err:
+                raise SystemFileError(f"{path}: annotation {ANNOTATION} is not valid JSON: {err}") from err
+    system = root.find("ssd:System", NS)
+    unsupported = [
+        f"{el.tag.split('}')[1]} {el.get('name')!r}"
+        for el in system.iterfind("ssd:Elements/*", NS)
+        if el.tag != _q("ssd", "Component")
+    ]
+    if unsupported:
+        raise SystemFileError(
+            f"{path}: atvsim runs flat systems of FMU components; unsupported: {', '.join(unsupported)}"
+        )
+    steps = settings.get("steps", {})
+    components = []
+    for el in system.iterfind("ssd:Elements/ssd:Component", NS):
+        name, source = el.get("name"), el.get("source")
+        kind = el.get("type", "application/x-fmu-sharedlibrary")
+        if kind != "application/x-fmu-sharedlibrary":
+            raise SystemFileError(f"{path}: component {name!r} has type {kind!r}; only FMUs are supported")
+        fmu = base / source
+        if not fmu.is_file():
+            raise SystemFileError(f"{path}: component {name!r}: FMU {source!r} is not in the SSP")
+        params: dict[str, StartValue] = {}
+        start: dict[str, StartValue] = {}
+        for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            if b.get("source"):
+                sets = [_read_ssv(path, base / b.get("source"))]
+            else:
+                sets = list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
+            for ps in sets:
+                into = start if ps.get("name") == START_SET else params
+                prefix = b.get("prefix") or ""
+                for p in ps.iterfind("ssv:Parameters/ssv:Parameter", NS):
+                    value = next(iter(p), None)
+                    if value is None:
+                        continue
+                    var = p.get("name").removeprefix(prefix)
+                    into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
+        components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
+    delays = {tuple(d) for d in settings.get("delays", [])}
+    connections = []
+    for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
+        if not c.get("startElement") or not c.get("endElement"):
+            raise SystemFileError(
+                f"{path}: connection {c.get('startConnector')!r} -> {c.get('endConnector')!r} uses a system "
+                "connector; atvsim connects component connectors only"
+            )
+        src = f"{c.get('startElement')}.{c.get('startConnector')}"
+        dst = f"{c.get('endElement')}.{c.get('endConnector')}"
+        lt = c.find("ssc:LinearTransformation", NS)
+        gain = offset = None
+        if lt is not None:
+            gain, offset = float(lt.get("factor", 1.0)), float(lt.get("offset", 0.0))
+        connections.append(Connection(src, dst, gain, offset, (src, dst) in delays))
+    exp = root.find("ssd:DefaultExperiment", NS)
+    sim_cfg = settings.get("simulation", {})
+    dt = sim_cfg.get("step", step)
+    if step is not None:
+        dt = step
+    if dt is None:
+        raise SystemFileError(
+            f"{path}: no communication step: SSP 1.0 has none; pass step= (CLI: --step) to load_ssp"
+        )
+    if exp is None or exp.get("stopTime") is None:
+        raise SystemFileError(f"{path}: no DefaultExperiment stopTime; atvsim needs the stop time")
+    sim = SimulationSpec(
+        step=float(dt),
+        stop=float(exp.get("stopTime")),
+        start=float(exp.get("startTime", 0.0)),
+        algorithm=Algorithm(sim_cfg.get("algorithm", "jacobi")),
+        extrapolation=Extrapolation(sim_cfg.get("extrapolation", "hold")),
+        stop_when=tuple(sim_cfg.get("stop_when", ())),
+    )
+    inputs = [
+        InputProfile(p["target"], tuple(p["times"]), tuple(p["values"]), Interpolation(p["interpolation"]))
+        for p in settings.get("inputs", [])
+    ]
+    rec = settings.get("record", {})
+    record = RecordSpec(tuple(rec.get("variables", ("*",))), rec.get("interval"))
+    return SystemSpec(components, sim, connections, inputs, record, source=str(path))
+
+
+def _read_ssv(path: Path, ssv: Path):
+    from fmpy.ssp.ssd import validate_tree
+    from lxml import etree
+
+    if not ssv.is_file():
+        raise SystemFileError(f"{path}: parameter file {ssv.name!r} is not in the SSP")
+    root = etree.parse(str(ssv)).getroot()
+    try:
+        validate_tree(root, "SystemStructureParameterValues.xsd")
+    except Exception as err:
+        raise SystemFileError(f"{path}: {ssv.name} is not a valid SSP parameter set: {err}") from err
+    return root

@@ -1,0 +1,169 @@
+"""SSP 1.0 export and import (cosim/ssp.py): our three standard systems round-trip
+TOML -> SSP -> run with identical results; the SSD validates against the SSP 1.0 schema
+and FMPy's SSP reader reads it; a partner-style SSP (no atvsim annotation, an .ssv
+parameter file, a linear transformation) runs; bad SSP files are clear errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import read_ssd
+
+from cosim import ComponentSpec, Connection, RecordSpec, SimulationSpec, SystemFileError, SystemSpec, simulate
+from cosim.scenario import load_scenario, scenario_system
+from cosim.ssp import export_ssp, load_ssp
+
+ROOT = Path(__file__).resolve().parents[1]
+STANDARD = {
+    "plant": "scenarios/paper/fig06_rollover_high_grip.toml",
+    "plant+wsm": "scenarios/paper/fig14_indicator_slippery.toml",
+    "plant+wsm+controller": "scenarios/control/fig06_closed_loop.toml",
+}
+
+
+def _spec(path, stop=2.0):
+    doc = load_scenario(ROOT / path)
+    doc["stop"] = stop
+    return scenario_system(doc)
+
+
+@pytest.mark.parametrize("system", list(STANDARD))
+def test_standard_system_round_trips_with_identical_results(system, tmp_path):
+    spec = _spec(STANDARD[system])
+    assert {c.name for c in spec.components} == set(system.split("+"))
+    back = load_ssp(export_ssp(spec, tmp_path / "x.ssp"))
+    for a, b in zip(spec.components, back.components, strict=True):
+        assert dataclasses.replace(a, fmu="") == dataclasses.replace(b, fmu="")
+    assert list(spec.connections) == list(back.connections)
+    assert spec.simulation == back.simulation and spec.record == back.record
+    assert list(spec.inputs) == list(back.inputs)
+    r1, r2 = simulate(spec), simulate(back)
+    assert r1.steps == r2.steps == 200
+    names = list(r1.data)
+    assert len(names) > 3
+    for n in names:
+        np.testing.assert_array_equal(r1[n], r2[n], err_msg=n)
+
+
+def test_exported_ssd_is_read_by_fmpy(tmp_path):
+    spec = _spec(STANDARD["plant+wsm+controller"], stop=0.1)
+    ssp = export_ssp(spec, tmp_path / "closed.ssp")
+    ssd = read_ssd(str(ssp), validate=True)  # validates against the SSP 1.0 schema
+    assert [c.name for c in ssd.system.elements] == ["plant", "wsm", "controller"]
+    assert len(ssd.system.connections) == len(spec.connections)
+    with zipfile.ZipFile(ssp) as zf:
+        assert {"resources/atvsim_plant.fmu", "resources/atvsim_wsm.fmu"} <= set(zf.namelist())
+    plant = ssd.system.elements[0]
+    names = {
+        p.name: p.value for b in plant.parameterBindings for s in b.parameterValues for p in s.parameters
+    }
+    assert float(names["mu"]) == spec.components[0].parameters["mu"]
+
+
+SSD_PARTNER = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="loop">
+ <ssd:System name="loop">
+  <ssd:Elements>
+   <ssd:Component name="integ" source="resources/integrator.fmu">
+    <ssd:Connectors><ssd:Connector name="u" kind="input"/><ssd:Connector name="y" kind="output"/>
+     <ssd:Connector name="x0" kind="parameter"/></ssd:Connectors>
+    <ssd:ParameterBindings><ssd:ParameterBinding source="resources/integ.ssv"/></ssd:ParameterBindings>
+   </ssd:Component>
+   <ssd:Component name="gain" source="resources/gain.fmu">
+    <ssd:Connectors><ssd:Connector name="u" kind="input"/><ssd:Connector name="y" kind="output"/>
+     <ssd:Connector name="k" kind="parameter"/></ssd:Connectors>
+    <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+     <ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0"
+       name="p"><ssv:Parameters><ssv:Parameter name="k"><ssv:Real value="-0.5"/></ssv:Parameter>
+     </ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+   </ssd:Component>
+  </ssd:Elements>
+  <ssd:Connections>
+   <ssd:Connection startElement="integ" startConnector="y" endElement="gain" endConnector="u">
+    <ssc:LinearTransformation factor="2.0" offset="0.0"/></ssd:Connection>
+   <ssd:Connection startElement="gain" startConnector="y" endElement="integ" endConnector="u"/>
+  </ssd:Connections>
+ </ssd:System>
+ <ssd:DefaultExperiment startTime="0" stopTime="2"/>
+</ssd:SystemStructureDescription>
+"""
+SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+  version="1.0" name="i">
+ <ssv:Parameters><ssv:Parameter name="x0"><ssv:Real value="1.0"/></ssv:Parameter></ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def _partner_ssp(fmus, path, ssd=SSD_PARTNER):
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+        zf.writestr("resources/integ.ssv", SSV)
+        zf.write(fmus["integrator"], "resources/integrator.fmu")
+        zf.write(fmus["gain"], "resources/gain.fmu")
+    return path
+
+
+def test_partner_ssp_with_ssv_and_linear_transformation(fmus, tmp_path):
+    ssp = _partner_ssp(fmus, tmp_path / "loop.ssp")
+    with pytest.raises(SystemFileError, match="no communication step"):
+        load_ssp(ssp)
+    spec = load_ssp(ssp, step=0.001)
+    assert spec.components[0].parameters == {"x0": 1.0} and spec.components[1].parameters == {"k": -0.5}
+    assert spec.connections[0].gain == 2.0
+    r = simulate(spec)
+    same = SystemSpec(
+        [
+            ComponentSpec("integ", fmus["integrator"], {"x0": 1.0}),
+            ComponentSpec("gain", fmus["gain"], {"k": -0.5}),
+        ],
+        SimulationSpec(step=0.001, stop=2.0),
+        [Connection("integ.y", "gain.u", gain=2.0, offset=0.0), Connection("gain.y", "integ.u")],
+        record=RecordSpec(),
+    )
+    ref = simulate(same)
+    np.testing.assert_array_equal(r["integ.y"], ref["integ.y"])
+    # dx/dt = k * 2 * x = -x: x(2) = exp(-2), to the explicit scheme's first-order error
+    assert r["integ.y"][-1] == pytest.approx(np.exp(-2.0), rel=5e-3)
+
+
+def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
+    bad_schema = _partner_ssp(
+        fmus, tmp_path / "a.ssp", SSD_PARTNER.replace('kind="input"', 'kind="sideways"', 1)
+    )
+    schema_error = r"(?s)a\.ssp: not valid against the SSP 1.0 schema.*line 7.*'sideways'"
+    with pytest.raises(SystemFileError, match=schema_error):
+        load_ssp(bad_schema, step=0.01)
+    missing = _partner_ssp(
+        fmus, tmp_path / "b.ssp", SSD_PARTNER.replace("resources/gain.fmu", "resources/nope.fmu")
+    )
+    with pytest.raises(
+        SystemFileError, match=r"component 'gain': FMU 'resources/nope.fmu' is not in the SSP"
+    ):
+        load_ssp(missing, step=0.01)
+    (tmp_path / "c.ssp").write_text("not a zip")
+    with pytest.raises(SystemFileError, match=r"c\.ssp: not an SSP archive"):
+        load_ssp(tmp_path / "c.ssp")
+    with pytest.raises(SystemFileError, match="no such SSP file"):
+        load_ssp(tmp_path / "d.ssp")
+
+
+def test_cli_export_then_run(tmp_path):
+    ssp = tmp_path / "fig06.ssp"
+    cmd = [sys.executable, "-m", "cosim.cli"]
+    fig06 = "scenarios/paper/fig06_rollover_high_grip.toml"
+    out = subprocess.run([*cmd, "export-ssp", fig06, "-o", str(ssp)],
+                         capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    run = subprocess.run([*cmd, "run", str(ssp), "-o", str(tmp_path / "out"), "--no-progress"],
+                         capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    # Fig. 6: the ISM rolls over (paper: near 14 s); the plant requests termination
+    assert run.stdout.startswith("terminated: termination requested by plant at t = 14."), run.stdout
