@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from fmus.fmi3_stubs import write_stubs
 from fmus.native import C_DIR, build_c_fmu
 
 MAX_CLASSES = 8  # WSM_MAX_CLASSES in fmus/wsm/wsm_core.h
@@ -114,6 +115,79 @@ def value_references(variables: Sequence[Var]) -> dict[str, int]:
     return refs
 
 
+# fmus/c/common/fmi3_cs.c: FMI 3.0 value references are unique across types
+FMI3_BASE = {"Real": 0, "Integer": 100000, "Boolean": 200000}
+FMI3_TIME_VR = 300000
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+FMI3_IMPLEMENTED = (  # the functions fmi3_cs.c defines; the rest are stubs (fmus/fmi3_stubs.py)
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateCoSimulation", "fmi3FreeInstance",
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32", "fmi3GetBoolean", "fmi3SetBoolean",
+    "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
+    "fmi3SerializeFMUState", "fmi3DeserializeFMUState", "fmi3DoStep",
+)  # fmt: skip
+
+
+def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int], token: str) -> str:
+    """The FMI 3.0 ``modelDescription.xml`` of ``model`` (same variables, names and starts)."""
+    refs = value_references(model.variables)
+    units = sorted({v.unit for v in model.variables if v.unit})
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="3.0" modelName="{model.identifier}" instantiationToken="{token}"',
+        f"  description={quoteattr(model.description)}",
+        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
+        '    canGetAndSetFMUState="true" canSerializeFMUState="true" needsExecutionTool="false"/>',
+        "  <UnitDefinitions>",
+        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError"/>',
+        '    <Category name="logFmiCalls"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
+        "  <ModelVariables>",
+        f'    <Float64 name="time" valueReference="{FMI3_TIME_VR}" causality="independent"'
+        ' variability="continuous" description="simulation time"/>',
+    ]
+    outputs = []
+    for var in model.variables:
+        vr = FMI3_BASE[var.type] + refs[var.name]
+        attrs = [
+            f"name={quoteattr(var.name)}",
+            f'valueReference="{vr}"',
+            f"description={quoteattr(var.description)}",
+            f'causality="{var.causality}"',
+        ]
+        if var.causality == "parameter":
+            attrs.append('variability="fixed"')
+        elif var.type != "Real":
+            attrs.append('variability="discrete"')
+        if var.unit and var.type == "Real":
+            attrs.append(f"unit={quoteattr(var.unit)}")
+        if var.causality == "parameter":
+            attrs.append('initial="exact"')
+            start = starts[var.name]
+            text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
+            attrs.append(f'start="{text}"')
+        elif var.causality == "input":
+            attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
+        else:
+            outputs.append(vr)
+        lines.append(f"    <{FMI3_TYPES[var.type]} {' '.join(attrs)}/>")
+    lines += [
+        "  </ModelVariables>",
+        "  <ModelStructure>",
+        *[f'    <Output valueReference="{vr}"/>' for vr in outputs],
+        *[f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs],
+        "  </ModelStructure>",
+        "</fmiModelDescription>",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
     refs = value_references(model.variables)
     units = sorted({v.unit for v in model.variables if v.unit})
@@ -206,8 +280,14 @@ def vars_source(model: TableModel, starts: Mapping[str, float | int], guid: str)
     return "\n".join(out) + "\n"
 
 
-def build_table_fmu(model: TableModel, starts: Mapping[str, float | int], dest: Path | str) -> Path:
-    """Generate, compile and package ``<identifier>.fmu`` into ``dest``."""
+def build_table_fmu(
+    model: TableModel, starts: Mapping[str, float | int], dest: Path | str, fmi_version: str = "2.0"
+) -> Path:
+    """Generate, compile and package ``<identifier>.fmu`` into ``dest``, as an FMI 2.0 or
+    3.0 co-simulation FMU from the same model sources (plumbing ``fmi2_cs.c`` or
+    ``fmi3_cs.c``). The two variants share the GUID / instantiation token."""
+    if fmi_version not in ("2.0", "3.0"):
+        raise ValueError(f"fmi_version {fmi_version!r}: use '2.0' or '3.0'")
     guid = (
         "{"
         + str(
@@ -221,12 +301,18 @@ def build_table_fmu(model: TableModel, starts: Mapping[str, float | int], dest: 
         vars_c = Path(tmp) / "vars.c"
         vars_c.write_text(vars_source(model, starts, guid))
         common = C_DIR / "common"
-        sources = [common / "fmi2_cs.c", common / "table_model.c", *model.sources, vars_c]
+        if fmi_version == "2.0":
+            plumbing, md = [common / "fmi2_cs.c"], model_description(model, starts, guid)
+        else:
+            stubs = write_stubs(FMI3_IMPLEMENTED, Path(tmp) / "fmi3_stubs.c")
+            plumbing, md = [common / "fmi3_cs.c", stubs], model_description_fmi3(model, starts, guid)
+        sources = [*plumbing, common / "table_model.c", *model.sources, vars_c]
         return build_c_fmu(
             model.identifier,
             sources,
-            model_description(model, starts, guid),
+            md,
             Path(dest),
             include_dirs=[common, *model.include_dirs],
+            fmi_version=fmi_version,
             extra_cflags=["-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden", "-ffp-contract=off"],
         )

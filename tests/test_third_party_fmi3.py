@@ -5,20 +5,23 @@ termination request."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim import ComponentSpec, RecordSpec, RunStatus, SimulationSpec, SystemSpec, simulate
+from fmus.fmi3_stubs import write_stubs
 from fmus.native import build_c_fmu
 
 HERE = Path(__file__).parent / "fmus3p"
-FMI3_HEADERS = Path(fmpy.__file__).parent / "c-code"
+TINY_FMI3 = (  # what tests/fmus3p/tiny_fmi3.h implements
+    "fmi3InstantiateCoSimulation", "fmi3FreeInstance", "fmi3GetVersion", "fmi3SetDebugLogging",
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep",
+    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32", "fmi3GetBoolean", "fmi3SetBoolean",
+)  # fmt: skip
 TOKENS = {
     "vanderpol3": "{8c4e810f-3df3-4a00-8276-176fa3c9f003}",
     "types3": "{5e6f7a8b-9c0d-4e1f-a2b3-c4d5e6f7a803}",
@@ -72,18 +75,14 @@ def model_description(name: str) -> str:
 @pytest.fixture(scope="module")
 def fmi3(tmp_path_factory):
     dest = tmp_path_factory.mktemp("fmus3p_fmi3")
-    spec = importlib.util.spec_from_file_location("make_stubs", HERE / "make_stubs.py")
-    make_stubs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(make_stubs)
-    stubs = dest / "fmi3_stubs.c"
-    stubs.write_text(make_stubs.stubs())
+    stubs = write_stubs(TINY_FMI3, dest / "fmi3_stubs.c")
     return {
         name: build_c_fmu(
             name,
             [HERE / f"{name}.c", stubs],
             model_description(name),
             dest,
-            include_dirs=[HERE, FMI3_HEADERS],
+            include_dirs=[HERE],
             fmi_version="3.0",
             extra_cflags=["-std=c99", "-Wall"],
         )

@@ -73,7 +73,9 @@ def default_params(parameters: Path | str = DEFAULT_PARAMETERS) -> LimiterParams
     return LimiterParams(indicator=load_params(parameters))
 
 
-def build_controller_fmu(dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS) -> Path:
-    """Build ``atvsim_controller.fmu`` into ``dest``."""
+def build_controller_fmu(
+    dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS, fmi_version: str = "2.0"
+) -> Path:
+    """Build ``atvsim_controller.fmu`` (FMI ``fmi_version``: "2.0" or "3.0") into ``dest``."""
     assert {n for n, _, _ in _SETTINGS} == {f.name for f in fields(LimiterParams)} - {"indicator"}
-    return build_table_fmu(MODEL, start_values(default_params(parameters)), dest)
+    return build_table_fmu(MODEL, start_values(default_params(parameters)), dest, fmi_version)

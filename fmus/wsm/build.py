@@ -72,6 +72,9 @@ def start_values(params: IndicatorParams) -> dict[str, float | int]:
     return values
 
 
-def build_wsm_fmu(dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS) -> Path:
-    """Build ``atvsim_wsm.fmu`` into ``dest`` with parameter start values from ``parameters``."""
-    return build_table_fmu(MODEL, start_values(load_params(parameters)), dest)
+def build_wsm_fmu(
+    dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS, fmi_version: str = "2.0"
+) -> Path:
+    """Build ``atvsim_wsm.fmu`` (FMI ``fmi_version``: "2.0" or "3.0") into ``dest`` with
+    parameter start values from ``parameters``."""
+    return build_table_fmu(MODEL, start_values(load_params(parameters)), dest, fmi_version)

@@ -2,7 +2,7 @@
  * tiny_fmi3.h -- a small FMI 3.0 co-simulation implementation for the third-party test
  * FMUs (see tiny_fmi2.h for the model contract: m_reset, m_step, m_real -> Float64,
  * m_int -> Int32, m_bool -> Boolean). The FMI 3.0 functions a co-simulation host does not
- * need are generated as stubs returning fmi3Error by the test (fmi3_stubs.c), so that a
+ * need are generated as stubs returning fmi3Error (fmus/fmi3_stubs.py), so that a
  * host that resolves every symbol (FMPy) can load the library.
  */
 #include <stdbool.h>
