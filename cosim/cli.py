@@ -7,7 +7,7 @@ Commands::
     atvsim validate FMU|SYSTEM.toml ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
     atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
-    atvsim build-fmus [-o DIR]
+    atvsim build-fmus [-o DIR] [--fmi-version 3.0]
     atvsim campaign run|plan CAMPAIGN.toml ...   (cosim.campaign.cli)
 
 Exit codes (also in the README):
@@ -239,11 +239,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
+    from fmus.controller.build import build_controller_fmu
     from fmus.plant import build_plant_fmu
     from fmus.wsm.build import build_wsm_fmu
 
     dest = Path(args.output)
-    for path in [*build_examples(dest), build_wsm_fmu(dest), build_plant_fmu(dest)]:
+    if args.fmi_version == "3.0":  # the native FMUs; the plant and examples are pythonfmu (FMI 2.0)
+        built = [build_wsm_fmu(dest, fmi_version="3.0"), build_controller_fmu(dest, fmi_version="3.0")]
+    else:
+        native = [build_wsm_fmu(dest), build_controller_fmu(dest)]
+        built = [*build_examples(dest), *native, build_plant_fmu(dest)]
+    for path in built:
         print(f"built {path}")
     return EXIT_OK
 
@@ -286,6 +292,12 @@ def _parser() -> argparse.ArgumentParser:
     report.set_defaults(func=_cmd_report)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")
+    build.add_argument(
+        "--fmi-version",
+        choices=("2.0", "3.0"),
+        default="2.0",
+        help="3.0: the WSM and controller FMUs in their FMI 3.0 variant (default 2.0: every FMU)",
+    )
     build.set_defaults(func=_cmd_build_fmus)
     from .campaign.cli import add_parser as add_campaign_parser
 
@@ -313,6 +325,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"atvsim: {err}", file=sys.stderr)
         return EXIT_FAILED
+    except BrokenPipeError:  # `atvsim info X.fmu | head`: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except Exception as err:
         if args.debug:
             raise
