@@ -4,6 +4,7 @@
     python3 dev.py demo     # the main job: build the FMUs, run the Fig. 6-8 quad-bike scenario
     python3 dev.py test     # lint and run the test suite
     python3 dev.py bench    # run the benchmarks (installs the comparison masters)
+    python3 dev.py exchange # other masters (FMPy, libcosim, ecos) run our FMUs: docs/exchange.md
 
 The environment is ``.venv`` beside this file. It is created on first use and
 reinstalled when ``pyproject.toml`` changes. Only Python >= 3.11 with venv and pip and a
@@ -85,8 +86,14 @@ def bench(args: list[str]) -> int:
     return _run(PY, "benchmarks/bench_master.py", *args)
 
 
+def exchange(args: list[str]) -> int:
+    ensure_env("test,bench")
+    ensure_libtbb()
+    return _run(PY, "benchmarks/cross_master.py", *args)
+
+
 def main() -> int:
-    if len(sys.argv) < 2 or sys.argv[1] not in ("demo", "test", "bench"):
+    if len(sys.argv) < 2 or sys.argv[1] not in ("demo", "test", "bench", "exchange"):
         print(__doc__)
         return 2
     cmd, rest = sys.argv[1], sys.argv[2:]
@@ -94,6 +101,8 @@ def main() -> int:
         return demo()
     if cmd == "test":
         return test(rest)
+    if cmd == "exchange":
+        return exchange(rest)
     return bench(rest)
 
 
