@@ -107,7 +107,7 @@ class FixedStepAlgorithm:
             node.inputs = node.slave.accessor(ins) if ins else None
             node.outputs = node.slave.accessor(outs) if outs else None
         self._kernel_ok = (
-            all(n.slave.fmi2 for n in self.nodes)
+            all(n.slave.fmi2 and not n.slave.package.model_exchange for n in self.nodes)
             and not any(any(n.linear) for n in self.nodes)
             and all(
                 acc is None or all(g.name.endswith("Real") for g in acc.groups)

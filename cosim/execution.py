@@ -28,6 +28,7 @@ import numpy as np
 from .algorithm import FixedStepAlgorithm
 from .errors import AtvsimError, FmuCallError, StepFailedError
 from .manipulators import Manipulator, ProfileDriver
+from .me import MESlave
 from .observers import EventKind, EventLog, Observer, Progress, Recorder, atomic_write
 from .slave import Slave, Status
 from .system import SystemSpec, load_system, split_ref
@@ -140,7 +141,9 @@ class Execution:
         """Instantiate every slave, set start values, initialize, start the observers."""
         sim = self.spec.simulation
         for comp in self.spec.components:
-            slave = Slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
+            package = self.resolved.packages[comp.name]
+            cls = MESlave if package.model_exchange else Slave
+            slave = cls(comp.name, package, on_log=self._on_log)
             self.slaves[comp.name] = slave
             slave.instantiate()
             slave.setup(self.t0, sim.stop)

@@ -17,7 +17,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Literal
+from typing import Any, Literal
 from xml.etree import ElementTree
 
 from fmpy import platform, platform_tuple
@@ -102,8 +102,19 @@ class FmuPackage:
         return int(self.model_description.fmiVersion.split(".")[0])
 
     @property
+    def model_exchange(self) -> bool:
+        """True for a model-exchange-only FMU (run through :class:`cosim.me.MESlave`)."""
+        return self.model_description.coSimulation is None
+
+    @property
+    def interface(self) -> Any:
+        """The CoSimulation element, or ModelExchange for a model-exchange-only FMU."""
+        md = self.model_description
+        return md.coSimulation if md.coSimulation is not None else md.modelExchange
+
+    @property
     def model_identifier(self) -> str:
-        return self.model_description.coSimulation.modelIdentifier
+        return self.interface.modelIdentifier
 
     def inputs(self) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == "input"]
@@ -168,7 +179,7 @@ def _extract(path: Path, where: str) -> tuple[Path | None, list[Problem]]:
 
 
 def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str) -> Problem | None:
-    ident = md.coSimulation.modelIdentifier
+    ident = (md.coSimulation or md.modelExchange).modelIdentifier
     sharedlib = {"linux": ".so", "darwin": ".dylib", "win32": ".dll"}
     suffix = next((s for key, s in sharedlib.items() if platform.startswith(key[:3])), ".so")
     folder = platform if md.fmiVersion.startswith("2") else platform_tuple
@@ -212,12 +223,12 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
     version = root.get("fmiVersion")
     if version not in ("2.0", "3.0"):
         return None, [Problem(where, f"FMI version {version!r} is not supported (valid: '2.0', '3.0')")]
-    if root.find("CoSimulation") is None:
-        kinds = [el.tag for el in root if el.tag in ("ModelExchange", "ScheduledExecution")]
+    if root.find("CoSimulation") is None and root.find("ModelExchange") is None:
+        kinds = [el.tag for el in root if el.tag == "ScheduledExecution"]
         return None, [
             Problem(
                 where,
-                "the FMU has no co-simulation interface"
+                "the FMU has neither a co-simulation nor a model-exchange interface"
                 f"{' (only ' + ', '.join(kinds) + ')' if kinds else ''}",
             )
         ]

@@ -200,12 +200,12 @@ class Slave:
         self.time: float | None = None
         md = package.model_description
         self.fmi2 = package.fmi_major == 2
-        cls = FMU2Slave if self.fmi2 else FMU3Slave
+        cls = self._fmpy_class()
         try:
             self.fmu = cls(
                 guid=md.guid,
                 unzipDirectory=str(package.unzip_dir),
-                modelIdentifier=md.coSimulation.modelIdentifier,
+                modelIdentifier=package.model_identifier,
                 instanceName=name,
             )
         except Exception as err:
@@ -217,6 +217,9 @@ class Slave:
         #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
         #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
         self.fatal = False
+
+    def _fmpy_class(self) -> type:
+        return FMU2Slave if self.fmi2 else FMU3Slave
 
     # ------------------------------------------------------------------ logging
     def _logger(self, status: int, category: str, message: str) -> None:
@@ -356,7 +359,7 @@ class Slave:
         self._call("SetFMUstate", lambda: self.fmu.setFMUState(state))
 
     def _require_state(self, function: str) -> None:
-        if not self.package.model_description.coSimulation.canGetAndSetFMUstate:
+        if not self.package.interface.canGetAndSetFMUstate:
             raise self._error(function, None, "the FMU does not declare canGetAndSetFMUstate")
 
     def terminate(self) -> None:

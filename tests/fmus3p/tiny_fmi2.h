@@ -10,6 +10,14 @@
  *   static int *m_int(Model *m, unsigned vr);
  *   static int *m_bool(Model *m, unsigned vr);
  *   static char *m_str(Model *m, unsigned vr);          a 64-byte buffer
+ *
+ * With TINY_ME defined the FMU is a model-exchange FMU instead (no m_step); the model
+ * then defines NX states and NZ event indicators and:
+ *   static void m_x(Model *m, double x[]);             the continuous states
+ *   static void m_set_x(Model *m, const double x[]);
+ *   static void m_der(Model *m, double t, double dx[]);
+ *   static void m_z(Model *m, double t, double z[]);   event indicators
+ *   static int m_event(Model *m, double t);            handle an event; 1: states changed
  */
 #include <stdlib.h>
 #include <string.h>
@@ -31,7 +39,11 @@ static void say(Instance *i, fmi2Status s, const char *msg) {
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
     (void)res, (void)visible, (void)logging;
+#ifdef TINY_ME
+    if (type != fmi2ModelExchange || strcmp(guid, MODEL_GUID) != 0) return NULL;
+#else
     if (type != fmi2CoSimulation || strcmp(guid, MODEL_GUID) != 0) return NULL;
+#endif
     Instance *i = (Instance *)calloc(1, sizeof(Instance));
     i->cb = *cb;
     i->name = name;
@@ -81,6 +93,52 @@ GETSET(Integer, fmi2Integer, m_int, *(int *)p, *(int *)p = v[k])
 GETSET(Boolean, fmi2Boolean, m_bool, *(int *)p, *(int *)p = v[k] != 0)
 GETSET(String, fmi2String, m_str, (fmi2String)p, (strncpy((char *)p, v[k], 63), ((char *)p)[63] = 0))
 
+#ifdef TINY_ME
+fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) {
+    Instance *i = (Instance *)c;
+    e->newDiscreteStatesNeeded = fmi2False;
+    e->terminateSimulation = fmi2False;
+    e->nominalsOfContinuousStatesChanged = fmi2False;
+    e->valuesOfContinuousStatesChanged = m_event(&i->m, i->time) ? fmi2True : fmi2False;
+    e->nextEventTimeDefined = fmi2False;
+    e->nextEventTime = 0;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *event, fmi2Boolean *term) {
+    (void)c, (void)noSet;
+    *event = fmi2False;
+    *term = fmi2False;
+    return fmi2OK;
+}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { ((Instance *)c)->time = t; return fmi2OK; }
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
+    if (n != NX) return fmi2Error;
+    m_set_x(&((Instance *)c)->m, x);
+    return fmi2OK;
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    if (n != NX) return fmi2Error;
+    m_x(&((Instance *)c)->m, x);
+    return fmi2OK;
+}
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
+    if (n != NX) return fmi2Error;
+    m_der(&((Instance *)c)->m, ((Instance *)c)->time, dx);
+    return fmi2OK;
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
+    if (n != NZ) return fmi2Error;
+    if (n) m_z(&((Instance *)c)->m, ((Instance *)c)->time, z);
+    return fmi2OK;
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    (void)c;
+    for (size_t k = 0; k < n; k++) x[k] = 1.0;
+    return fmi2OK;
+}
+#else
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     (void)noSet;
     Instance *i = (Instance *)c;
@@ -97,6 +155,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     }
     return fmi2OK;
 }
+#endif
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) {
     if (s != fmi2Terminated) return fmi2Discard;
     *v = ((Instance *)c)->terminated;
