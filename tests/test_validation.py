@@ -114,14 +114,24 @@ def test_unsupported_fmi_version(fmus, tmp_path):
     assert "FMI version '1.0' is not supported" in msg
 
 
-def test_no_cosimulation_interface(fmus, tmp_path):
+def test_no_interface(fmus, tmp_path):
+    bad = edit_model_description(
+        fmus["gain"], tmp_path / "none.fmu", lambda x: re.sub(r"<CoSimulation [^>]*/>", "", x)
+    )
+    (msg,) = fmu_problems(bad)
+    assert "neither a co-simulation nor a model-exchange interface" in msg
+
+
+def test_co_simulation_attributes_on_a_model_exchange_interface(fmus, tmp_path):
+    """Model exchange is supported (cosim/me.py), but its description is checked too."""
+
     def to_me(xml: str) -> str:
         xml = re.sub(r"<CoSimulation ", "<ModelExchange ", xml)
         return xml.replace("</CoSimulation>", "</ModelExchange>")
 
     bad = edit_model_description(fmus["gain"], tmp_path / "me.fmu", to_me)
-    (msg,) = fmu_problems(bad)
-    assert "no co-simulation interface" in msg and "ModelExchange" in msg
+    problems = fmu_problems(bad)
+    assert any("'canHandleVariableCommunicationStepSize' is not allowed" in m for m in problems), problems
 
 
 def test_no_binary_for_this_platform(fmus, tmp_path):
