@@ -1,6 +1,6 @@
-"""Model-exchange FMUs as components (cosim/me.py: our CVODE wrapper). Two FMI 2.0
-model-exchange FMUs atvsim did not write (tests/fmus3p, TINY_ME): a Van der Pol
-oscillator and a bouncing ball with state events. Our master equals FMPy's simulate_fmu
+"""Model-exchange FMUs as components (cosim/me.py: our CVODE wrapper). Model-exchange
+FMUs atvsim did not write (tests/fmus3p, TINY_ME): an FMI 2.0 Van der Pol oscillator, and
+a bouncing ball with state events in FMI 2.0 and FMI 3.0. Our master equals FMPy's simulate_fmu
 (same solver, same settings) on the same grid, and both agree with independent values:
 SciPy's solve_ivp for Van der Pol, the closed-form impacts of the ball."""
 
@@ -69,15 +69,56 @@ DESCRIPTIONS = {
 }  # fmt: skip
 
 
+BALL3_TOKEN = "{1a5c2e44-0b9e-4c52-9d7e-3e5f6c7d8e31}"
+BALL3 = (
+    '<?xml version="1.0" encoding="UTF-8"?>'
+    '<fmiModelDescription fmiVersion="3.0" modelName="bouncingball3_me" '
+    f'instantiationToken="{BALL3_TOKEN}" generationTool="tests/fmus3p">'
+    '<ModelExchange modelIdentifier="bouncingball3_me"/><ModelVariables>'
+    '<Float64 name="time" valueReference="99" causality="independent" variability="continuous"/>'
+    '<Float64 name="h" valueReference="0" causality="output" initial="exact" start="1"/>'
+    '<Float64 name="v" valueReference="1" causality="output" initial="exact" start="0"/>'
+    '<Float64 name="g" valueReference="2" causality="parameter" variability="fixed" start="9.81"/>'
+    '<Float64 name="e" valueReference="3" causality="parameter" variability="fixed" start="0.7"/>'
+    '<Float64 name="der(h)" valueReference="4" causality="local" variability="continuous" derivative="0"/>'
+    '<Float64 name="der(v)" valueReference="5" causality="local" variability="continuous" derivative="1"/>'
+    '<Int32 name="bounces" valueReference="6" causality="output" variability="discrete"/>'
+    '<Float64 name="z" valueReference="7" causality="local" variability="continuous"/>'
+    "</ModelVariables><ModelStructure>"
+    '<Output valueReference="0"/><Output valueReference="1"/><Output valueReference="6"/>'
+    '<ContinuousStateDerivative valueReference="4"/><ContinuousStateDerivative valueReference="5"/>'
+    '<InitialUnknown valueReference="4"/><InitialUnknown valueReference="5"/>'
+    '<InitialUnknown valueReference="6"/><EventIndicator valueReference="7"/>'
+    "</ModelStructure></fmiModelDescription>"
+)
+TINY_ME3 = (  # what tiny_fmi3.h implements with TINY_ME
+    "fmi3InstantiateModelExchange", "fmi3FreeInstance", "fmi3GetVersion", "fmi3SetDebugLogging",
+    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset",
+    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32", "fmi3GetBoolean", "fmi3SetBoolean",
+    "fmi3EnterEventMode", "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode",
+    "fmi3CompletedIntegratorStep", "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStates",
+    "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators", "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators", "fmi3GetNumberOfContinuousStates",
+)  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def me(tmp_path_factory):
+    from fmus.fmi3_stubs import write_stubs
+
     dest = tmp_path_factory.mktemp("me")
-    return {
+    out = {
         name: build_c_fmu(
             name, [HERE / f"{name}.c"], md, dest, include_dirs=[HERE], extra_cflags=["-std=c99"]
         )
         for name, md in DESCRIPTIONS.items()
     }
+    stubs = write_stubs(TINY_ME3, dest / "fmi3_stubs.c")
+    out["bouncingball3_me"] = build_c_fmu(
+        "bouncingball3_me", [HERE / "bouncingball3_me.c", stubs], BALL3, dest, include_dirs=[HERE],
+        fmi_version="3.0", extra_cflags=["-std=c99"],
+    )  # fmt: skip
+    return out
 
 
 def ours(fmu, outs, stop, h, **kw):
@@ -89,7 +130,7 @@ def ours(fmu, outs, stop, h, **kw):
     return simulate(spec)
 
 
-@pytest.mark.parametrize("name", list(DESCRIPTIONS))
+@pytest.mark.parametrize("name", [*DESCRIPTIONS, "bouncingball3_me"])
 def test_model_exchange_fmu_validates(me, name):
     assert validate_fmu(str(me[name])) == []
 
@@ -107,10 +148,11 @@ def test_van_der_pol_equals_fmpy_and_scipy(me):
     assert np.max(np.abs(r["c.x0"] - exact.y[0])) < 2e-3
 
 
-def test_bouncing_ball_events_inside_steps(me):
-    r = ours(me["bouncingball_me"], ["h", "v", "bounces"], 3.0, 0.01)
+@pytest.mark.parametrize("name", ["bouncingball_me", "bouncingball3_me"])
+def test_bouncing_ball_events_inside_steps(me, name):
+    r = ours(me[name], ["h", "v", "bounces"], 3.0, 0.01)
     ref = simulate_fmu(
-        str(me["bouncingball_me"]),
+        str(me[name]),
         stop_time=3.0,
         output_interval=0.01,
         output=["h", "v", "bounces"],

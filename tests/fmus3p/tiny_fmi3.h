@@ -4,6 +4,9 @@
  * m_int -> Int32, m_bool -> Boolean). The FMI 3.0 functions a co-simulation host does not
  * need are generated as stubs returning fmi3Error (fmus/fmi3_stubs.py), so that a
  * host that resolves every symbol (FMPy) can load the library.
+ *
+ * With TINY_ME defined the FMU is a model-exchange FMU (no m_step): the model defines
+ * NX, NZ, m_x, m_set_x, m_der, m_z and m_event as in tiny_fmi2.h.
  */
 #include <stdbool.h>
 #include <stdlib.h>
@@ -16,8 +19,68 @@ typedef struct {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     int terminated;
+    double time;
 } Instance;
 
+#ifdef TINY_ME
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                          fmi3Boolean logging, fmi3InstanceEnvironment env,
+                                          fmi3LogMessageCallback log) {
+    (void)name, (void)res, (void)visible, (void)logging;
+    if (strcmp(token, MODEL_GUID) != 0) return NULL;
+    Instance *i = (Instance *)calloc(1, sizeof(Instance));
+    i->env = env;
+    i->log = log;
+    m_reset(&i->m);
+    return i;
+}
+fmi3Status fmi3EnterEventMode(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needed, fmi3Boolean *term, fmi3Boolean *nominals,
+                                    fmi3Boolean *values, fmi3Boolean *defined, fmi3Float64 *next) {
+    *needed = false;
+    *term = false;
+    *nominals = false;
+    *values = m_event(&((Instance *)c)->m, ((Instance *)c)->time) != 0;
+    *defined = false;
+    *next = 0;
+    return fmi3OK;
+}
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3OK; }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSet, fmi3Boolean *event, fmi3Boolean *term) {
+    (void)c, (void)noSet;
+    *event = false;
+    *term = false;
+    return fmi3OK;
+}
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 t) { ((Instance *)c)->time = t; return fmi3OK; }
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
+    if (n != NX) return fmi3Error;
+    m_set_x(&((Instance *)c)->m, x);
+    return fmi3OK;
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+    if (n != NX) return fmi3Error;
+    m_x(&((Instance *)c)->m, x);
+    return fmi3OK;
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 dx[], size_t n) {
+    if (n != NX) return fmi3Error;
+    m_der(&((Instance *)c)->m, ((Instance *)c)->time, dx);
+    return fmi3OK;
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t n) {
+    if (n != NZ) return fmi3Error;
+    if (n) m_z(&((Instance *)c)->m, ((Instance *)c)->time, z);
+    return fmi3OK;
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+    (void)c;
+    for (size_t k = 0; k < n; k++) x[k] = 1.0;
+    return fmi3OK;
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { (void)c; *n = NZ; return fmi3OK; }
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) { (void)c; *n = NX; return fmi3OK; }
+#else
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
                                          fmi3Boolean logging, fmi3Boolean eventModeUsed, fmi3Boolean early,
                                          const fmi3ValueReference req[], size_t nreq,
@@ -32,6 +95,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     m_reset(&i->m);
     return i;
 }
+#endif
 void fmi3FreeInstance(fmi3Instance c) { free(c); }
 const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
@@ -74,6 +138,7 @@ GETSET3(Float64, fmi3Float64, m_real, *(double *)p, *(double *)p = v[k])
 GETSET3(Int32, fmi3Int32, m_int, *(int *)p, *(int *)p = v[k])
 GETSET3(Boolean, fmi3Boolean, m_bool, *(int *)p != 0, *(int *)p = v[k] ? 1 : 0)
 
+#ifndef TINY_ME
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean *event,
                       fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {
     (void)noSet;
@@ -85,3 +150,4 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     *terminate = r == 1;
     return r > 1 ? fmi3Error : fmi3OK;
 }
+#endif
