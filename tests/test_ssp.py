@@ -130,6 +130,12 @@ def test_partner_ssp_with_ssv_and_linear_transformation(fmus, tmp_path):
     )
     ref = simulate(same)
     np.testing.assert_array_equal(r["integ.y"], ref["integ.y"])
+    # an unpacked SSP: the .ssd file with its resources beside it
+    unpacked = tmp_path / "unpacked"
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(unpacked)
+    from_ssd = simulate(load_ssp(unpacked / "SystemStructure.ssd", step=0.001))
+    np.testing.assert_array_equal(from_ssd["integ.y"], ref["integ.y"])
     # dx/dt = k * 2 * x = -x: x(2) = exp(-2), to the explicit scheme's first-order error
     assert r["integ.y"][-1] == pytest.approx(np.exp(-2.0), rel=5e-3)
 
