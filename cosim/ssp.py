@@ -295,6 +295,11 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         params: dict[str, StartValue] = {}
         start: dict[str, StartValue] = {}
         for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            if b.find("ssd:ParameterMapping", NS) is not None:
+                raise SystemFileError(
+                    f"{path}: component {name!r}: parameter mappings (.ssm) are not supported; "
+                    "give the values under the FMU's own variable names"
+                )
             if b.get("source"):
                 sets = [_read_ssv(path, base / b.get("source"))]
             else:

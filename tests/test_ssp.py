@@ -154,6 +154,14 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
         SystemFileError, match=r"component 'gain': FMU 'resources/nope.fmu' is not in the SSP"
     ):
         load_ssp(missing, step=0.01)
+    mapped = _partner_ssp(
+        fmus, tmp_path / "m.ssp",
+        SSD_PARTNER.replace('<ssd:ParameterBinding source="resources/integ.ssv"/>',
+                            '<ssd:ParameterBinding source="resources/integ.ssv">'
+                            '<ssd:ParameterMapping source="resources/map.ssm"/></ssd:ParameterBinding>'),
+    )  # fmt: skip
+    with pytest.raises(SystemFileError, match=r"component .integ.: parameter mappings \(\.ssm\) are not"):
+        load_ssp(mapped, step=0.01)
     (tmp_path / "c.ssp").write_text("not a zip")
     with pytest.raises(SystemFileError, match=r"c\.ssp: not an SSP archive"):
         load_ssp(tmp_path / "c.ssp")
