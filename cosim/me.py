@@ -46,30 +46,13 @@ class _HeldInputs:
 
 
 class MESlave(Slave):
-    """A model-exchange FMU stepped as a co-simulation component."""
+    """A model-exchange FMU stepped as a co-simulation component. Instantiation is
+    :class:`Slave`'s: FMPy's FMU2Model/FMU3Model take the same arguments."""
+
+    FMI3_INSTANTIATE = "fmi3InstantiateModelExchange"
 
     def _fmpy_class(self) -> type:
         return FMU2Model if self.fmi2 else FMU3Model
-
-    def instantiate(self) -> None:
-        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-
-        from .slave import _fmi2_default_callbacks
-
-        if self.fmi2:
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(self._fmi2_logger)
-            callbacks.allocateMemory = _fmi2_default_callbacks.allocateMemory
-            callbacks.freeMemory = _fmi2_default_callbacks.freeMemory
-            self._callbacks = callbacks
-            self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=callbacks, loggingOn=True))
-        else:
-            self._call(
-                "fmi3InstantiateModelExchange",
-                lambda: self.fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger),
-            )
-        self.handle = self.fmu.component
-        self._instantiated = True
 
     def _event_iteration(self) -> bool:
         """Iterate the FMU's discrete states; returns True when the FMU requests termination."""

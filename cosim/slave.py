@@ -191,6 +191,7 @@ class Slave:
     """
 
     LOG_LINES = 200
+    FMI3_INSTANTIATE = "fmi3InstantiateCoSimulation"  #: the FMI 3.0 function, for messages
 
     def __init__(self, name: str, package: FmuPackage, on_log: LogListener | None = None) -> None:
         self.name = name
@@ -268,7 +269,7 @@ class Slave:
             self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=callbacks, loggingOn=True))
         else:
             self._call(
-                "fmi3InstantiateCoSimulation",
+                self.FMI3_INSTANTIATE,
                 lambda: self.fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger),
             )
         self.handle = self.fmu.component

@@ -128,6 +128,30 @@ FMI3_IMPLEMENTED = (  # the functions fmi3_cs.c defines; the rest are stubs (fmu
 )  # fmt: skip
 
 
+def _attributes(var: Var, vr: int, starts: Mapping[str, float | int]) -> tuple[list[str], list[str]]:
+    """The variable's attributes and its type element's (unit, start), shared by FMI 2.0
+    and 3.0 (which puts both on one element)."""
+    attrs = [
+        f"name={quoteattr(var.name)}",
+        f'valueReference="{vr}"',
+        f"description={quoteattr(var.description)}",
+        f'causality="{var.causality}"',
+    ]
+    if var.causality == "parameter":
+        attrs.append('variability="fixed"')
+    elif var.type != "Real":
+        attrs.append('variability="discrete"')
+    type_attrs = [f"unit={quoteattr(var.unit)}"] if var.unit else []
+    if var.causality == "parameter":
+        attrs.append('initial="exact"')
+        start = starts[var.name]
+        text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
+        type_attrs.append(f'start="{text}"')
+    elif var.causality == "input":
+        type_attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
+    return attrs, type_attrs
+
+
 def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int], token: str) -> str:
     """The FMI 3.0 ``modelDescription.xml`` of ``model`` (same variables, names and starts)."""
     refs = value_references(model.variables)
@@ -154,28 +178,12 @@ def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int],
     outputs = []
     for var in model.variables:
         vr = FMI3_BASE[var.type] + refs[var.name]
-        attrs = [
-            f"name={quoteattr(var.name)}",
-            f'valueReference="{vr}"',
-            f"description={quoteattr(var.description)}",
-            f'causality="{var.causality}"',
-        ]
-        if var.causality == "parameter":
-            attrs.append('variability="fixed"')
-        elif var.type != "Real":
-            attrs.append('variability="discrete"')
-        if var.unit and var.type == "Real":
-            attrs.append(f"unit={quoteattr(var.unit)}")
-        if var.causality == "parameter":
-            attrs.append('initial="exact"')
-            start = starts[var.name]
-            text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
-            attrs.append(f'start="{text}"')
-        elif var.causality == "input":
-            attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
-        else:
+        attrs, type_attrs = _attributes(var, vr, starts)
+        if var.type != "Real":  # FMI 3.0: units only on Float64
+            type_attrs = [a for a in type_attrs if not a.startswith("unit=")]
+        if var.causality == "output":
             outputs.append(vr)
-        lines.append(f"    <{FMI3_TYPES[var.type]} {' '.join(attrs)}/>")
+        lines.append(f"    <{FMI3_TYPES[var.type]} {' '.join(attrs + type_attrs)}/>")
     lines += [
         "  </ModelVariables>",
         "  <ModelStructure>",
@@ -211,25 +219,8 @@ def model_description(model: TableModel, starts: Mapping[str, float | int], guid
     ]
     outputs = []
     for i, var in enumerate(model.variables, start=1):
-        attrs = [
-            f"name={quoteattr(var.name)}",
-            f'valueReference="{refs[var.name]}"',
-            f"description={quoteattr(var.description)}",
-            f'causality="{var.causality}"',
-        ]
-        if var.causality == "parameter":
-            attrs.append('variability="fixed"')
-        elif var.type != "Real":
-            attrs.append('variability="discrete"')
-        type_attrs = [f"unit={quoteattr(var.unit)}"] if var.unit else []
-        if var.causality == "parameter":
-            attrs.append('initial="exact"')
-            start = starts[var.name]
-            text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
-            type_attrs.append(f'start="{text}"')
-        elif var.causality == "input":
-            type_attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
-        else:
+        attrs, type_attrs = _attributes(var, refs[var.name], starts)
+        if var.causality == "output":
             outputs.append(i)
         lines += [
             f"    <ScalarVariable {' '.join(attrs)}>",

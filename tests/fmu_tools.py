@@ -31,3 +31,15 @@ def edit_model_description(src: Path, dest: Path, edit: Callable[[str], str]) ->
     with zipfile.ZipFile(src) as z:
         xml = z.read("modelDescription.xml").decode()
     return rezip(src, dest, replace={"modelDescription.xml": edit(xml).encode()})
+
+
+def run_alone(fmu: Path, outputs: Iterable[str], stop: float, h: float, start: Mapping | None = None):
+    """Run ``fmu`` as the only component ``c`` under our master, recording ``c.<output>``."""
+    from cosim import ComponentSpec, RecordSpec, SimulationSpec, SystemSpec, simulate
+
+    spec = SystemSpec(
+        [ComponentSpec("c", fmu, start=dict(start or {}))],
+        SimulationSpec(step=h, stop=stop),
+        record=RecordSpec(tuple(f"c.{o}" for o in outputs)),
+    )
+    return simulate(spec)

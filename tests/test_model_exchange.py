@@ -17,6 +17,8 @@ from scipy.integrate import solve_ivp
 from cosim import ComponentSpec, Connection, RecordSpec, RunStatus, SimulationSpec, SystemSpec, simulate
 from fmus.native import build_c_fmu
 
+from .fmu_tools import run_alone
+
 HERE = Path(__file__).parent / "fmus3p"
 
 
@@ -121,13 +123,8 @@ def me(tmp_path_factory):
     return out
 
 
-def ours(fmu, outs, stop, h, **kw):
-    spec = SystemSpec(
-        [ComponentSpec("c", fmu, **kw)],
-        SimulationSpec(step=h, stop=stop),
-        record=RecordSpec(tuple(f"c.{o}" for o in outs)),
-    )
-    return simulate(spec)
+def ours(fmu, outs, stop, h):
+    return run_alone(fmu, outs, stop, h)
 
 
 @pytest.mark.parametrize("name", [*DESCRIPTIONS, "bouncingball3_me"])

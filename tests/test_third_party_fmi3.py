@@ -12,9 +12,11 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim import ComponentSpec, RecordSpec, RunStatus, SimulationSpec, SystemSpec, simulate
+from cosim import ComponentSpec, RunStatus, SimulationSpec, SystemSpec, simulate
 from fmus.fmi3_stubs import write_stubs
 from fmus.native import build_c_fmu
+
+from .fmu_tools import run_alone
 
 HERE = Path(__file__).parent / "fmus3p"
 TINY_FMI3 = (  # what tests/fmus3p/tiny_fmi3.h implements
@@ -92,12 +94,7 @@ def fmi3(tmp_path_factory):
 
 def ours(fmu: Path, name: str, stop: float, h: float, start=None):
     outs = [v for v, _, c, _, _ in VARIABLES[name] if c == "output"]
-    spec = SystemSpec(
-        [ComponentSpec("c", fmu, start=start or {})],
-        SimulationSpec(step=h, stop=stop),
-        record=RecordSpec(tuple(f"c.{o}" for o in outs)),
-    )
-    return simulate(spec), outs
+    return run_alone(fmu, outs, stop, h, start), outs
 
 
 @pytest.mark.parametrize("name", list(TOKENS))

@@ -14,6 +14,8 @@ from fmpy.validation import validate_fmu
 from cosim import ComponentSpec, RecordSpec, RunStatus, SimulationSpec, SystemSpec, simulate
 from fmus.native import build_c_fmu
 
+from .fmu_tools import run_alone
+
 HERE = Path(__file__).parent / "fmus3p"
 GUIDS = {
     "vanderpol": "{8c4e810f-3df3-4a00-8276-176fa3c9f000}",
@@ -97,12 +99,7 @@ def third_party(tmp_path_factory):
 
 def ours(fmu: Path, name: str, stop: float, h: float, start=None):
     outs = [v for v, _, c, _, _ in VARIABLES[name] if c == "output"]
-    spec = SystemSpec(
-        [ComponentSpec("c", fmu, start=start or {})],
-        SimulationSpec(step=h, stop=stop),
-        record=RecordSpec(tuple(f"c.{o}" for o in outs)),
-    )
-    return simulate(spec), outs
+    return run_alone(fmu, outs, stop, h, start), outs
 
 
 @pytest.mark.parametrize("name", list(GUIDS))

@@ -2,36 +2,8 @@
  * crosses zero at an impact, where v <- -e v. Below 0.1 m/s after an impact the ball
  * rests. Real vr: 0 h, 1 v (outputs, states), 2 g, 3 e (parameters), 4 der(h), 5 der(v);
  * Integer vr 0: bounces (output). */
-#define TINY_ME
-#define NX 2
-#define NZ 1
 #define MODEL_GUID "{1a5c2e44-0b9e-4c52-9d7e-3e5f6c7d8ee1}"
-typedef struct { double h, v, g, e, dh, dv; int bounces, resting; } Model;
-static void m_reset(Model *m) {
-    m->h = 1.0; m->v = 0.0; m->g = 9.81; m->e = 0.7; m->dh = m->dv = 0; m->bounces = m->resting = 0;
-}
-static void m_x(Model *m, double x[]) { x[0] = m->h; x[1] = m->v; }
-static void m_set_x(Model *m, const double x[]) { m->h = x[0]; m->v = x[1]; }
-static void m_der(Model *m, double t, double dx[]) {
-    (void)t;
-    dx[0] = m->dh = m->resting ? 0.0 : m->v;
-    dx[1] = m->dv = m->resting ? 0.0 : -m->g;
-}
-static void m_z(Model *m, double t, double z[]) { (void)t; z[0] = m->resting ? 1.0 : m->h; }
-static int m_event(Model *m, double t) {
-    (void)t;
-    if (m->resting || m->h > 0 || m->v >= 0) return 0;
-    m->h = 0.0;
-    m->v = -m->e * m->v;
-    m->bounces++;
-    if (m->v < 0.1) m->v = 0.0, m->resting = 1;
-    return 1;
-}
-static double *m_real(Model *m, unsigned vr) {
-    return vr == 0 ? &m->h : vr == 1 ? &m->v : vr == 2 ? &m->g : vr == 3 ? &m->e : vr == 4 ? &m->dh
-         : vr == 5 ? &m->dv : 0;
-}
-static int *m_int(Model *m, unsigned vr) { return vr == 0 ? &m->bounces : 0; }
-static int *m_bool(Model *m, unsigned vr) { (void)m, (void)vr; return 0; }
+#define BOUNCES_VR 0
+#include "bouncingball_me_model.h"
 static char *m_str(Model *m, unsigned vr) { (void)m, (void)vr; return 0; }
 #include "tiny_fmi2.h"
