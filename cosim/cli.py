@@ -4,7 +4,7 @@ Commands::
 
     atvsim run SYSTEM.toml|SCENARIO.toml|X.ssp [-o OUTDIR] [--step H] [--no-progress] [--plot VAR ...]
     atvsim info FMU
-    atvsim validate FMU|SYSTEM.toml ...
+    atvsim validate FMU|SYSTEM.toml|SCENARIO.toml|X.ssp ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
     atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
     atvsim build-fmus [-o DIR] [--fmi-version 3.0]
@@ -155,7 +155,6 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .fmu import check_fmu
-    from .system import load_system
     from .validation import validate_system
 
     bad = 0
@@ -170,7 +169,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             problems = [str(p) for p in problems]
         else:
             try:
-                validate_system(load_system(path))
+                validate_system(load_any(path))
                 problems = []
             except (InvalidSystemError, SystemFileError, ConditionError) as err:
                 problems = [str(p) for p in getattr(err, "problems", [])] or [str(err)]
@@ -279,7 +278,7 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("fmu")
     info.set_defaults(func=_cmd_info)
     val = sub.add_parser("validate", help="validate FMUs or system files")
-    val.add_argument("targets", nargs="+", metavar="FMU|SYSTEM.toml")
+    val.add_argument("targets", nargs="+", metavar="FMU|SYSTEM.toml|SCENARIO.toml|X.ssp")
     val.set_defaults(func=_cmd_validate)
     check = sub.add_parser("check", help="run scenarios and check their expectations (a test suite)")
     check.add_argument("targets", nargs="+", metavar="SCENARIO_OR_DIR")

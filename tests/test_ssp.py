@@ -176,6 +176,8 @@ def test_cli_export_then_run(tmp_path):
     out = subprocess.run([*cmd, "export-ssp", fig06, "-o", str(ssp)],
                          capture_output=True, text=True, cwd=ROOT)  # fmt: skip
     assert out.returncode == 0, out.stderr
+    check = subprocess.run([*cmd, "validate", str(ssp)], capture_output=True, text=True, cwd=ROOT)
+    assert check.returncode == 0 and check.stdout.strip().endswith("OK"), check.stderr
     run = subprocess.run([*cmd, "run", str(ssp), "-o", str(tmp_path / "out"), "--no-progress"],
                          capture_output=True, text=True, cwd=ROOT)  # fmt: skip
     assert run.returncode == 0, run.stderr
