@@ -20,10 +20,10 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from plant_exudyn.model import build_quad_bike
-from plant_exudyn.outputs import PlantInputs
+from plant_exudyn.outputs import OUTPUT_UNITS, WHEEL_NAMES, PlantInputs
 from plant_exudyn.params import Drive, GripPatch, Morphology, default_params
 
-WHEELS = ("FL", "FR", "RL", "RR")
+WHEELS = WHEEL_NAMES
 
 # name -> (path in QuadBikeParams, unit, description): the Real parameters exposed.
 REAL_PARAMETERS = {
@@ -62,6 +62,14 @@ def _set(obj, path: str, value):
     return replace(obj, **{head: _set(getattr(obj, head), rest, value)})
 
 
+# PlantOutputs.flat() names that the FMU spells otherwise ("drive_torque" is an input here)
+_FMU_NAME = {
+    "a_y": "lateral_acceleration",
+    "a_y_cg": "lateral_acceleration_cg",
+    "drive_torque": "drive_torque_applied",
+}
+
+
 def _units() -> dict[str, str]:
     units = {name: unit for name, (_, unit, _) in REAL_PARAMETERS.items()}
     units.update(
@@ -72,27 +80,13 @@ def _units() -> dict[str, str]:
             "brake": "1",
             "lean_lateral": "rad",
             "lean_fore_aft": "rad",
-            "LLT": "1",
-            "yaw_rate": "rad/s",
-            "roll": "rad",
-            "pitch": "rad",
-            "yaw": "rad",
-            "speed": "m/s",
-            "forward_speed": "m/s",
-            "lateral_acceleration": "m/s2",
-            "lateral_acceleration_cg": "m/s2",
-            "x": "m",
-            "y": "m",
-            "z": "m",
-            "drive_torque_applied": "N.m",
             "steering_angle": "rad",
             "patch_x_min": "m",
             "patch_x_max": "m",
             "patch_mu": "1",
         }
     )
-    for w in WHEELS:
-        units.update({f"Fn_{w}": "N", f"alpha_{w}": "rad", f"g_{w}": "1"})
+    units.update({_FMU_NAME.get(n, n): u for n, u in OUTPUT_UNITS.items() if u})  # booleans have none
     return units
 
 
@@ -202,26 +196,9 @@ class atvsim_plant(Fmi2Slave):
         self._copy_outputs(self.model.outputs())
 
     def _copy_outputs(self, out) -> None:
-        self.LLT, self.yaw_rate, self.roll, self.pitch, self.yaw = (
-            out.llt,
-            out.yaw_rate,
-            out.roll,
-            out.pitch,
-            out.yaw,
-        )
-        self.speed, self.forward_speed = out.speed, out.forward_speed
-        self.lateral_acceleration, self.lateral_acceleration_cg = (
-            out.lateral_acceleration,
-            out.lateral_acceleration_cg,
-        )
-        self.x, self.y, self.z = out.position
-        self.drive_torque_applied = out.drive_torque
-        for i, w in enumerate(WHEELS):
-            setattr(self, f"Fn_{w}", out.normal_forces[i])
-            setattr(self, f"alpha_{w}", out.slip_angles[i])
-            setattr(self, f"g_{w}", out.slip_ratios[i])
-            setattr(self, f"lifted_{w}", bool(out.wheel_lifted[i]))
-        self.rollover = bool(out.rollover)
+        for name, value in out.flat().items():
+            name = _FMU_NAME.get(name, name)
+            setattr(self, name, bool(value) if name in _OUTPUTS_BOOL else value)
 
     def do_step(self, current_time, step_size):
         self.model.set_inputs(
