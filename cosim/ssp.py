@@ -331,9 +331,7 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         connections.append(Connection(src, dst, gain, offset, (src, dst) in delays))
     exp = root.find("ssd:DefaultExperiment", NS)
     sim_cfg = settings.get("simulation", {})
-    dt = sim_cfg.get("step", step)
-    if step is not None:
-        dt = step
+    dt = step if step is not None else sim_cfg.get("step")
     if dt is None:
         raise SystemFileError(
             f"{path}: no communication step: SSP 1.0 has none; pass step= (CLI: --step) to load_ssp"

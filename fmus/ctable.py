@@ -128,6 +128,30 @@ FMI3_IMPLEMENTED = (  # the functions fmi3_cs.c defines; the rest are stubs (fmu
 )  # fmt: skip
 
 
+def _header(
+    model: TableModel, version: str, identity: str, state: str, categories: Sequence[str]
+) -> list[str]:
+    """The lines up to ``<ModelVariables>``; FMI 2.0 and 3.0 differ in the identity attribute
+    (guid / instantiationToken), the capitalisation of FMUstate and the log categories."""
+    units = sorted({v.unit for v in model.variables if v.unit})
+    return [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="{version}" modelName="{model.identifier}" {identity}',
+        f"  description={quoteattr(model.description)}",
+        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
+        f'    canGetAndSet{state}="true" canSerialize{state}="true" needsExecutionTool="false"/>',
+        "  <UnitDefinitions>",
+        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        *[f'    <Category name="{c}"/>' for c in categories],
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
+        "  <ModelVariables>",
+    ]
+
+
 def _attributes(var: Var, vr: int, starts: Mapping[str, float | int]) -> tuple[list[str], list[str]]:
     """The variable's attributes and its type element's (unit, start), shared by FMI 2.0
     and 3.0 (which puts both on one element)."""
@@ -155,23 +179,10 @@ def _attributes(var: Var, vr: int, starts: Mapping[str, float | int]) -> tuple[l
 def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int], token: str) -> str:
     """The FMI 3.0 ``modelDescription.xml`` of ``model`` (same variables, names and starts)."""
     refs = value_references(model.variables)
-    units = sorted({v.unit for v in model.variables if v.unit})
     lines = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="3.0" modelName="{model.identifier}" instantiationToken="{token}"',
-        f"  description={quoteattr(model.description)}",
-        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
-        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
-        '    canGetAndSetFMUState="true" canSerializeFMUState="true" needsExecutionTool="false"/>',
-        "  <UnitDefinitions>",
-        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logStatusError"/>',
-        '    <Category name="logFmiCalls"/>',
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
-        "  <ModelVariables>",
+        *_header(
+            model, "3.0", f'instantiationToken="{token}"', "FMUState", ("logStatusError", "logFmiCalls")
+        ),
         f'    <Float64 name="time" valueReference="{FMI3_TIME_VR}" causality="independent"'
         ' variability="continuous" description="simulation time"/>',
     ]
@@ -198,25 +209,9 @@ def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int],
 
 def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
     refs = value_references(model.variables)
-    units = sorted({v.unit for v in model.variables if v.unit})
-    lines = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="2.0" modelName="{model.identifier}" guid="{guid}"',
-        f"  description={quoteattr(model.description)}",
-        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
-        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
-        '    canGetAndSetFMUstate="true" canSerializeFMUstate="true" needsExecutionTool="false"/>',
-        "  <UnitDefinitions>",
-        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logEvents"/>',
-        '    <Category name="logStatusError"/>',
-        '    <Category name="logFmiCalls"/>',
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
-        "  <ModelVariables>",
-    ]
+    lines = _header(
+        model, "2.0", f'guid="{guid}"', "FMUstate", ("logEvents", "logStatusError", "logFmiCalls")
+    )
     outputs = []
     for i, var in enumerate(model.variables, start=1):
         attrs, type_attrs = _attributes(var, refs[var.name], starts)
