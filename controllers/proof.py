@@ -106,12 +106,9 @@ def summary_table(ps: list[Pair]) -> str:
 
 
 def plot_pair(root: Path, pair: Pair, path: Path, title: str) -> Path:
-    import matplotlib
+    from cosim.plotting import pyplot, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from cosim.observers import atomic_write
+    plt = pyplot()
 
     o = pq.read_table(root / "runs" / f"{pair.open_id}.parquet").to_pydict()
     c = pq.read_table(root / "runs" / f"{pair.closed_id}.parquet").to_pydict()
@@ -134,10 +131,7 @@ def plot_pair(root: Path, pair: Pair, path: Path, title: str) -> Path:
     a2.grid(alpha=0.3)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=100)
 
 
 def main() -> None:

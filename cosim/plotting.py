@@ -14,6 +14,25 @@ import numpy as np
 from .observers import atomic_write
 
 
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed), imported on first use."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_png(fig, path: Path | str, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` as PNG, atomically, and close it."""
+    path = Path(path)
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=dpi)
+    pyplot().close(fig)
+    return path
+
+
 def plot_results(
     data: Mapping[str, np.ndarray], names: Sequence[str], path: Path | str, title: str = ""
 ) -> Path:
@@ -24,10 +43,7 @@ def plot_results(
     missing = [n for n in names if n not in data]
     if missing:
         raise KeyError(f"not recorded: {', '.join(missing)}; recorded: {', '.join(sorted(data))}")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 1.8 + 1.6 * len(names)), squeeze=False)
     t = np.asarray(data["time"], dtype=float)
@@ -39,11 +55,7 @@ def plot_results(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def plot_overlay(
@@ -63,10 +75,7 @@ def plot_overlay(
     missing = [n for n, _, _ in curves if n not in data]
     if missing:
         raise KeyError(f"not recorded: {', '.join(missing)}; recorded: {', '.join(sorted(data))}")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 4.2))
     t = np.asarray(data["time"], dtype=float)
@@ -85,8 +94,4 @@ def plot_overlay(
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)

@@ -28,6 +28,7 @@ import pyarrow.parquet as pq
 
 from .errors import SystemFileError
 from .observers import atomic_write
+from .plotting import pyplot, save_png
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,7 @@ def _label(run: CampaignRun, config_keys: list[str]) -> str:
 
 
 def _heatmaps(groups, x, y, metric, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     labels = list(groups)
     xs = sorted({r.parameters[x] for g in groups.values() for r in g})
@@ -139,17 +137,11 @@ def _heatmaps(groups, x, y, metric, path: Path) -> Path:
         ax.set_xlabel(x)
         fig.colorbar(im, ax=ax)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=100)
 
 
 def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: Path) -> Path | None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
     drawn = 0
@@ -170,10 +162,7 @@ def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: P
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=100)
 
 
 NOMINAL = 0.7  #: the paper's Table 3 compares configurations where the nominal LLT is 0.7
