@@ -22,17 +22,21 @@ typedef struct {
     double time;
 } Instance;
 
-#ifdef TINY_ME
-fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
-                                          fmi3Boolean logging, fmi3InstanceEnvironment env,
-                                          fmi3LogMessageCallback log) {
-    (void)name, (void)res, (void)visible, (void)logging;
+static Instance *tiny_new(fmi3String token, fmi3InstanceEnvironment env, fmi3LogMessageCallback log) {
     if (strcmp(token, MODEL_GUID) != 0) return NULL;
     Instance *i = (Instance *)calloc(1, sizeof(Instance));
     i->env = env;
     i->log = log;
     m_reset(&i->m);
     return i;
+}
+
+#ifdef TINY_ME
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                          fmi3Boolean logging, fmi3InstanceEnvironment env,
+                                          fmi3LogMessageCallback log) {
+    (void)name, (void)res, (void)visible, (void)logging;
+    return tiny_new(token, env, log);
 }
 fmi3Status fmi3EnterEventMode(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needed, fmi3Boolean *term, fmi3Boolean *nominals,
@@ -88,12 +92,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
                                          fmi3IntermediateUpdateCallback upd) {
     (void)name, (void)res, (void)visible, (void)logging, (void)eventModeUsed, (void)early, (void)req, (void)nreq;
     (void)upd;
-    if (strcmp(token, MODEL_GUID) != 0) return NULL;
-    Instance *i = (Instance *)calloc(1, sizeof(Instance));
-    i->env = env;
-    i->log = log;
-    m_reset(&i->m);
-    return i;
+    return tiny_new(token, env, log);
 }
 #endif
 void fmi3FreeInstance(fmi3Instance c) { free(c); }
