@@ -243,8 +243,6 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         SystemFileError: the file is missing, not an archive, not valid against the SSP
             1.0 schema, or uses what atvsim does not support (every problem named).
     """
-    from fmpy.ssp.ssd import validate_tree
-    from lxml import etree
 
     path = Path(path)
     if not path.is_file():
@@ -256,14 +254,7 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
             raise SystemFileError(f"{path}: the archive has no SystemStructure.ssd at its root")
     else:
         base, ssd = path.parent, path
-    try:
-        root = etree.parse(str(ssd)).getroot()
-    except etree.XMLSyntaxError as err:
-        raise SystemFileError(f"{path}: SystemStructure.ssd is not well-formed XML: {err}") from err
-    try:
-        validate_tree(root, "SystemStructureDescription.xsd")
-    except Exception as err:  # FMPy raises a bare Exception listing the schema errors
-        raise SystemFileError(f"{path}: not valid against the SSP 1.0 schema: {err}") from err
+    root = _parse(path, ssd, "SystemStructureDescription.xsd", "not valid against the SSP 1.0 schema")
 
     settings: dict[str, Any] = {}
     for note in root.iterfind("ssd:Annotations/ssc:Annotation", NS):
@@ -355,15 +346,26 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
     return SystemSpec(components, sim, connections, inputs, record, source=str(path))
 
 
-def _read_ssv(path: Path, ssv: Path):
+def _parse(path: Path, member: Path, schema: str, invalid: str):
+    """The root of the XML file ``member`` of SSP ``path``, checked against ``schema``;
+    ``invalid`` says what a schema error means."""
     from fmpy.ssp.ssd import validate_tree
     from lxml import etree
 
+    try:
+        root = etree.parse(str(member)).getroot()
+    except etree.XMLSyntaxError as err:
+        raise SystemFileError(f"{path}: {member.name} is not well-formed XML: {err}") from err
+    try:
+        validate_tree(root, schema)
+    except Exception as err:  # FMPy raises a bare Exception listing the schema errors
+        raise SystemFileError(f"{path}: {invalid}: {err}") from err
+    return root
+
+
+def _read_ssv(path: Path, ssv: Path):
     if not ssv.is_file():
         raise SystemFileError(f"{path}: parameter file {ssv.name!r} is not in the SSP")
-    root = etree.parse(str(ssv)).getroot()
-    try:
-        validate_tree(root, "SystemStructureParameterValues.xsd")
-    except Exception as err:
-        raise SystemFileError(f"{path}: {ssv.name} is not a valid SSP parameter set: {err}") from err
-    return root
+    return _parse(
+        path, ssv, "SystemStructureParameterValues.xsd", f"{ssv.name} is not a valid SSP parameter set"
+    )

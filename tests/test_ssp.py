@@ -162,6 +162,14 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
     )  # fmt: skip
     with pytest.raises(SystemFileError, match=r"component .integ.: parameter mappings \(\.ssm\) are not"):
         load_ssp(mapped, step=0.01)
+    broken_ssv = tmp_path / "s.ssp"
+    with zipfile.ZipFile(broken_ssv, "w") as zf:
+        zf.writestr("SystemStructure.ssd", SSD_PARTNER)
+        zf.writestr("resources/integ.ssv", "<broken")
+        zf.write(fmus["integrator"], "resources/integrator.fmu")
+        zf.write(fmus["gain"], "resources/gain.fmu")
+    with pytest.raises(SystemFileError, match=r"s\.ssp: integ\.ssv is not well-formed XML"):
+        load_ssp(broken_ssv, step=0.01)
     (tmp_path / "c.ssp").write_text("not a zip")
     with pytest.raises(SystemFileError, match=r"c\.ssp: not an SSP archive"):
         load_ssp(tmp_path / "c.ssp")
