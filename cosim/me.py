@@ -74,8 +74,8 @@ class MESlave(Slave):
         self._has_inputs = any(v.causality == "input" for v in md.modelVariables)
         self._needs_completed = bool(md.modelExchange.needsCompletedIntegratorStep)
         self._solver: Any = None
-        self._start_time, stop = self._experiment
-        self._max_step = (stop - self._start_time) / 50.0 if stop is not None else float("inf")
+        start, stop = self._experiment
+        self._max_step = (stop - start) / 50.0 if stop is not None else float("inf")
 
     def _make_solver(self, t: float, h: float) -> Any:
         from fmpy.sundials import CVodeSolver
@@ -117,7 +117,7 @@ class MESlave(Slave):
             step_event = terminate = False
             if self._needs_completed:
                 step_event, terminate = self._call(
-                    "CompletedIntegratorStep", lambda: self.fmu.completedIntegratorStep()
+                    "CompletedIntegratorStep", self.fmu.completedIntegratorStep
                 )
             if terminate:
                 return StepResult.TERMINATE
