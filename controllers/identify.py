@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from . import wsm
+from .indicator import GroundClass, class_steady_state
 
 
 @dataclass(frozen=True)
@@ -71,12 +72,15 @@ def nsm_simulate(rec: PlantRecord, p: wsm.WsmParams) -> tuple[np.ndarray, np.nda
 
 @dataclass(frozen=True)
 class Fit:
-    """The result of a fit: the parameters, the RMS of each residual, the cost."""
+    """The result of a fit: the parameters, the RMS of each residual, the cost; for a
+    ground class, its load-dependent ``ground`` (``params`` then holds its values at
+    LLT 0)."""
 
     params: wsm.WsmParams
     rms: dict[str, float]
     success: bool
     message: str
+    ground: GroundClass | None = None
 
 
 #: Upper bound of the identified h [m]. A vehicle that barely rolls (the SISM's rigid rear
@@ -102,12 +106,7 @@ def steady_point(rec: PlantRecord, window: float = 1.5) -> SteadyPoint:
     return SteadyPoint(*(float(np.mean(a[-n:])) for a in (rec.v, rec.delta, rec.yaw_rate, rec.roll, rec.llt)))
 
 
-def nsm_steady(v: float, delta: float, p: wsm.WsmParams) -> tuple[float, float]:
-    """(LLT, roll) of the NSM at steady state: kinematic yaw rate, roll frame at rest."""
-    r = v * math.tan(delta) / (p.a + p.b)
-    phi = wsm.solve_roll(v * r, r, p)
-    fn1, fn2 = wsm.normal_forces(phi, 0.0, 0.0, r, p)
-    return wsm.load_transfer(fn1, fn2), phi
+nsm_steady = wsm.nsm_steady  #: (LLT, roll) of the NSM at steady state
 
 
 def identify_nsm(
@@ -162,46 +161,63 @@ def wsm_simulate(rec: PlantRecord, p: wsm.WsmParams, substeps: int = 5) -> tuple
 
 
 def fit_class(
-    points: list[SteadyPoint], vehicle: wsm.WsmParams, mu: float, yaw_weight: float = 2.0, C_max: float = 1e5
+    points: list[SteadyPoint],
+    vehicle: wsm.WsmParams,
+    mu: float,
+    yaw_weight: float = 2.0,
+    C_max: float = 1e5,
+    loads: tuple[float, ...] = (),
+    smoothing: float = 0.05,
+    name: str = "",
 ) -> Fit:
-    """Fit a ground class's (C, S) on the plant's steady points of one grip condition.
+    """Fit a ground class of the network on the plant's steady points of one grip
+    condition: (C, S) at LLT 0 and at each NSM load transfer of ``loads`` (ascending in
+    (0, 1]; empty: one (C, S) for every load).
 
     C is bounded by ``C_max`` [N/rad]: the yaw frame's fastest pole is about
     2C/(m_yaw u), and the indicator's RK4 substeps must stay stable at u_min. A
     Coulomb-like plant (force saturating at tiny slip) otherwise drives C to infinity.
 
-    The unknowns are C and the axle force limit F = C·S, better conditioned than S
-    (started from F = μ m g / 2). Residuals: steady LLT error and ``yaw_weight`` ×
-    yaw-rate error [rad/s] of the WSM's steady state (``wsm.steady_state``).
+    The unknowns are C and the axle force limit F = C·S at each point, better
+    conditioned than S (started from F = μ m g / 2). Residuals: steady LLT error and
+    ``yaw_weight`` × yaw-rate error [rad/s] of the WSM's steady state
+    (``indicator.class_steady_state``, the network read at each point's NSM LLT); and
+    ``smoothing`` × the differences of the scaled unknowns between neighbouring load
+    points, so that a load the data do not inform keeps its neighbour's values.
     """
+    n = 1 + len(loads)
 
-    def with_x(x: np.ndarray) -> wsm.WsmParams:
-        C = float(x[0]) * 1e4
-        return replace(vehicle, C=C, S=float(x[1]) * 1e3 / C)
+    def ground(x: np.ndarray) -> GroundClass:
+        C = [float(c) * 1e4 for c in x[:n]]
+        S = [float(f) * 1e3 / c for f, c in zip(x[n:], C, strict=True)]
+        return GroundClass(name, C[0], S[0], tuple(zip(loads, C[1:], S[1:], strict=True)))
 
-    def residuals(x: np.ndarray) -> np.ndarray:
-        p = with_x(x)
-        out = []
+    def data_residuals(x: np.ndarray) -> np.ndarray:
+        g, out = ground(x), []
         for pt in points:
-            ss = wsm.steady_state(pt.v, pt.delta, p)
+            ss = class_steady_state(vehicle, g, pt.v, pt.delta)
             out += [ss.LLT - pt.llt, yaw_weight * (ss.yaw_rate - pt.yaw_rate)]
         return np.array(out)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([data_residuals(x), smoothing * np.diff(x[:n]), smoothing * np.diff(x[n:])])
 
     f0 = mu * vehicle.m_yaw * wsm.G / 2
     c0 = min(5e4, C_max) / 1e4
     sol = least_squares(
         residuals,
-        np.array([c0, f0 / 1e3]),
-        bounds=([0.1, 0.01], [C_max / 1e4, 20.0]),
+        np.array([c0] * n + [f0 / 1e3] * n),
+        bounds=([0.1] * n + [0.01] * n, [C_max / 1e4] * n + [20.0] * n),
         x_scale="jac",
         diff_step=1e-4,
     )
-    res = residuals(sol.x)
+    res = data_residuals(sol.x)
     rms = {
         "steady_llt": float(np.sqrt(np.mean(res[0::2] ** 2))),
         "steady_yaw_rate": float(np.sqrt(np.mean((res[1::2] / yaw_weight) ** 2))),
     }
-    return Fit(with_x(sol.x), rms, bool(sol.success), str(sol.message))
+    g = ground(sol.x)
+    return Fit(replace(vehicle, C=g.C, S=g.S), rms, bool(sol.success), str(sol.message), g)
 
 
 def rms(a: np.ndarray, b: np.ndarray) -> float:

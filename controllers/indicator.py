@@ -29,14 +29,60 @@ import numpy as np
 
 from . import wsm
 
+MAX_LOAD_POINTS = 3  #: network points beyond LLT 0 per class (WSM_MAX_LOAD in wsm_core.h)
+
 
 @dataclass(frozen=True)
 class GroundClass:
-    """One learnt grip condition: cornering stiffness C [N/rad] and threshold S [rad]."""
+    """One learnt grip condition of the ground classes network (paper §4.3, Fig. 11).
+
+    The cornering stiffness C [N/rad] and threshold S [rad] depend on the grip (the
+    class) and on the load transfer. ``C`` and ``S`` are the class's values at zero load
+    transfer; ``network`` holds up to MAX_LOAD_POINTS further points (|LLT|, C, S), with
+    |LLT| ascending in (0, 1]. Between points C and S are linear in |LLT|, and beyond the
+    last point they are held. An empty network is a class independent of the load.
+    The LLT the network is read at is the NSM's (``wsm.nsm_steady_llt``), as in the
+    paper's algorithm (Fig. 12): it does not depend on the class.
+    """
 
     name: str
     C: float
     S: float
+    network: tuple[tuple[float, float, float], ...] = ()
+
+    def at(self, llt: float) -> tuple[float, float]:
+        """(C, S) at the load transfer ``llt`` [1]."""
+        x = abs(llt)
+        l0, C0, S0 = 0.0, self.C, self.S
+        for l1, C1, S1 in self.network:
+            if x < l1:
+                w = (x - l0) / (l1 - l0)
+                return C0 + w * (C1 - C0), S0 + w * (S1 - S0)
+            l0, C0, S0 = l1, C1, S1
+        return C0, S0
+
+    def problems(self, i: int) -> list[str]:
+        out = []
+        if not (self.C > 0 and self.S > 0):
+            out.append(f"classes[{i}] '{self.name}': C and S must be > 0 (got {self.C}, {self.S})")
+        if len(self.network) > MAX_LOAD_POINTS:
+            out.append(
+                f"classes[{i}] '{self.name}': network has {len(self.network)} points; "
+                f"at most {MAX_LOAD_POINTS} beyond LLT 0"
+            )
+        last = 0.0
+        for j, (llt, C, S) in enumerate(self.network):
+            if not (last < llt <= 1.0):
+                out.append(
+                    f"classes[{i}] '{self.name}': network point {j} at LLT {llt}: the LLTs must "
+                    f"ascend in (0, 1]"
+                )
+            if not (C > 0 and S > 0):
+                out.append(
+                    f"classes[{i}] '{self.name}': network point {j}: C and S must be > 0 (got {C}, {S})"
+                )
+            last = llt
+        return out
 
 
 @dataclass(frozen=True)
@@ -76,8 +122,7 @@ class IndicatorParams:
         if not self.classes:
             out.append("classes: the ground-class table is empty; give at least one class")
         for i, cls in enumerate(self.classes):
-            if not (cls.C > 0 and cls.S > 0):
-                out.append(f"classes[{i}] '{cls.name}': C and S must be > 0 (got {cls.C}, {cls.S})")
+            out += cls.problems(i)
         for name in ("horizon", "tau_derivative", "tau_error", "dwell", "error_floor"):
             if not getattr(self, name) >= 0:
                 out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
@@ -89,8 +134,24 @@ class IndicatorParams:
             out.append(f"substeps = {self.substeps!r}: must be >= 1")
         return out
 
-    def class_params(self, k: int) -> wsm.WsmParams:
-        return replace(self.vehicle, C=self.classes[k].C, S=self.classes[k].S)
+    @property
+    def has_network(self) -> bool:
+        """Whether any class depends on the load (else the NSM's LLT is not needed)."""
+        return any(cls.network for cls in self.classes)
+
+    def class_params(self, k: int, llt: float = 0.0) -> wsm.WsmParams:
+        """The WSM's parameters with class k's (C, S) at the NSM load transfer ``llt``."""
+        C, S = self.classes[k].at(llt)
+        return replace(self.vehicle, C=C, S=S)
+
+
+def class_steady_state(
+    vehicle: wsm.WsmParams, cls: GroundClass, v: float, delta: float, guess: wsm.SteadyState | None = None
+) -> wsm.SteadyState:
+    """The WSM's steady state at (v, δ) on ground ``cls``, its (C, S) read from the
+    network at the NSM's steady LLT at the same inputs."""
+    C, S = cls.at(wsm.nsm_steady_llt(v, delta, vehicle) if cls.network else 0.0)
+    return wsm.steady_state(v, delta, replace(vehicle, C=C, S=S), guess)
 
 
 @dataclass(frozen=True)
@@ -116,7 +177,7 @@ class IndicatorOutputs:
     llt_predicted: float  #: steady-state LLT at the inputs H ahead [1]
     alarm: bool
     selected: int
-    C: float  #: cornering stiffness of the selected class [N/rad]
+    C: float  #: cornering stiffness of the selected class at the current load [N/rad]
     yaw_rate: float  #: ψ̇ of the selected WSM [rad/s]
     beta: float  #: β of the selected WSM [rad]
     v_dot: float  #: filtered derivative of v [m/s²]
@@ -172,12 +233,13 @@ def step(
         vf, v_dot = _filter(state.v_filtered, v, dt, p.tau_derivative)
         df, delta_dot = _filter(state.delta_filtered, delta, dt, p.tau_derivative)
     u = np.array([v, v_dot, delta])
+    load = wsm.nsm_steady_llt(v, delta, p.vehicle) if p.has_network else 0.0
     yaw, errors = [], []
     roll = state.roll
     a_err = dt / (p.tau_error + dt)
     for k in range(len(p.classes)):
         beta, r = state.yaw[k]
-        cp = p.class_params(k)
+        cp = p.class_params(k, load)
         n = wsm.substeps_for(dt, v, cp, p.substeps)
         if k == state.selected:  # the roll frame follows the class selected so far
             x = wsm.rk4_step(0.0, np.array([beta, r, *roll]), u, dt, cp, n)
@@ -188,10 +250,14 @@ def step(
         errors.append(state.error[k] + a_err * ((r - yaw_rate) ** 2 - state.error[k]))
     error = tuple(errors)
     selected, since = _select(state, error, dt, p)
-    cp = p.class_params(selected)
+    cp = p.class_params(selected, load)
     out = wsm.outputs(0.0, np.array([*yaw[selected], *roll]), u, cp)
-    future = wsm.steady_state(
-        max(v + p.horizon * v_dot, 0.0), delta + p.horizon * delta_dot, cp, state.steady
+    future = class_steady_state(
+        p.vehicle,
+        p.classes[selected],
+        max(v + p.horizon * v_dot, 0.0),
+        delta + p.horizon * delta_dot,
+        state.steady,
     )
     new_state = IndicatorState(tuple(yaw), roll, future, error, selected, since, vf, df, True)
     outputs = IndicatorOutputs(
@@ -199,7 +265,7 @@ def step(
         llt_predicted=future.LLT,
         alarm=abs(future.LLT) >= p.threshold or abs(out["LLT"]) >= p.threshold,
         selected=selected,
-        C=p.classes[selected].C,
+        C=cp.C,
         yaw_rate=out["yaw_rate"],
         beta=out["beta"],
         v_dot=v_dot,
@@ -222,7 +288,15 @@ def load_params(path: Path | str = DEFAULT_PARAMETERS) -> IndicatorParams:
         if doc.get("format") != "atvsim-wsm-parameters":
             raise ValueError("'format' is not 'atvsim-wsm-parameters'")
         vehicle = wsm.WsmParams(**doc["vehicle"], C=1.0, S=1.0)
-        classes = tuple(GroundClass(c["name"], float(c["C"]), float(c["S"])) for c in doc["classes"])
+        classes = tuple(
+            GroundClass(
+                c["name"],
+                float(c["C"]),
+                float(c["S"]),
+                tuple((float(x), float(C), float(S)) for x, C, S in c.get("network", ())),
+            )
+            for c in doc["classes"]
+        )
         params = IndicatorParams(vehicle=vehicle, classes=classes, **doc.get("indicator", {}))
     except (OSError, KeyError, TypeError, ValueError) as err:
         raise ValueError(f"{path}: not a valid WSM parameter file: {err}") from err

@@ -33,10 +33,10 @@ the same core as the WSM FMU (``fmus/wsm/wsm_core.c``), checked on shared vector
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from . import wsm
-from .indicator import IndicatorParams, _filter
+from .indicator import GroundClass, IndicatorParams, _filter, class_steady_state
 
 
 @dataclass(frozen=True)
@@ -116,21 +116,28 @@ SCAN = 0.5  #: speed step [m/s] of the scan for the first inadmissible speed
 
 
 def max_safe_speed(
-    delta: float, p: wsm.WsmParams, llt_limit: float, v_lo: float, v_hi: float, iterations: int = 30
+    delta: float,
+    p: wsm.WsmParams,
+    cls: GroundClass,
+    llt_limit: float,
+    v_lo: float,
+    v_hi: float,
+    iterations: int = 30,
 ) -> float:
-    """The largest v in [v_lo, v_hi] below which the steady |LLT| at δ stays <= llt_limit.
+    """The largest v in [v_lo, v_hi] below which the steady |LLT| at δ on ground ``cls``
+    (vehicle ``p``; ``indicator.class_steady_state``) stays <= llt_limit.
 
     A scan upward in steps of SCAN finds the first inadmissible speed, then bisection
     refines it: the steady LLT need not be monotonic in v (a saturated yaw frame has
     other equilibria at high speed), and the first crossing is the one that matters.
     Returns v_hi if no speed up to v_hi is inadmissible, v_lo if even v_lo is not.
     """
-    if abs(wsm.steady_state(v_lo, delta, p).LLT) > llt_limit:
+    if abs(class_steady_state(p, cls, v_lo, delta).LLT) > llt_limit:
         return v_lo
     lo, hi, v = v_lo, None, v_lo
     while v < v_hi:
         v = min(v + SCAN, v_hi)
-        if abs(wsm.steady_state(v, delta, p).LLT) > llt_limit:
+        if abs(class_steady_state(p, cls, v, delta).LLT) > llt_limit:
             hi = v
             break
         lo = v
@@ -138,7 +145,7 @@ def max_safe_speed(
         return v_hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if abs(wsm.steady_state(mid, delta, p).LLT) <= llt_limit:
+        if abs(class_steady_state(p, cls, mid, delta).LLT) <= llt_limit:
             lo = mid
         else:
             hi = mid
@@ -146,15 +153,21 @@ def max_safe_speed(
 
 
 def max_safe_steering(
-    v: float, p: wsm.WsmParams, llt_limit: float, delta_hi: float = 0.6, iterations: int = 30
+    v: float,
+    p: wsm.WsmParams,
+    cls: GroundClass,
+    llt_limit: float,
+    delta_hi: float = 0.6,
+    iterations: int = 30,
 ) -> float:
-    """The largest |δ| in [0, delta_hi] whose steady |LLT| at speed v stays <= llt_limit."""
-    if abs(wsm.steady_state(v, delta_hi, p).LLT) <= llt_limit:
+    """The largest |δ| in [0, delta_hi] whose steady |LLT| at speed v on ground ``cls``
+    stays <= llt_limit."""
+    if abs(class_steady_state(p, cls, v, delta_hi).LLT) <= llt_limit:
         return delta_hi
     lo, hi = 0.0, delta_hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if abs(wsm.steady_state(v, mid, p).LLT) <= llt_limit:
+        if abs(class_steady_state(p, cls, v, mid).LLT) <= llt_limit:
             lo = mid
         else:
             hi = mid
@@ -177,13 +190,13 @@ def step(
 ) -> tuple[LimiterState, LimiterOutputs]:
     """One sample of dt [s]."""
     k = min(max(int(u.selected_class), 0), len(p.indicator.classes) - 1)
-    cp = replace(p.indicator.vehicle, C=p.indicator.classes[k].C, S=p.indicator.classes[k].S)
+    vehicle, cls = p.indicator.vehicle, p.indicator.classes[k]
     if state.started:
         df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
     else:
         df, delta_dot = u.delta_rider, 0.0
     delta_h = u.delta_rider + p.horizon * delta_dot
-    v_max = max_safe_speed(delta_h, cp, p.llt_limit, p.min_speed, p.v_search_max)
+    v_max = max_safe_speed(delta_h, vehicle, cls, p.llt_limit, p.min_speed, p.v_search_max)
     active = v_max < u.v_rider
     if active:
         start = state.v_ref if state.active else min(u.v_measured, u.v_rider)
@@ -195,7 +208,7 @@ def step(
     brake = min(1.0, p.brake_gain * over) if over > 0 else 0.0
     correction = 0.0  # how much |δ| is reduced [rad]
     if p.max_steering_correction > 0 and u.v_measured > v_max:
-        limit = max_safe_steering(u.v_measured, cp, p.llt_limit - STEER_MARGIN)
+        limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - STEER_MARGIN)
         correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
     # released gently (a quick release is itself a steering step)
     correction = max(correction, state.correction - RELEASE_RATE * dt)

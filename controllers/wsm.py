@@ -366,6 +366,26 @@ def solve_roll(a_y: float, r: float, p: WsmParams, guess: float | None = None) -
     return sign * 0.5 * (lo + hi)
 
 
+def nsm_steady(v: float, delta: float, p: WsmParams) -> tuple[float, float]:
+    """(LLT, roll) of the NSM at speed v [m/s] and steering δ [rad]: the kinematic turn
+    (no sideslip, r = v tan δ / L, a_y = v r) in the roll frame at rest (eqs. 8–10).
+
+    Its LLT is the first step of the paper's algorithm (§4.4, Fig. 12): the load the
+    ground classes network is read at. (0, 0) below u_min.
+    """
+    if v < p.u_min:
+        return 0.0, 0.0
+    r = v * math.tan(delta) / (p.a + p.b)
+    phi = solve_roll(v * r, r, p)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p)
+    return load_transfer(Fn1, Fn2), phi
+
+
+def nsm_steady_llt(v: float, delta: float, p: WsmParams) -> float:
+    """The LLT of :func:`nsm_steady`."""
+    return nsm_steady(v, delta, p)[0]
+
+
 def steady_state(v: float, delta: float, p: WsmParams, guess: SteadyState | None = None) -> SteadyState:
     """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve).
 

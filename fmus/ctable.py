@@ -22,6 +22,7 @@ from fmus.fmi3_stubs import write_stubs
 from fmus.native import C_DIR, build_c_fmu
 
 MAX_CLASSES = 8  # WSM_MAX_CLASSES in fmus/wsm/wsm_core.h
+MAX_LOAD = 3  # WSM_MAX_LOAD: network points beyond LLT 0 per class (indicator.MAX_LOAD_POINTS)
 
 
 @dataclass(frozen=True)
@@ -90,18 +91,64 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                 "rad",
                 f"slip threshold of ground class {k}",
             ),
+            Var(
+                f"class_n_load_{k}",
+                "Integer",
+                "parameter",
+                f"{prefix}classes[{k}].n_load",
+                None,
+                f"network points of ground class {k} beyond LLT 0 (0: independent of the load)",
+            ),
         ]
+        for j in range(MAX_LOAD):
+            where = f"ground class {k}, network point {j}"
+            out += [
+                Var(
+                    f"class_load_llt_{k}_{j}",
+                    "Real",
+                    "parameter",
+                    f"{prefix}classes[{k}].load_llt[{j}]",
+                    "1",
+                    f"NSM |LLT| of {where}",
+                ),
+                Var(
+                    f"class_load_C_{k}_{j}",
+                    "Real",
+                    "parameter",
+                    f"{prefix}classes[{k}].load_C[{j}]",
+                    "N/rad",
+                    f"cornering stiffness of {where}",
+                ),
+                Var(
+                    f"class_load_S_{k}_{j}",
+                    "Real",
+                    "parameter",
+                    f"{prefix}classes[{k}].load_S[{j}]",
+                    "rad",
+                    f"slip threshold of {where}",
+                ),
+            ]
     return out
 
 
 def vehicle_and_class_starts(vehicle, classes) -> dict[str, float | int]:
-    """Start values of :func:`vehicle_and_classes` (unused class slots get C = S = 1)."""
+    """Start values of :func:`vehicle_and_classes` (unused class slots get C = S = 1, unused
+    network points LLT 1 and their class's C and S)."""
     values: dict[str, float | int] = {n: getattr(vehicle, n) for n, _, _ in VEHICLE_PARAMETERS}
     values["n_classes"] = len(classes)
     for k in range(MAX_CLASSES):
         cls = classes[k] if k < len(classes) else None
         values[f"class_C_{k}"] = cls.C if cls else 1.0
         values[f"class_S_{k}"] = cls.S if cls else 1.0
+        network = cls.network if cls else ()
+        values[f"class_n_load_{k}"] = len(network)
+        for j in range(MAX_LOAD):  # unused points: LLT 1, the class's own values
+            llt, C, S = (
+                network[j] if j < len(network) else (1.0, values[f"class_C_{k}"], values[f"class_S_{k}"])
+            )
+            values.update(
+                {f"class_load_llt_{k}_{j}": llt, f"class_load_C_{k}_{j}": C, f"class_load_S_{k}_{j}": S}
+            )
     return values
 
 

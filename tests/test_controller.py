@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,12 +33,14 @@ def close(actual, expected, what):
 
 
 def test_max_safe_speed_is_where_the_steady_llt_meets_the_limit():
-    p = PARAMS.indicator.class_params(0)
-    v = lim.max_safe_speed(math.radians(8.0), p, 0.8, 1.0, 15.0)
     from controllers import wsm
 
-    assert pytest.approx(0.8, abs=1e-6) == wsm.steady_state(v, math.radians(8.0), p).LLT
-    assert lim.max_safe_speed(0.0, p, 0.8, 1.0, 15.0) == 15.0  # straight: no limit
+    vehicle, high = PARAMS.indicator.vehicle, PARAMS.indicator.classes[0]
+    v = lim.max_safe_speed(math.radians(8.0), vehicle, high, 0.8, 1.0, 15.0)
+    C, S = high.at(wsm.nsm_steady_llt(v, math.radians(8.0), vehicle))
+    steady = wsm.steady_state(v, math.radians(8.0), replace(vehicle, C=C, S=S))
+    assert pytest.approx(0.8, abs=1e-6) == steady.LLT
+    assert lim.max_safe_speed(0.0, vehicle, high, 0.8, 1.0, 15.0) == 15.0  # straight: no limit
 
 
 @pytest.mark.parametrize("case", VECTORS["cases"], ids=lambda c: c["name"])

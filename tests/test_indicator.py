@@ -94,3 +94,63 @@ def test_invalid_indicator_parameters_are_all_named():
     assert any("ground-class table is empty" in m for m in msgs)
     assert any(m.startswith("threshold") for m in msgs) and any(m.startswith("substeps") for m in msgs)
     assert PARAMS.problems() == []
+
+
+NETWORK = ind.GroundClass(
+    "load-sensitive", C=20000.0, S=0.15, network=((0.5, 16000.0, 0.14), (0.9, 12000.0, 0.12))
+)
+
+
+@pytest.mark.parametrize(
+    ("llt", "expected"),
+    [
+        (0.0, (20000.0, 0.15)),
+        (0.25, (18000.0, 0.145)),  # halfway between LLT 0 and 0.5
+        (-0.25, (18000.0, 0.145)),  # |LLT|: a right turn reads the same network
+        (0.5, (16000.0, 0.14)),
+        (0.8, (13000.0, 0.125)),  # three quarters of the way from 0.5 to 0.9
+        (0.95, (12000.0, 0.12)),  # held beyond the last point
+    ],
+)
+def test_the_ground_classes_network_interpolates_linearly_in_the_load(llt, expected):
+    C, S = NETWORK.at(llt)
+    assert pytest.approx(expected[0], rel=1e-12) == C and pytest.approx(expected[1], rel=1e-12) == S
+    assert HIGH.at(llt) == (HIGH.C, HIGH.S)  # no network: independent of the load
+
+
+def test_the_network_is_read_at_the_nsm_llt_of_the_inputs():
+    v, delta = 6.0, 0.12
+    load = wsm.nsm_steady_llt(v, delta, P)
+    assert 0.5 < load < 0.9, load  # this case lies between the second and the last point
+    C, S = NETWORK.at(load)
+    expected = wsm.steady_state(v, delta, replace(P, C=C, S=S))
+    assert ind.class_steady_state(P, NETWORK, v, delta) == expected
+    # and the network changes the answer against a class at its LLT-0 values
+    assert ind.class_steady_state(P, NETWORK, v, delta) != wsm.steady_state(
+        v, delta, replace(P, C=20000.0, S=0.15)
+    )
+
+
+def test_the_nsm_llt_is_the_kinematic_turn_at_rest_in_roll():
+    """Small-angle check: LLT ≈ 2 h sinφ / c with k_r φ ≈ m h a_y (notes, steady state)."""
+    v, delta = 3.0, 0.02
+    r = v * np.tan(delta) / (P.a + P.b)
+    phi = P.m * P.h * v * r / P.k_r
+    assert wsm.nsm_steady_llt(v, delta, P) == pytest.approx(2 * P.h * np.sin(phi) / P.c, rel=0.02)
+    assert wsm.nsm_steady_llt(0.5 * P.u_min, delta, P) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("network", "needle"),
+    [
+        (((0.5, 1.0, 0.1), (0.4, 1.0, 0.1)), "the LLTs must ascend in (0, 1]"),
+        (((1.2, 1.0, 0.1),), "the LLTs must ascend in (0, 1]"),
+        (((0.5, -1.0, 0.1),), "network point 0: C and S must be > 0"),
+        (tuple((0.1 * (j + 1), 1.0, 0.1) for j in range(4)), "at most 3 beyond LLT 0"),
+    ],
+)
+def test_an_invalid_network_is_named(network, needle):
+    params = replace(PARAMS, classes=(HIGH, replace(SLIPPERY, network=network)))
+    assert any(needle in problem and "'slippery'" in problem for problem in params.problems()), (
+        params.problems()
+    )

@@ -18,10 +18,16 @@ OUTPUTS = ("llt", "llt_predicted", "yaw_rate", "beta", "C")
 def ours(fmu, case) -> dict[str, np.ndarray]:
     dt, u = case["dt"], np.array(case["inputs"])
     times = tuple(k * dt for k in range(len(u)))
-    inputs = [InputProfile(f"wsm.{name}", times, tuple(u[:, i]), Interpolation.PREVIOUS)
-              for i, name in enumerate(("v", "delta", "yaw_rate_measured"))]
-    spec = SystemSpec([ComponentSpec("wsm", fmu)], SimulationSpec(step=dt, stop=len(u) * dt), inputs=inputs,
-                      record=RecordSpec(tuple(f"wsm.{o}" for o in OUTPUTS)))
+    inputs = [
+        InputProfile(f"wsm.{name}", times, tuple(u[:, i]), Interpolation.PREVIOUS)
+        for i, name in enumerate(("v", "delta", "yaw_rate_measured"))
+    ]
+    spec = SystemSpec(
+        [ComponentSpec("wsm", fmu)],
+        SimulationSpec(step=dt, stop=len(u) * dt),
+        inputs=inputs,
+        record=RecordSpec(tuple(f"wsm.{o}" for o in OUTPUTS)),
+    )
     r = simulate(spec)
     return {o: r[f"wsm.{o}"][1:] for o in OUTPUTS}
 

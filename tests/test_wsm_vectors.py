@@ -15,7 +15,6 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from controllers import indicator as ind
-from controllers import wsm
 from fmus.native import compile_shared_library
 from fmus.wsm.build import HERE as WSM_DIR
 from fmus.wsm.build import build_wsm_fmu
@@ -44,7 +43,7 @@ def test_python_reference_reproduces_the_vectors(case):
 
 def test_python_steady_states_reproduce_the_vectors():
     for v, d, k, *expected in VECTORS["steady_state"]:
-        ss = wsm.steady_state(v, d, PARAMS.class_params(int(k)))
+        ss = ind.class_steady_state(PARAMS.vehicle, PARAMS.classes[int(k)], v, d)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)], expected, f"{v} {d} {k}"
         )
@@ -73,6 +72,22 @@ class CWsmParams(ctypes.Structure):
     ]
 
 
+class CWsmClass(ctypes.Structure):
+    _fields_ = [
+        ("C", ctypes.c_double),
+        ("S", ctypes.c_double),
+        ("n_load", ctypes.c_int),
+        *[(n, ctypes.c_double * ind.MAX_LOAD_POINTS) for n in ("load_llt", "load_C", "load_S")],
+    ]
+
+    @classmethod
+    def of(cls, ground: ind.GroundClass) -> CWsmClass:
+        out = cls(C=ground.C, S=ground.S, n_load=len(ground.network))
+        for j, (llt, C, S) in enumerate(ground.network):
+            out.load_llt[j], out.load_C[j], out.load_S[j] = llt, C, S
+        return out
+
+
 class CSteady(ctypes.Structure):
     _fields_ = [
         *[(n, ctypes.c_double) for n in ("beta", "yaw_rate", "roll", "a_y", "llt")],
@@ -88,17 +103,18 @@ def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
             )
         )
     )
-    lib.wsm_steady_state.restype = CSteady
-    lib.wsm_steady_state.argtypes = [
+    lib.wsm_class_steady_state.restype = CSteady
+    lib.wsm_class_steady_state.argtypes = [
         ctypes.c_double,
         ctypes.c_double,
         ctypes.POINTER(CWsmParams),
+        ctypes.POINTER(CWsmClass),
         ctypes.c_void_p,
     ]
+    vehicle = CWsmParams(**{n: getattr(PARAMS.vehicle, n) for n, _ in CWsmParams._fields_})
     for v, d, k, *expected in VECTORS["steady_state"]:
-        p = PARAMS.class_params(int(k))
-        cp = CWsmParams(**{n: getattr(p, n) for n, _ in CWsmParams._fields_})
-        ss = lib.wsm_steady_state(v, d, ctypes.byref(cp), None)
+        ground = CWsmClass.of(PARAMS.classes[int(k)])
+        ss = lib.wsm_class_steady_state(v, d, ctypes.byref(vehicle), ctypes.byref(ground), None)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged], expected, f"C {v} {d} {k}"
         )

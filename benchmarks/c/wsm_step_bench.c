@@ -2,7 +2,8 @@
 /* Bare cost of one indicator step (fmus/wsm/wsm_core.c), without FMI.
  * Usage: wsm_step_bench N  -> prints ns per step. Parameters: the FMU's defaults are
  * not read here; a representative set is given below (two classes on high and low
- * grip, at least 2 substeps), and the inputs follow a steering ramp at 7 m/s. */
+ * grip, each with a ground classes network of three load points, at least 2 substeps),
+ * and the inputs follow a steering ramp at 7 m/s. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
@@ -18,7 +19,17 @@ int main(int argc, char **argv) {
         .horizon = 2, .threshold = 0.8, .tau_derivative = 0.3, .tau_error = 0.3, .hysteresis = 0.3,
         .error_floor = 1e-4, .dwell = 0.5, .substeps = 2};
     const double mus[4] = {1.0, 0.7, 0.45, 0.3};
-    for (int k = 0; k < classes; k++) { p.classes[k].C = 1e5; p.classes[k].S = 0.01226 * mus[k % 4]; }
+    for (int k = 0; k < classes; k++) { /* each class with a network of 3 points, as learnt */
+        WsmClass *c = &p.classes[k];
+        c->C = 1e5;
+        c->S = 0.01226 * mus[k % 4];
+        c->n_load = 2;
+        for (int j = 0; j < 2; j++) {
+            c->load_llt[j] = 0.5 * (j + 1);
+            c->load_C[j] = 1e5;
+            c->load_S[j] = c->S * (1.0 - 0.02 * (j + 1));
+        }
+    }
     IndicatorState s;
     indicator_init(&s, &p);
     struct timespec a, b;

@@ -89,7 +89,7 @@ def markdown(rep: DesignReport) -> str:
                 f"| inner loop: phase margin | {rep.inner.phase_margin:.1f}° at "
                 f"{rep.inner.gain_crossover:.2f} rad/s |",
                 f"| PFC reference trajectory pole λ (Ts = {TS:g} s, T_close = 1 s) | "
-        f"{rep.lam:.4f} (stable) |",
+                f"{rep.lam:.4f} (stable) |",
                 f"| had the trajectory restarted from the measured speed each sample: peak \\|L\\| | "
                 f"{rep.outer_peak:.4f} (< 1) |",
                 f"| PFC λ against the ZOH-sampled lag (T_close/3) | {rep.pfc_zoh_error:.1e} |",

@@ -6,13 +6,14 @@
 #include <string.h>
 
 /* limiter.max_safe_speed: scan for the first inadmissible speed, then bisect */
-double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit, double v_lo, double v_hi) {
+double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *cls, double llt_limit, double v_lo,
+                              double v_hi) {
     const double scan = 0.5; /* limiter.SCAN */
-    if (fabs(wsm_steady_state(v_lo, delta, p, NULL).llt) > llt_limit) return v_lo;
+    if (fabs(wsm_class_steady_state(v_lo, delta, p, cls, NULL).llt) > llt_limit) return v_lo;
     double lo = v_lo, hi = -1.0, v = v_lo;
     while (v < v_hi) {
         v = fmin(v + scan, v_hi);
-        if (fabs(wsm_steady_state(v, delta, p, NULL).llt) > llt_limit) {
+        if (fabs(wsm_class_steady_state(v, delta, p, cls, NULL).llt) > llt_limit) {
             hi = v;
             break;
         }
@@ -21,7 +22,7 @@ double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit
     if (hi < 0) return v_hi;
     for (int i = 0; i < 30; i++) {
         double mid = 0.5 * (lo + hi);
-        if (fabs(wsm_steady_state(mid, delta, p, NULL).llt) <= llt_limit)
+        if (fabs(wsm_class_steady_state(mid, delta, p, cls, NULL).llt) <= llt_limit)
             lo = mid;
         else
             hi = mid;
@@ -30,12 +31,13 @@ double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit
 }
 
 /* limiter.max_safe_steering */
-double limiter_max_safe_steering(double v, const WsmParams *p, double llt_limit, double delta_hi) {
-    if (fabs(wsm_steady_state(v, delta_hi, p, NULL).llt) <= llt_limit) return delta_hi;
+double limiter_max_safe_steering(double v, const WsmParams *p, const WsmClass *cls, double llt_limit,
+                                 double delta_hi) {
+    if (fabs(wsm_class_steady_state(v, delta_hi, p, cls, NULL).llt) <= llt_limit) return delta_hi;
     double lo = 0.0, hi = delta_hi;
     for (int i = 0; i < 30; i++) {
         double mid = 0.5 * (lo + hi);
-        if (fabs(wsm_steady_state(v, mid, p, NULL).llt) <= llt_limit)
+        if (fabs(wsm_class_steady_state(v, mid, p, cls, NULL).llt) <= llt_limit)
             lo = mid;
         else
             hi = mid;
@@ -87,13 +89,11 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
                             double dt, const LimiterParams *p) {
     int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
-    WsmParams cp = p->vehicle;
-    cp.C = p->classes[k].C;
-    cp.S = p->classes[k].S;
+    const WsmClass *cls = &p->classes[k];
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     double delta_h = delta_rider + p->horizon * delta_dot;
-    double v_max = limiter_max_safe_speed(delta_h, &cp, p->llt_limit, p->min_speed, p->v_search_max);
+    double v_max = limiter_max_safe_speed(delta_h, &p->vehicle, cls, p->llt_limit, p->min_speed, p->v_search_max);
     const int active = v_max < v_rider;
     double v_ref, v_cmd;
     if (active) {
@@ -107,7 +107,8 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double brake = over > 0 ? fmin(1.0, p->brake_gain * over) : 0.0;
     double correction = 0.0; /* reduction of |delta| [rad] */
     if (p->max_steering_correction > 0 && v_measured > v_max) {
-        double limit = limiter_max_safe_steering(v_measured, &cp, p->llt_limit - LIMITER_STEER_MARGIN, 0.6);
+        double limit = limiter_max_safe_steering(v_measured, &p->vehicle, cls, p->llt_limit - LIMITER_STEER_MARGIN,
+                                                 0.6);
         correction = fmin(fmax(fabs(delta_rider) - limit, 0.0), p->max_steering_correction);
     }
     correction = fmax(correction, s->correction - LIMITER_RELEASE_RATE * dt); /* released gently */

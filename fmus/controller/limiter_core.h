@@ -29,8 +29,10 @@ typedef struct {
     int intervening;
 } LimiterOutputs;
 
-double limiter_max_safe_speed(double delta, const WsmParams *p, double llt_limit, double v_lo, double v_hi);
-double limiter_max_safe_steering(double v, const WsmParams *p, double llt_limit, double delta_hi);
+double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *cls, double llt_limit, double v_lo,
+                              double v_hi);
+double limiter_max_safe_steering(double v, const WsmParams *p, const WsmClass *cls, double llt_limit,
+                                 double delta_hi);
 /* Returns 0 when valid; otherwise writes a message naming every invalid parameter. */
 int limiter_check(const LimiterParams *p, char *message, int size);
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,

@@ -1,12 +1,13 @@
 """Learn the WSM FMU's parameters on the Exudyn plant (paper §4.3, the offline step).
 
 Runs the plant (``plant_exudyn``, its stepping API) over a fixed design of experiments,
-identifies the NSM's (h, k_r, b_r) on the high-grip runs, then fits one ground class
-(C, S) per grip condition, and writes a versioned ``atvsim-wsm-parameters`` file that the
+identifies the NSM's (h, k_r, b_r) on the high-grip runs, then fits one ground class per
+grip condition, its (C, S) at the NSM load transfers 0, 0.5 and 1 (the ground classes
+network, paper Fig. 11), and writes a versioned ``atvsim-wsm-parameters`` file that the
 FMU build reads (``fmus/wsm/build.py``). Measured, not identified: masses, inertias,
 track and axle distances, from the plant's parameters.
 
-    .venv/bin/python -m fmus.wsm.learn [-o fmus/wsm/wsm_parameters.json]
+    .venv/bin/python -m fmus.wsm.learn [-o fmus/wsm/wsm_parameters.json] [--plot docs/img/fig11_network.png]
     .venv/bin/python -m fmus.wsm.learn --all      # one file per ISM/SISM x pilot, fmus/wsm/vehicles/
 """
 
@@ -116,6 +117,8 @@ def measured_vehicle(p: QuadBikeParams) -> wsm.WsmParams:
     )
 
 
+#: The ground classes network's load points beyond LLT 0: the NSM's |LLT| (paper Fig. 11).
+LOADS = (0.5, 1.0)
 FALLBACK_RMS = 0.05  #: a class fit worse than this (steady LLT RMS) is replaced by the Coulomb limit
 
 
@@ -144,7 +147,7 @@ def learn(base: QuadBikeParams, log=print) -> dict:
     classes, fits = [], {}
     for name, (mu, runs) in CLASSES.items():
         _, points = steady_records(base, runs, log)
-        fit = identify.fit_class(points, nsm.params, mu)
+        fit = identify.fit_class(points, nsm.params, mu, loads=LOADS, name=name)
         if fit.rms["steady_llt"] > FALLBACK_RMS or len(points) < 3:
             # too few steady points (the runs rolled over or diverged) or a failed fit:
             # the Coulomb limit of this grip, F = mu m g / 2 per axle, at the stiffness bound
@@ -156,12 +159,19 @@ def learn(base: QuadBikeParams, log=print) -> dict:
                 "fallback to the Coulomb limit",
             )
             log(f"  class '{name}': fit unusable, the Coulomb limit is used instead")
+        network = fit.ground.network if fit.ground else ()
+        points_text = "; ".join(
+            f"LLT {llt:g}: C = {C:.0f} N/rad, S = {S:.5f} rad (C S = {C * S:.0f} N)"
+            for llt, C, S in ((0.0, fit.params.C, fit.params.S), *network)
+        )
         log(
-            f"class '{name}' (mu = {mu}): C = {fit.params.C:.0f} N/rad, S = {fit.params.S:.5f} rad "
-            f"(C S = {fit.params.C * fit.params.S:.0f} N); RMS "
+            f"class '{name}' (mu = {mu}): {points_text}; RMS "
             f"{', '.join(f'{k} {v:.4f}' for k, v in fit.rms.items())}"
         )
-        classes.append({"name": name, "C": round(fit.params.C, 3), "S": round(fit.params.S, 8), "mu": mu})
+        entry = {"name": name, "C": round(fit.params.C, 3), "S": round(fit.params.S, 8), "mu": mu}
+        if network:
+            entry["network"] = [[llt, round(C, 3), round(S, 8)] for llt, C, S in network]
+        classes.append(entry)
         fits[name] = fit.rms
     v = nsm.params
     return {
@@ -176,6 +186,31 @@ def learn(base: QuadBikeParams, log=print) -> dict:
         "indicator": json.loads(DEFAULT_PARAMETERS.read_text())["indicator"],
         "fit": {"nsm": nsm.rms, "classes": fits, "seconds": round(time.monotonic() - t0, 1)},
     }
+
+
+def plot_network(parameters: Path | str, path: Path | str) -> Path:
+    """A PNG of the ground classes network of a parameter file (paper Fig. 11): each
+    class's axle force limit C·S and cornering stiffness C against the NSM's LLT."""
+    from controllers.indicator import load_params
+    from cosim.plotting import pyplot, save_png
+
+    params = load_params(parameters)
+    plt = pyplot()
+    fig, (ax_f, ax_c) = plt.subplots(1, 2, figsize=(10, 4))
+    llt = np.linspace(0.0, 1.0, 101)
+    for cls in params.classes:
+        C, S = np.array([cls.at(x) for x in llt]).T
+        (line,) = ax_f.plot(llt, C * S, label=cls.name)
+        ax_c.plot(llt, C / 1e3, color=line.get_color())
+        knots = [(0.0, cls.C, cls.S), *cls.network]
+        ax_f.plot([k[0] for k in knots], [k[1] * k[2] for k in knots], "o", color=line.get_color())
+    ax_f.set(xlabel="NSM |LLT| [1]", ylabel="axle force limit C·S [N]", title="ground classes network")
+    ax_c.set(xlabel="NSM |LLT| [1]", ylabel="cornering stiffness C [kN/rad]")
+    ax_f.legend(loc="center right")
+    for ax in (ax_f, ax_c):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return save_png(fig, path)
 
 
 VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
@@ -202,6 +237,7 @@ def main() -> None:
         "vehicle's file in fmus/wsm/vehicles/ with --all)",
     )
     ap.add_argument("--all", action="store_true", help="learn every configuration (ISM/SISM x pilot)")
+    ap.add_argument("--plot", metavar="PNG", help="also plot the learnt ground classes network (Fig. 11)")
     args = ap.parse_args()
     if args.all:
         VEHICLE_DIR.mkdir(exist_ok=True)
@@ -218,6 +254,8 @@ def main() -> None:
     doc = learn(default_params())
     out.write_text(json.dumps(doc, indent=2) + "\n")
     print(f"wrote {out} in {doc['fit']['seconds']} s")
+    if args.plot:
+        print(f"wrote {plot_network(out, args.plot)}")
 
 
 if __name__ == "__main__":

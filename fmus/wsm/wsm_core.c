@@ -270,6 +270,50 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
     return out;
 }
 
+/* wsm.nsm_steady_llt: the kinematic turn in the roll frame at rest */
+double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p) {
+    if (v < p->u_min) return 0.0;
+    double r = v * tan(delta) / (p->a + p->b), Fn1, Fn2;
+    double phi = solve_roll(v * r, r, p, NULL);
+    wsm_normal_forces(phi, 0.0, 0.0, r, p, &Fn1, &Fn2);
+    return wsm_load_transfer(Fn1, Fn2);
+}
+
+/* ------------------------------------------------------------- ground classes */
+
+/* indicator.GroundClass.at */
+void wsm_class_at(const WsmClass *cls, double llt, double *C, double *S) {
+    double x = fabs(llt), l0 = 0.0, C0 = cls->C, S0 = cls->S;
+    for (int j = 0; j < cls->n_load; j++) {
+        double l1 = cls->load_llt[j], C1 = cls->load_C[j], S1 = cls->load_S[j];
+        if (x < l1) {
+            double w = (x - l0) / (l1 - l0);
+            *C = C0 + w * (C1 - C0);
+            *S = S0 + w * (S1 - S0);
+            return;
+        }
+        l0 = l1;
+        C0 = C1;
+        S0 = S1;
+    }
+    *C = C0;
+    *S = S0;
+}
+
+/* indicator.IndicatorParams.class_params */
+WsmParams wsm_class_params(const WsmParams *vehicle, const WsmClass *cls, double llt) {
+    WsmParams cp = *vehicle;
+    wsm_class_at(cls, llt, &cp.C, &cp.S);
+    return cp;
+}
+
+/* indicator.class_steady_state */
+WsmSteady wsm_class_steady_state(double v, double delta, const WsmParams *vehicle, const WsmClass *cls,
+                                 const WsmSteady *guess) {
+    WsmParams cp = wsm_class_params(vehicle, cls, cls->n_load ? wsm_nsm_steady_llt(v, delta, vehicle) : 0.0);
+    return wsm_steady_state(v, delta, &cp, guess);
+}
+
 /* ------------------------------------------------------------------ indicator */
 
 static void append(char *message, int size, const char *name, double value, const char *rule) {
@@ -294,8 +338,21 @@ int indicator_check(const IndicatorParams *p, char *message, int size) {
     if (p->n_classes < 1 || p->n_classes > WSM_MAX_CLASSES)
         append(message, size, "n_classes", p->n_classes, "1 to 8: the ground-class table must not be empty");
     for (int k = 0; k < p->n_classes && k < WSM_MAX_CLASSES; k++) {
-        if (!(p->classes[k].C > 0)) append(message, size, "class C", p->classes[k].C, "> 0");
-        if (!(p->classes[k].S > 0)) append(message, size, "class S", p->classes[k].S, "> 0");
+        const WsmClass *c = &p->classes[k];
+        if (!(c->C > 0)) append(message, size, "class C", c->C, "> 0");
+        if (!(c->S > 0)) append(message, size, "class S", c->S, "> 0");
+        if (c->n_load < 0 || c->n_load > WSM_MAX_LOAD) {
+            append(message, size, "class n_load", c->n_load, "0 to 3 network points beyond LLT 0");
+            continue;
+        }
+        double last = 0.0;
+        for (int j = 0; j < c->n_load; j++) {
+            if (!(c->load_llt[j] > last && c->load_llt[j] <= 1.0))
+                append(message, size, "class load_llt", c->load_llt[j], "ascending in (0, 1]");
+            if (!(c->load_C[j] > 0)) append(message, size, "class load_C", c->load_C[j], "> 0");
+            if (!(c->load_S[j] > 0)) append(message, size, "class load_S", c->load_S[j], "> 0");
+            last = c->load_llt[j];
+        }
     }
     if (!(p->horizon >= 0)) append(message, size, "horizon", p->horizon, ">= 0");
     if (!(p->tau_derivative >= 0)) append(message, size, "tau_derivative", p->tau_derivative, ">= 0");
@@ -325,13 +382,6 @@ void indicator_filter(double prev, double x, double dt, double tau, double *out,
     *rate = (x - *out) / tau;
 }
 
-static WsmParams class_params(const IndicatorParams *p, int k) {
-    WsmParams cp = p->vehicle;
-    cp.C = p->classes[k].C;
-    cp.S = p->classes[k].S;
-    return cp;
-}
-
 /* indicator.step */
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
                                 const IndicatorParams *p) {
@@ -346,8 +396,11 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     }
     const double u[3] = {v, v_dot, delta};
     const double a_err = dt / (p->tau_error + dt);
+    int has_network = 0; /* IndicatorParams.has_network */
+    for (int k = 0; k < p->n_classes; k++) has_network |= p->classes[k].n_load > 0;
+    const double load = has_network ? wsm_nsm_steady_llt(v, delta, &p->vehicle) : 0.0;
     for (int k = 0; k < p->n_classes; k++) {
-        WsmParams cp = class_params(p, k);
+        WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[k], load);
         int n = wsm_substeps_for(dt, v, &cp, p->substeps);
         if (k == s->selected) { /* the roll frame follows the class selected so far */
             double x[4] = {s->yaw[k][0], s->yaw[k][1], s->roll[0], s->roll[1]};
@@ -372,9 +425,9 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
         selected = best;
         since = 0.0;
     }
-    WsmParams cp = class_params(p, selected);
-    WsmSteady future = wsm_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot, &cp,
-                                        s->has_steady ? &s->steady : NULL);
+    WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[selected], load);
+    WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot,
+                                              &p->vehicle, &p->classes[selected], s->has_steady ? &s->steady : NULL);
     s->steady = future;
     s->has_steady = 1;
     const double x_out[4] = {s->yaw[selected][0], s->yaw[selected][1], s->roll[0], s->roll[1]};
@@ -383,7 +436,7 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     out.llt_predicted = future.llt;
     out.alarm = fabs(future.llt) >= p->threshold || fabs(out.llt) >= p->threshold;
     out.selected = selected;
-    out.C = p->classes[selected].C;
+    out.C = cp.C;
     out.yaw_rate = s->yaw[selected][1];
     out.beta = s->yaw[selected][0];
     out.v_dot = v_dot;

@@ -17,6 +17,7 @@
 #define WSM_G 9.81
 #define WSM_PHI_MAX 1.5
 #define WSM_MAX_CLASSES 8
+#define WSM_MAX_LOAD 3 /* network points beyond LLT 0 per class (indicator.MAX_LOAD_POINTS) */
 
 typedef struct {
     double m, I_x, I_y, I_z;   /* suspended mass [kg] and its inertias at G [kg m^2] */
@@ -32,8 +33,13 @@ typedef struct {
     int converged;
 } WsmSteady;
 
+/* A ground class of the ground classes network (indicator.GroundClass): (C, S) at LLT 0,
+ * then n_load further points (|LLT|, C, S), |LLT| ascending in (0, 1]; linear between
+ * points, held beyond the last. Read at the NSM's steady LLT (wsm_nsm_steady_llt). */
 typedef struct {
     double C, S;
+    int n_load;
+    double load_llt[WSM_MAX_LOAD], load_C[WSM_MAX_LOAD], load_S[WSM_MAX_LOAD];
 } WsmClass;
 
 typedef struct {
@@ -74,6 +80,15 @@ int wsm_substeps_for(double dt, double v, const WsmParams *p, int minimum);
 void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const WsmParams *p, int substeps);
 /* guess: a previous steady state at nearby inputs, or NULL */
 WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess);
+double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p);
+
+/* Ground classes (controllers/indicator.py) */
+void wsm_class_at(const WsmClass *cls, double llt, double *C, double *S);
+/* The vehicle's parameters with the class's (C, S) at the NSM load transfer llt. */
+WsmParams wsm_class_params(const WsmParams *vehicle, const WsmClass *cls, double llt);
+/* indicator.class_steady_state: the network read at the NSM's steady LLT at (v, delta). */
+WsmSteady wsm_class_steady_state(double v, double delta, const WsmParams *vehicle, const WsmClass *cls,
+                                 const WsmSteady *guess);
 
 /* Indicator (controllers/indicator.py) */
 /* Returns 0 when valid; otherwise writes a message naming the first invalid parameter. */

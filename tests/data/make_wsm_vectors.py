@@ -67,7 +67,7 @@ def main() -> None:
     for v_ in (0.2, 3.0, 7.0, 9.0):
         for d in (-0.3, -0.05, 0.0, 0.1, 0.25):
             for k in range(len(params.classes)):
-                ss = wsm.steady_state(v_, d, params.class_params(k))
+                ss = ind.class_steady_state(params.vehicle, params.classes[k], v_, d)
                 steady.append([v_, d, k, ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)])
     doc = {
         "format": "atvsim-wsm-vectors",
