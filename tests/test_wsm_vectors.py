@@ -172,6 +172,8 @@ def test_c_fmu_reproduces_the_vectors(wsm_fmu, case):
         ({"m": -250.0}, "m = -250: must be > 0"),
         ({"n_classes": 0}, "ground-class table must not be empty"),
         ({"class_S_1": 0.0}, "class S = 0: must be > 0"),
+        ({"class_load_llt_0_1": 0.2}, "class load_llt = 0.2: must be ascending in (0, 1]"),
+        ({"class_n_load_1": 5}, "class n_load = 5: must be 0 to 3"),
     ],
 )
 def test_invalid_parameters_fail_initialisation_with_a_logged_reason(wsm_fmu, start, needle):
