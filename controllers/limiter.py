@@ -8,11 +8,22 @@ The paper stops at the alarm; its future work is a stabilising law acting on the
    rider's intention, not the corrected command).
 2. With the ground class the indicator selected, find by bisection the largest speed
    v_max whose steady-state LLT at δ_H equals the limit (default 0.8): ``max_safe_speed``.
+   The ground may lie between two classes, so the grip is assumed ``class_margin``
+   classes off, whichever way is worse. v_max and the steering limit use the class that
+   many places higher in grip: more grip, more LLT. The deceleration limit uses the one
+   that many places lower: less grip, less budget.
 3. While v_max is below the rider's reference, a first-order PFC reference trajectory
    v_ref ← v_max + λ (v_ref − v_max), λ = exp(−3 Ts / T_close), leads from the speed
    measured when the intervention began to v_max (95 % of the way in the closing time
    T_close), and the command is v_cmd = min(v_rider, v_ref). Otherwise the rider's
    reference passes through and the trajectory is released.
+   The trajectory falls at most at ``decel_fraction`` of the selected class's
+   friction-limited acceleration 2 C S / m_yaw (C, S at zero load transfer). Slowing
+   down on the driven axle in a turn uses that axle's friction: a rear-driven vehicle
+   that decelerates harder loses the rear's lateral grip and spins, and a spin rolls it.
+   The default 0.25 is the rear axle's share for this vehicle. Its static share is
+   a/L ≈ 0.56, and the deceleration moves load forward (÷ 1.4 at μ = 0.7). Half the
+   rear's friction is left for cornering (× 0.87), with a margin of 0.75.
 4. Optionally brake when the measured speed exceeds v_cmd by more than
    ``brake_margin``, proportionally (``brake_gain``), up to full braking. It is off by
    default: braking in the turn, on top of the PI driver's engine braking, lifted the
@@ -23,7 +34,8 @@ The paper stops at the alarm; its future work is a stabilising law acting on the
    cannot drop at once), the steering is limited to the largest angle whose steady LLT
    at the measured speed is STEER_MARGIN below the limit, changing the rider's steering
    by at most ``max_steering_correction`` [rad] (0 turns it off). The correction is
-   released at most at RELEASE_RATE: a quick release is itself a steering step.
+   applied at most at APPLY_RATE (an actuator's rate) and released at most at
+   RELEASE_RATE: a quick release is itself a steering step.
 
 Pure functions: ``initial_state(p)``, then ``step(state, inputs, dt, p) -> (state,
 outputs)`` once per sample. The C FMU (``fmus/controller``) implements the same step on
@@ -54,6 +66,11 @@ class LimiterParams:
         brake_gain: brake command per m/s of overspeed beyond the margin [s/m].
         min_speed: v_max is never below this [m/s]: the vehicle may always crawl.
         max_steering_correction: the largest change of the rider's steering [rad]; 0: off.
+        decel_fraction: the reference trajectory falls at most at this fraction of a
+            class's friction-limited acceleration 2 C S / m_yaw [1]; 0: no limit.
+        class_margin: the grip may be this many classes off the selected one, whichever
+            way is worse: v_max and the steering limit come from the class that many
+            places higher in grip, the deceleration limit from the one that many lower.
     """
 
     indicator: IndicatorParams
@@ -65,15 +82,26 @@ class LimiterParams:
     brake_margin: float = 0.3
     brake_gain: float = 0.0
     min_speed: float = 1.0
-    max_steering_correction: float = 0.06
+    max_steering_correction: float = 0.15
+    decel_fraction: float = 0.25
+    class_margin: int = 1
 
     def problems(self) -> list[str]:
         out = self.indicator.problems()
         if not 0 < self.llt_limit < 1:
             out.append(f"llt_limit = {self.llt_limit!r}: must be in (0, 1)")
-        for name in ("horizon", "tau_derivative", "brake_margin", "brake_gain", "max_steering_correction"):
+        for name in (
+            "horizon",
+            "tau_derivative",
+            "brake_margin",
+            "brake_gain",
+            "max_steering_correction",
+            "decel_fraction",
+        ):
             if not getattr(self, name) >= 0:
                 out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
+        if not (isinstance(self.class_margin, int) and self.class_margin >= 0):
+            out.append(f"class_margin = {self.class_margin!r}: must be an integer >= 0")
         if not self.closing_time > 0:
             out.append(f"closing_time = {self.closing_time!r}: must be > 0")
         if not self.v_search_max > self.min_speed > 0:
@@ -179,6 +207,9 @@ def max_safe_steering(
 STEER_MARGIN = 0.1
 #: The steering correction is released at most this fast [rad/s] (2 deg/s).
 RELEASE_RATE = math.radians(2.0)
+#: The steering correction is applied at most this fast [rad/s]: a steering actuator's rate,
+#: and the plant's knuckles would otherwise jump within one step.
+APPLY_RATE = 0.5
 
 
 def initial_state(p: LimiterParams) -> LimiterState:
@@ -189,8 +220,11 @@ def step(
     state: LimiterState, u: LimiterInputs, dt: float, p: LimiterParams
 ) -> tuple[LimiterState, LimiterOutputs]:
     """One sample of dt [s]."""
-    k = min(max(int(u.selected_class), 0), len(p.indicator.classes) - 1)
-    vehicle, cls = p.indicator.vehicle, p.indicator.classes[k]
+    n = len(p.indicator.classes)
+    k = min(max(int(u.selected_class), 0), n - 1)
+    vehicle = p.indicator.vehicle
+    cls = p.indicator.classes[max(k - p.class_margin, 0)]  # higher grip: the larger LLT
+    slip = p.indicator.classes[min(k + p.class_margin, n - 1)]  # lower grip: the smaller budget
     if state.started:
         df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
     else:
@@ -201,6 +235,9 @@ def step(
     if active:
         start = state.v_ref if state.active else min(u.v_measured, u.v_rider)
         v_ref = v_max + math.exp(-3.0 * dt / p.closing_time) * (start - v_max)
+        if p.decel_fraction > 0:  # within the driven axle's friction budget
+            C, S = slip.at(0.0)
+            v_ref = max(v_ref, start - p.decel_fraction * 2.0 * C * S / vehicle.m_yaw * dt)
         v_cmd = min(u.v_rider, v_ref)
     else:
         v_ref = v_cmd = u.v_rider
@@ -211,6 +248,7 @@ def step(
         limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - STEER_MARGIN)
         correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
     # released gently (a quick release is itself a steering step)
+    correction = min(correction, state.correction + APPLY_RATE * dt)
     correction = max(correction, state.correction - RELEASE_RATE * dt)
     correction = min(correction, abs(u.delta_rider))
     delta_cmd = (

@@ -28,6 +28,7 @@ _SETTINGS = (
     ("brake_gain", "s/m", "brake command per m/s of overspeed"),
     ("min_speed", "m/s", "the admissible speed is never below this"),
     ("max_steering_correction", "rad", "largest change of the rider's steering; 0: off"),
+    ("decel_fraction", "1", "fastest fall of the reference, a fraction of 2 C S / m_yaw; 0: no limit"),
 )
 
 VARIABLES = (
@@ -37,6 +38,14 @@ VARIABLES = (
     Var("selected_class", "Integer", "input", "selected_class", None, "the WSM's ground class"),
     *vehicle_and_classes("p."),
     *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _SETTINGS),
+    Var(
+        "class_margin",
+        "Integer",
+        "parameter",
+        "p.class_margin",
+        None,
+        "ground classes the grip may be off by, whichever way is worse",
+    ),
     Var("v_cmd", "Real", "output", "out.v_cmd", "m/s", "commanded speed"),
     Var("brake", "Real", "output", "out.brake", "1", "brake command in [0, 1]"),
     Var("delta_cmd", "Real", "output", "out.delta_cmd", "rad", "commanded steering"),
@@ -66,6 +75,7 @@ MODEL = TableModel(
 def start_values(params: LimiterParams) -> dict[str, float | int]:
     values = vehicle_and_class_starts(params.indicator.vehicle, params.indicator.classes)
     values.update({n: getattr(params, n) for n, _, _ in _SETTINGS})
+    values["class_margin"] = params.class_margin
     return values
 
 
@@ -77,5 +87,6 @@ def build_controller_fmu(
     dest: Path | str, parameters: Path | str = DEFAULT_PARAMETERS, fmi_version: str = "2.0"
 ) -> Path:
     """Build ``atvsim_controller.fmu`` (FMI ``fmi_version``: "2.0" or "3.0") into ``dest``."""
-    assert {n for n, _, _ in _SETTINGS} == {f.name for f in fields(LimiterParams)} - {"indicator"}
+    settings = {n for n, _, _ in _SETTINGS} | {"class_margin"}
+    assert settings == {f.name for f in fields(LimiterParams)} - {"indicator"}
     return build_table_fmu(MODEL, start_values(default_params(parameters)), dest, fmi_version)

@@ -65,14 +65,19 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
         snprintf(buf, sizeof(buf), "llt_limit = %g: must be in (0, 1)", p->llt_limit);
         append(message, size, buf);
     }
-    const char *names[] = {"horizon", "tau_derivative", "brake_margin", "brake_gain", "max_steering_correction"};
-    const double values[] = {p->horizon, p->tau_derivative, p->brake_margin, p->brake_gain,
-                             p->max_steering_correction};
-    for (int i = 0; i < 5; i++)
+    const char *names[] = {"horizon",    "tau_derivative",          "brake_margin",
+                           "brake_gain", "max_steering_correction", "decel_fraction"};
+    const double values[] = {p->horizon,    p->tau_derivative,          p->brake_margin,
+                             p->brake_gain, p->max_steering_correction, p->decel_fraction};
+    for (int i = 0; i < 6; i++)
         if (!(values[i] >= 0)) {
             snprintf(buf, sizeof(buf), "%s = %g: must be >= 0", names[i], values[i]);
             append(message, size, buf);
         }
+    if (p->class_margin < 0) {
+        snprintf(buf, sizeof(buf), "class_margin = %d: must be >= 0", p->class_margin);
+        append(message, size, buf);
+    }
     if (!(p->closing_time > 0)) {
         snprintf(buf, sizeof(buf), "closing_time = %g: must be > 0", p->closing_time);
         append(message, size, buf);
@@ -89,7 +94,9 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
                             double dt, const LimiterParams *p) {
     int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
-    const WsmClass *cls = &p->classes[k];
+    int higher = k - p->class_margin, lower = k + p->class_margin;
+    const WsmClass *cls = &p->classes[higher < 0 ? 0 : higher];                     /* the larger LLT */
+    const WsmClass *slip = &p->classes[lower > p->n_classes - 1 ? p->n_classes - 1 : lower]; /* less budget */
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     double delta_h = delta_rider + p->horizon * delta_dot;
@@ -99,6 +106,11 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     if (active) {
         double start = s->active ? s->v_ref : fmin(v_measured, v_rider);
         v_ref = v_max + exp(-3.0 * dt / p->closing_time) * (start - v_max);
+        if (p->decel_fraction > 0) { /* within the driven axle's friction budget */
+            double C, S;
+            wsm_class_at(slip, 0.0, &C, &S);
+            v_ref = fmax(v_ref, start - p->decel_fraction * 2.0 * C * S / p->vehicle.m_yaw * dt);
+        }
         v_cmd = fmin(v_rider, v_ref);
     } else {
         v_ref = v_cmd = v_rider;
@@ -111,6 +123,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
                                                  0.6);
         correction = fmin(fmax(fabs(delta_rider) - limit, 0.0), p->max_steering_correction);
     }
+    correction = fmin(correction, s->correction + LIMITER_APPLY_RATE * dt);   /* an actuator's rate */
     correction = fmax(correction, s->correction - LIMITER_RELEASE_RATE * dt); /* released gently */
     correction = fmin(correction, fabs(delta_rider));
     double delta_cmd = correction > 0 ? copysign(fabs(delta_rider) - correction, delta_rider) : delta_rider;

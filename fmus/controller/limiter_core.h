@@ -13,7 +13,8 @@ typedef struct {
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
     double llt_limit, horizon, tau_derivative, closing_time, v_search_max, brake_margin, brake_gain, min_speed;
-    double max_steering_correction;
+    double max_steering_correction, decel_fraction;
+    int class_margin;
 } LimiterParams;
 
 typedef struct {
@@ -23,6 +24,7 @@ typedef struct {
 
 #define LIMITER_STEER_MARGIN 0.1                        /* limiter.STEER_MARGIN */
 #define LIMITER_RELEASE_RATE (2.0 * 3.14159265358979323846 / 180.0) /* limiter.RELEASE_RATE */
+#define LIMITER_APPLY_RATE 0.5                                     /* limiter.APPLY_RATE */
 
 typedef struct {
     double v_cmd, brake, delta_cmd, v_max;
