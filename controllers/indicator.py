@@ -146,12 +146,17 @@ class IndicatorParams:
 
 
 def class_steady_state(
-    vehicle: wsm.WsmParams, cls: GroundClass, v: float, delta: float, guess: wsm.SteadyState | None = None
+    vehicle: wsm.WsmParams,
+    cls: GroundClass,
+    v: float,
+    delta: float,
+    guess: wsm.SteadyState | None = None,
+    bank: float = 0.0,
 ) -> wsm.SteadyState:
-    """The WSM's steady state at (v, δ) on ground ``cls``, its (C, S) read from the
-    network at the NSM's steady LLT at the same inputs."""
-    C, S = cls.at(wsm.nsm_steady_llt(v, delta, vehicle) if cls.network else 0.0)
-    return wsm.steady_state(v, delta, replace(vehicle, C=C, S=S), guess)
+    """The WSM's steady state at (v, δ) on ground ``cls`` banked by ``bank`` [rad], its
+    (C, S) read from the network at the NSM's steady LLT at the same inputs."""
+    C, S = cls.at(wsm.nsm_steady_llt(v, delta, vehicle, bank) if cls.network else 0.0)
+    return wsm.steady_state(v, delta, replace(vehicle, C=C, S=S), guess, bank)
 
 
 @dataclass(frozen=True)
@@ -223,17 +228,24 @@ def _select(
 
 
 def step(
-    state: IndicatorState, v: float, delta: float, yaw_rate: float, dt: float, p: IndicatorParams
+    state: IndicatorState,
+    v: float,
+    delta: float,
+    yaw_rate: float,
+    dt: float,
+    p: IndicatorParams,
+    bank: float = 0.0,
 ) -> tuple[IndicatorState, IndicatorOutputs]:
-    """One sample of dt [s]: inputs v [m/s], δ [rad], measured yaw rate [rad/s]."""
+    """One sample of dt [s]: inputs v [m/s], δ [rad], measured yaw rate [rad/s], and the
+    ground's bank angle φ_r [rad] (> 0 raises the left side)."""
     if not state.started:
         vf, df = v, delta
         v_dot = delta_dot = 0.0
     else:
         vf, v_dot = _filter(state.v_filtered, v, dt, p.tau_derivative)
         df, delta_dot = _filter(state.delta_filtered, delta, dt, p.tau_derivative)
-    u = np.array([v, v_dot, delta])
-    load = wsm.nsm_steady_llt(v, delta, p.vehicle) if p.has_network else 0.0
+    u = np.array([v, v_dot, delta, bank])
+    load = wsm.nsm_steady_llt(v, delta, p.vehicle, bank) if p.has_network else 0.0
     yaw, errors = [], []
     roll = state.roll
     a_err = dt / (p.tau_error + dt)
@@ -258,6 +270,7 @@ def step(
         max(v + p.horizon * v_dot, 0.0),
         delta + p.horizon * delta_dot,
         state.steady,
+        bank,
     )
     new_state = IndicatorState(tuple(yaw), roll, future, error, selected, since, vf, df, True)
     outputs = IndicatorOutputs(

@@ -120,6 +120,7 @@ class LimiterInputs:
     delta_rider: float  #: rider's steering [rad]
     v_measured: float  #: measured speed at the rear axle [m/s]
     selected_class: int  #: the WSM's ground class
+    bank_angle: float = 0.0  #: the ground's bank angle [rad], > 0 raises the left side
 
 
 @dataclass(frozen=True)
@@ -151,21 +152,23 @@ def max_safe_speed(
     v_lo: float,
     v_hi: float,
     iterations: int = 30,
+    bank: float = 0.0,
 ) -> float:
     """The largest v in [v_lo, v_hi] below which the steady |LLT| at δ on ground ``cls``
-    (vehicle ``p``; ``indicator.class_steady_state``) stays <= llt_limit.
+    banked by ``bank`` [rad] (vehicle ``p``; ``indicator.class_steady_state``) stays <=
+    llt_limit.
 
     A scan upward in steps of SCAN finds the first inadmissible speed, then bisection
     refines it: the steady LLT need not be monotonic in v (a saturated yaw frame has
     other equilibria at high speed), and the first crossing is the one that matters.
     Returns v_hi if no speed up to v_hi is inadmissible, v_lo if even v_lo is not.
     """
-    if abs(class_steady_state(p, cls, v_lo, delta).LLT) > llt_limit:
+    if abs(class_steady_state(p, cls, v_lo, delta, bank=bank).LLT) > llt_limit:
         return v_lo
     lo, hi, v = v_lo, None, v_lo
     while v < v_hi:
         v = min(v + SCAN, v_hi)
-        if abs(class_steady_state(p, cls, v, delta).LLT) > llt_limit:
+        if abs(class_steady_state(p, cls, v, delta, bank=bank).LLT) > llt_limit:
             hi = v
             break
         lo = v
@@ -173,7 +176,7 @@ def max_safe_speed(
         return v_hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if abs(class_steady_state(p, cls, mid, delta).LLT) <= llt_limit:
+        if abs(class_steady_state(p, cls, mid, delta, bank=bank).LLT) <= llt_limit:
             lo = mid
         else:
             hi = mid
@@ -187,15 +190,16 @@ def max_safe_steering(
     llt_limit: float,
     delta_hi: float = 0.6,
     iterations: int = 30,
+    bank: float = 0.0,
 ) -> float:
     """The largest |δ| in [0, delta_hi] whose steady |LLT| at speed v on ground ``cls``
-    stays <= llt_limit."""
-    if abs(class_steady_state(p, cls, v, delta_hi).LLT) <= llt_limit:
+    banked by ``bank`` [rad] stays <= llt_limit."""
+    if abs(class_steady_state(p, cls, v, delta_hi, bank=bank).LLT) <= llt_limit:
         return delta_hi
     lo, hi = 0.0, delta_hi
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if abs(class_steady_state(p, cls, v, mid).LLT) <= llt_limit:
+        if abs(class_steady_state(p, cls, v, mid, bank=bank).LLT) <= llt_limit:
             lo = mid
         else:
             hi = mid
@@ -230,7 +234,10 @@ def step(
     else:
         df, delta_dot = u.delta_rider, 0.0
     delta_h = u.delta_rider + p.horizon * delta_dot
-    v_max = max_safe_speed(delta_h, vehicle, cls, p.llt_limit, p.min_speed, p.v_search_max)
+    # a slope is counted where it adds to the turn's LLT, not where it relieves it: the
+    # effective (h, k_r) map a slope's lean less surely than a turn's (docs/controller.md)
+    adds = u.bank_angle if u.bank_angle * delta_h > 0 else 0.0
+    v_max = max_safe_speed(delta_h, vehicle, cls, p.llt_limit, p.min_speed, p.v_search_max, bank=adds)
     active = v_max < u.v_rider
     if active:
         start = state.v_ref if state.active else min(u.v_measured, u.v_rider)
@@ -245,7 +252,10 @@ def step(
     brake = min(1.0, p.brake_gain * over) if over > 0 else 0.0
     correction = 0.0  # how much |δ| is reduced [rad]
     if p.max_steering_correction > 0 and u.v_measured > v_max:
-        limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - STEER_MARGIN)
+        # max_safe_steering works on left turns: a right turn on a bank b is the mirror
+        # image of a left turn on the bank -b
+        mirrored = max(math.copysign(1.0, u.delta_rider) * u.bank_angle, 0.0)  # where it adds
+        limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - STEER_MARGIN, bank=mirrored)
         correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
     # released gently (a quick release is itself a steering step)
     correction = min(correction, state.correction + APPLY_RATE * dt)

@@ -10,8 +10,9 @@ left turn. Slip angles follow the paper's eq. 2 with V_y/V_x at the axle; the la
 tire force opposes the slip (eq. 7 with the sign made explicit).
 
 State ``x = [β, r, φ, φ̇]``: global sideslip at O' [rad], yaw rate [rad/s], roll angle
-[rad], roll rate [rad/s]. Input ``u = [v, v̇, δ]``: speed at the rear-axle centre [m/s],
-its derivative [m/s²], front steering angle [rad]. Flat ground (φ_r = 0).
+[rad], roll rate [rad/s]. Input ``u = [v, v̇, δ, φ_r]``: speed at the rear-axle centre
+[m/s], its derivative [m/s²], front steering angle [rad], and the ground's bank angle
+[rad] (> 0 raises the left side; optional, 0 is flat ground).
 
 Yaw frame (the standard dynamic bicycle model with a saturated linear tire)::
 
@@ -21,6 +22,15 @@ Yaw frame (the standard dynamic bicycle model with a saturated linear tire)::
     a_y = U̇ sin β + U (β̇ + r) cos β
 
 with U the speed at O', from v cos α_r = U cos β. Roll frame: the paper's eqs. 8–10.
+
+On banked ground (the paper's φ_r, whose general equations are in its reference [3], not
+at hand), gravity has a component g_y = −g sin φ_r along y and g cos φ_r normal to the
+ground. Then:
+- the yaw frame's lateral balance gains g_y: β̇ += g_y cos β / U;
+- eq. 8 is driven by the lateral specific force a_y − g_y (an accelerometer's reading),
+  which leans the body at rest on a slope as a turn does;
+- eq. 9 has g cos φ_r for g.
+Eq. 8's effective (h, k_r) then map a slope's static lean as they map a steady turn.
 
 The paper's eq. 7 gives both axles one (C, S). Here the axle stiffnesses share 2C in
 proportion to the static axle loads, so that each axle's force limit C_i·S is
@@ -116,30 +126,47 @@ def slip_angles(beta: float, r: float, U: float, delta: float, a: float, b: floa
 
 
 def yaw_frame(
-    beta: float, r: float, U: float, delta: float, p: WsmParams
+    beta: float, r: float, U: float, delta: float, p: WsmParams, bank: float = 0.0
 ) -> tuple[float, float, float, float]:
-    """(β̇, ṙ, F_f, F_r) of the yaw frame at U > 0."""
+    """(β̇, ṙ, F_f, F_r) of the yaw frame at U > 0, on ground banked by ``bank`` [rad]
+    (> 0 raises the left side: gravity's component −g sin(bank) along y pulls the
+    vehicle down the slope)."""
     alpha_f, alpha_r = slip_angles(beta, r, U, delta, p.a, p.b)
     L = p.a + p.b
     F_f = tire_force(alpha_f, p.C * 2.0 * p.b / L, p.S)  # C shared in proportion to the static
     F_r = tire_force(alpha_r, p.C * 2.0 * p.a / L, p.S)  # axle loads (b/L front, a/L rear)
     beta_dot = (F_f * math.cos(delta - beta) + F_r * math.cos(beta)) / (p.m_yaw * U) - r
+    if bank != 0.0:
+        beta_dot -= G * math.sin(bank) * math.cos(beta) / U
     r_dot = (p.a * F_f * math.cos(delta) - p.b * F_r) / p.I_z_yaw
     return beta_dot, r_dot, F_f, F_r
 
 
 def roll_acceleration(phi: float, phi_dot: float, r: float, a_y: float, p: WsmParams) -> float:
-    """φ̈ [rad/s²] from eq. 8, with a_y the group U̇ sinβ + U(β̇ + r)cosβ."""
+    """φ̈ [rad/s²] from eq. 8, with a_y the group U̇ sinβ + U(β̇ + r)cosβ.
+
+    On banked ground, pass the lateral specific force a_y + g sin(bank) (see
+    :func:`specific_force`): it is what leans the body, at rest on a slope as in a turn.
+    """
     restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
     num = p.h * phi_dot**2 * math.sin(phi) + p.h * r**2 * math.sin(phi) + a_y - restoring * math.cos(phi)
     return num / (p.h * math.cos(phi))
 
 
-def normal_forces(phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmParams) -> tuple[float, float]:
-    """(Fn1, Fn2) [N], left and right, from eqs. 9 and 10."""
+def specific_force(a_y: float, bank: float) -> float:
+    """The lateral specific force [m/s²]: a_y less gravity's component along y."""
+    return a_y + G * math.sin(bank) if bank != 0.0 else a_y
+
+
+def normal_forces(
+    phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmParams, bank: float = 0.0
+) -> tuple[float, float]:
+    """(Fn1, Fn2) [N], left and right, from eqs. 9 and 10; on ground banked by ``bank``
+    [rad], g cos(bank) presses the vehicle on the ground."""
     restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
+    g_n = G * math.cos(bank) if bank != 0.0 else G
     total = p.m * (
-        -p.h * phi_ddot * math.sin(phi) - p.h * phi_dot**2 * math.cos(phi) + G - restoring * math.sin(phi)
+        -p.h * phi_ddot * math.sin(phi) - p.h * phi_dot**2 * math.cos(phi) + g_n - restoring * math.sin(phi)
     )
     diff = (2.0 / p.c) * (
         p.I_x * phi_ddot
@@ -163,22 +190,26 @@ def load_transfer(Fn1: float, Fn2: float) -> float:
 
 
 def yaw_derivatives(
-    beta: float, r: float, v: float, v_dot: float, delta: float, p: WsmParams
+    beta: float, r: float, v: float, v_dot: float, delta: float, p: WsmParams, bank: float = 0.0
 ) -> tuple[float, float, float]:
     """(β̇, ṙ, a_y) of the yaw frame alone (it does not depend on roll); held below u_min."""
     if v < p.u_min:
         return 0.0, 0.0, 0.0
     U = speed_at_roll_centre(v, beta, r, p.b)
-    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
+    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p, bank)
     return beta_dot, r_dot, v_dot * math.sin(beta) + U * (beta_dot + r) * math.cos(beta)
 
 
 def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[np.ndarray, float]:
-    """(ẋ, a_y) of the WSM; ``f(t, x, u, params)``. Below u_min the yaw frame is held."""
+    """(ẋ, a_y) of the WSM; ``f(t, x, u, params)``. Below u_min the yaw frame is held.
+
+    ``u = [v, v̇, δ]`` or ``[v, v̇, δ, φ_r]`` with the ground's bank angle φ_r [rad].
+    """
     beta, r, phi, phi_dot = x
-    v, v_dot, delta = u
-    beta_dot, r_dot, a_y = yaw_derivatives(beta, r, v, v_dot, delta, p)
-    phi_ddot = roll_acceleration(phi, phi_dot, r, a_y, p)
+    v, v_dot, delta = u[0], u[1], u[2]
+    bank = float(u[3]) if len(u) > 3 else 0.0
+    beta_dot, r_dot, a_y = yaw_derivatives(beta, r, v, v_dot, delta, p, bank)
+    phi_ddot = roll_acceleration(phi, phi_dot, r, specific_force(a_y, bank), p)
     if abs(phi) >= PHI_MAX and phi * phi_dot >= 0 and phi * phi_ddot > 0:
         phi_dot = phi_ddot = 0.0  # tipped over: the roll frame stops at PHI_MAX
     return np.array([beta_dot, r_dot, phi_dot, phi_ddot]), a_y
@@ -187,7 +218,7 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[n
 def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, float]:
     """LLT, normal forces, lateral acceleration and the states, at (t, x, u)."""
     xdot, a_y = derivatives(t, x, u, p)
-    Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p)
+    Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p, float(u[3]) if len(u) > 3 else 0.0)
     llt = math.copysign(1.0, x[2]) if abs(x[2]) >= PHI_MAX else load_transfer(Fn1, Fn2)
     return {
         "LLT": llt,
@@ -241,11 +272,12 @@ def rk4_yaw(
     """The yaw-frame part of :func:`rk4_step` alone (the same arithmetic, so equal results)."""
     h = dt / substeps
     v, v_dot, delta = float(u[0]), float(u[1]), float(u[2])
+    bank = float(u[3]) if len(u) > 3 else 0.0
     for _ in range(substeps):
-        k1b, k1r, _ = yaw_derivatives(beta, r, v, v_dot, delta, p)
-        k2b, k2r, _ = yaw_derivatives(beta + h / 2 * k1b, r + h / 2 * k1r, v, v_dot, delta, p)
-        k3b, k3r, _ = yaw_derivatives(beta + h / 2 * k2b, r + h / 2 * k2r, v, v_dot, delta, p)
-        k4b, k4r, _ = yaw_derivatives(beta + h * k3b, r + h * k3r, v, v_dot, delta, p)
+        k1b, k1r, _ = yaw_derivatives(beta, r, v, v_dot, delta, p, bank)
+        k2b, k2r, _ = yaw_derivatives(beta + h / 2 * k1b, r + h / 2 * k1r, v, v_dot, delta, p, bank)
+        k3b, k3r, _ = yaw_derivatives(beta + h / 2 * k2b, r + h / 2 * k2r, v, v_dot, delta, p, bank)
+        k4b, k4r, _ = yaw_derivatives(beta + h * k3b, r + h * k3r, v, v_dot, delta, p, bank)
         beta = beta + h / 6 * (k1b + 2 * k2b + 2 * k3b + k4b)
         r = r + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r)
     return beta, r
@@ -270,36 +302,44 @@ class SteadyState:
     converged: bool
 
 
-def _yaw_residual(beta: float, r: float, v: float, delta: float, p: WsmParams) -> tuple[float, float]:
+def _yaw_residual(
+    beta: float, r: float, v: float, delta: float, p: WsmParams, bank: float
+) -> tuple[float, float]:
     U = speed_at_roll_centre(v, beta, r, p.b)
-    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p)
+    beta_dot, r_dot, _, _ = yaw_frame(beta, r, U, delta, p, bank)
     return beta_dot, r_dot * p.I_z_yaw / (p.m_yaw * max(U, p.u_min))
 
 
 def solve_yaw(
-    v: float, delta: float, p: WsmParams, guess: tuple[float, float] | None = None, iterations: int = 40
+    v: float,
+    delta: float,
+    p: WsmParams,
+    guess: tuple[float, float] | None = None,
+    iterations: int = 40,
+    bank: float = 0.0,
 ) -> tuple[float, float, bool]:
     """Newton on (β, r) for β̇ = ṙ = 0, with step halving, from ``guess`` (a previous
     solution) or else the kinematic turn; a failed warm start is retried cold."""
     if guess is not None:
-        beta, r, ok = _newton_yaw(v, delta, p, guess[0], guess[1], iterations)
+        beta, r, ok = _newton_yaw(v, delta, p, guess[0], guess[1], iterations, bank)
         if ok:
             return beta, r, ok
     L = p.a + p.b
-    return _newton_yaw(v, delta, p, math.atan(p.b * math.tan(delta) / L), v * math.tan(delta) / L, iterations)
+    beta0, r0 = math.atan(p.b * math.tan(delta) / L), v * math.tan(delta) / L
+    return _newton_yaw(v, delta, p, beta0, r0, iterations, bank)
 
 
 def _newton_yaw(
-    v: float, delta: float, p: WsmParams, beta: float, r: float, iterations: int
+    v: float, delta: float, p: WsmParams, beta: float, r: float, iterations: int, bank: float
 ) -> tuple[float, float, bool]:
     eps = 1e-7
     for _ in range(iterations):
-        f1, f2 = _yaw_residual(beta, r, v, delta, p)
+        f1, f2 = _yaw_residual(beta, r, v, delta, p, bank)
         norm = math.hypot(f1, f2)
         if norm < 1e-12:
             return beta, r, True
-        a1, a2 = _yaw_residual(beta + eps, r, v, delta, p)
-        b1, b2 = _yaw_residual(beta, r + eps, v, delta, p)
+        a1, a2 = _yaw_residual(beta + eps, r, v, delta, p, bank)
+        b1, b2 = _yaw_residual(beta, r + eps, v, delta, p, bank)
         j11, j21, j12, j22 = (a1 - f1) / eps, (a2 - f2) / eps, (b1 - f1) / eps, (b2 - f2) / eps
         det = j11 * j22 - j12 * j21
         if det == 0.0:
@@ -308,12 +348,12 @@ def _newton_yaw(
         d_r = -(-j21 * f1 + j11 * f2) / det
         lam = 1.0
         while lam > 1e-3:
-            g1, g2 = _yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, p)
+            g1, g2 = _yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, p, bank)
             if math.hypot(g1, g2) < norm:
                 break
             lam *= 0.5
         beta, r = beta + lam * d_beta, r + lam * d_r
-    f1, f2 = _yaw_residual(beta, r, v, delta, p)
+    f1, f2 = _yaw_residual(beta, r, v, delta, p, bank)
     return beta, r, math.hypot(f1, f2) < 1e-9
 
 
@@ -366,42 +406,53 @@ def solve_roll(a_y: float, r: float, p: WsmParams, guess: float | None = None) -
     return sign * 0.5 * (lo + hi)
 
 
-def nsm_steady(v: float, delta: float, p: WsmParams) -> tuple[float, float]:
-    """(LLT, roll) of the NSM at speed v [m/s] and steering δ [rad]: the kinematic turn
-    (no sideslip, r = v tan δ / L, a_y = v r) in the roll frame at rest (eqs. 8–10).
+def nsm_steady(v: float, delta: float, p: WsmParams, bank: float = 0.0) -> tuple[float, float]:
+    """(LLT, roll) of the NSM at speed v [m/s] and steering δ [rad] on ground banked by
+    ``bank`` [rad]: the kinematic turn (no sideslip, r = v tan δ / L, a_y = v r) in the
+    roll frame at rest (eqs. 8–10).
 
     Its LLT is the first step of the paper's algorithm (§4.4, Fig. 12): the load the
-    ground classes network is read at. (0, 0) below u_min.
+    ground classes network is read at. Below u_min the vehicle is at rest (a_y = r = 0).
     """
-    if v < p.u_min:
+    r = v * math.tan(delta) / (p.a + p.b) if v >= p.u_min else 0.0
+    if r == 0.0 and bank == 0.0:
         return 0.0, 0.0
-    r = v * math.tan(delta) / (p.a + p.b)
-    phi = solve_roll(v * r, r, p)
-    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p)
+    phi = solve_roll(specific_force(v * r, bank), r, p)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
     return load_transfer(Fn1, Fn2), phi
 
 
-def nsm_steady_llt(v: float, delta: float, p: WsmParams) -> float:
+def nsm_steady_llt(v: float, delta: float, p: WsmParams, bank: float = 0.0) -> float:
     """The LLT of :func:`nsm_steady`."""
-    return nsm_steady(v, delta, p)[0]
+    return nsm_steady(v, delta, p, bank)[0]
 
 
-def steady_state(v: float, delta: float, p: WsmParams, guess: SteadyState | None = None) -> SteadyState:
-    """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve).
+def steady_state(
+    v: float, delta: float, p: WsmParams, guess: SteadyState | None = None, bank: float = 0.0
+) -> SteadyState:
+    """The steady LLT at constant speed v [m/s] and steering δ [rad] (physics notes' solve),
+    on ground banked by ``bank`` [rad] (> 0 raises the left side).
 
-    ``guess``, a previous steady state at nearby inputs, warm-starts both solves.
+    ``guess``, a previous steady state at nearby inputs, warm-starts both solves. Below
+    u_min the vehicle is at rest: on a bank it still leans (a_y = r = 0).
     """
     if v < p.u_min:
-        return SteadyState(0.0, 0.0, 0.0, 0.0, 0.0, True)
+        if bank == 0.0:
+            return SteadyState(0.0, 0.0, 0.0, 0.0, 0.0, True)
+        phi = solve_roll(specific_force(0.0, bank), 0.0, p)
+        Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, 0.0, p, bank)
+        return SteadyState(0.0, 0.0, phi, 0.0, load_transfer(Fn1, Fn2), True)
     warm = guess if guess is not None and guess.converged and guess.yaw_rate != 0.0 else None
-    beta, r, ok = solve_yaw(v, delta, p, None if warm is None else (warm.beta, warm.yaw_rate))
+    beta, r, ok = solve_yaw(v, delta, p, None if warm is None else (warm.beta, warm.yaw_rate), bank=bank)
     U = speed_at_roll_centre(v, beta, r, p.b)
     a_y = U * r * math.cos(beta)
     if not ok:
         # No equilibrium: the demand exceeds what both saturated axles can give, and the
-        # vehicle slides at the friction limit. Its lateral acceleration is that limit.
-        a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, delta)
+        # vehicle slides at the friction limit: the tires' lateral force is 2 C S, in
+        # the direction of the demand (the turn's, and the slope's).
+        demand = v * v * math.tan(delta) / (p.a + p.b) + (G * math.sin(bank) if bank != 0.0 else 0.0)
+        a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, demand) - (G * math.sin(bank) if bank != 0.0 else 0.0)
         beta, r, U = 0.0, a_y / v, v
-    phi = solve_roll(a_y, r, p, None if guess is None else guess.roll)
-    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p)
+    phi = solve_roll(specific_force(a_y, bank), r, p, None if guess is None else guess.roll)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
     return SteadyState(beta, r, phi, a_y, load_transfer(Fn1, Fn2), ok)

@@ -14,6 +14,7 @@ dict) before running it.
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
 import math
 import tomllib
@@ -366,22 +367,70 @@ def _plant_parameters(doc: Mapping) -> dict[str, Any]:
     return params
 
 
+def _learnt_file(doc: Mapping[str, Any]) -> Path | None:
+    """The learnt parameter file of the scenario's vehicle (see :func:`_learnt_parameters`)."""
+    from fmus.wsm.learn import vehicle_file
+
+    veh = doc.get("vehicle", {})
+    pilot = bool(veh.get("pilot", False))
+    for path in (vehicle_file(veh.get("morphology", "ISM"), pilot), vehicle_file("ISM", pilot)):
+        if path.is_file():
+            return path
+    return None
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def model_identity(doc: Mapping[str, Any]) -> dict[str, str]:
+    """What a scenario's models are, beyond its document, for a campaign's run ids.
+
+    For a standard system: the source hash of each atvsim FMU it uses
+    (``fmus.catalog.source_hash``) and the hash of the learnt parameter file. For a
+    system file: the hashes of the file and of each FMU it names. A file that cannot be
+    read is left out: the run then fails with its own clear error.
+    """
+    from fmus.catalog import source_hash
+
+    system = doc.get("system", "plant")
+    out: dict[str, str] = {}
+    if system in STANDARD_SYSTEMS:
+        for name in ("plant", "wsm", "controller")[: STANDARD_SYSTEMS.index(system) + 1]:
+            out[name] = source_hash(name)
+        learnt = _learnt_file(doc) if system != "plant" else None
+        if learnt is not None:
+            out["learnt"] = _file_hash(learnt)
+        return out
+    path = Path(system)
+    if not path.is_absolute():
+        path = Path(doc.get("__source__", ".")).parent / path
+    try:
+        out["system"] = _file_hash(path)
+        for comp in load_system(path).components:
+            out[comp.name] = _file_hash(Path(comp.fmu))
+    except (OSError, SystemFileError, InvalidSystemError):
+        pass
+    return out
+
+
 def _learnt_parameters(doc: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """The WSM's and the controller's parameters learnt for the scenario's vehicle.
 
     ``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json`` (``fmus/wsm/learn.py --all``):
-    the indicator and the controller must know the vehicle they are on. Without such a
-    file the FMUs' defaults (the ISM without pilot) stay. Scenario parameters override.
+    the indicator and the controller must know the vehicle they are on. A morphology
+    without a file of its own takes the ISM's with the same pilot: the pilot's mass and
+    height matter more to the LLT than the suspension (the SISM's identification
+    degenerates, docs/controller.md). Without either file the FMUs' defaults (the ISM
+    without pilot) stay. Scenario parameters override.
     """
     from controllers.indicator import load_params
     from controllers.limiter import LimiterParams
     from fmus.controller.build import start_values as controller_starts
     from fmus.wsm.build import start_values as wsm_starts
-    from fmus.wsm.learn import vehicle_file
 
-    veh = doc.get("vehicle", {})
-    path = vehicle_file(veh.get("morphology", "ISM"), bool(veh.get("pilot", False)))
-    if not path.is_file():
+    path = _learnt_file(doc)
+    if path is None:
         return {"wsm": {}, "controller": {}}
     params = load_params(path)
     return {"wsm": wsm_starts(params), "controller": controller_starts(LimiterParams(indicator=params))}
@@ -438,6 +487,12 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
             steering = table
     if steering is not None:
         inputs += _lean_profiles(doc, steering, stop, dt)
+    bank = float(doc.get("ground", {}).get("bank_angle", 0.0))
+    if bank != 0.0:  # the indicator and the controller know the ground's bank (an inclinometer)
+        for comp in base.components:
+            if system in STANDARD_SYSTEMS and comp.name in ("wsm", "controller"):
+                target = f"{comp.name}.bank_angle"
+                inputs.append(InputProfile(target, (0.0, stop), (bank, bank), Interpolation.PREVIOUS))
     for ev in doc.get("events", []):
         for target, value in ev["set"].items():
             target = NAMED_INPUTS.get(target, target)

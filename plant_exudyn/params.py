@@ -329,8 +329,14 @@ def default_params(morphology: Morphology = Morphology.ISM) -> QuadBikeParams:
 
     The SISM gets its Table 1 wheel radii (0.254 m front, 0.230 m rear). For a comparison at
     equal design parameters, as in the paper's Fig. 16, replace ``geometry`` by the ISM's.
+
+    The SISM also gets a 0.5 ms internal step: its Newton iteration is erratic at coarser
+    steps. At 2 ms it failed in 10 of 26 closed-loop hazardous turns
+    (``scenarios/campaigns/hazard.toml``), in unremarkable states (LLT 0.5–0.6). At 1 ms a
+    steady circle (6 m/s, 8°) rolled over that is steady at 2, 0.5 and 0.25 ms. At 0.5 ms
+    every one of those runs completes, and that circle's LLT agrees with 0.25 ms to 2e-4.
     """
     if morphology is Morphology.ISM:
         return QuadBikeParams(morphology=morphology)
     geometry = Geometry(wheel_radius_front=0.254, wheel_radius_rear=0.230)
-    return QuadBikeParams(morphology=morphology, geometry=geometry)
+    return QuadBikeParams(morphology=morphology, geometry=geometry, solver=Solver(step_size=0.0005))

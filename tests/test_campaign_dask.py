@@ -252,3 +252,22 @@ def test_failures_are_recorded_and_the_campaign_goes_on(tmp_path, fmus):
 
 def eval_stop(params: str) -> float:
     return float(json.loads(params)["stop"])
+
+
+def test_a_resume_trusts_no_run_made_with_other_models(tmp_path, fmus):
+    """Run ids hash the models too (cosim.scenario.model_identity): after an FMU changes,
+    a re-run runs again instead of skipping results made with the old one."""
+    import shutil
+    import zipfile
+
+    local = {name: shutil.copy(fmus[name], tmp_path / fmus[name].name) for name in ("integrator", "gain")}
+    write_scenario(tmp_path, {name: Path(p) for name, p in local.items()})
+    campaign = write_campaign(tmp_path, '[[sweep]]\nkind = "list"\nstop = [0.05, 0.1]\n')
+    first = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    again = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert (first.done, again.skipped, again.done) == (2, 2, 0)
+    with zipfile.ZipFile(local["gain"], "a") as z:  # same model, other bytes: another build
+        z.comment = b"rebuilt"
+    changed = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert (changed.total, changed.skipped, changed.done) == (2, 0, 2)
+    assert len(index_rows(tmp_path / "out")) == 4  # the old runs stay recorded, apart

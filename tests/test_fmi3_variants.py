@@ -79,7 +79,7 @@ def test_fmi3_wsm_reproduces_the_shared_vectors(fmi3, case):
     s, rows, dt = Slave(fmi3["wsm"], "atvsim_wsm"), [], case["dt"]
     names = {"selected": "selected_class"}
     for k, u in enumerate(case["inputs"]):
-        for n, x in zip(("v", "delta", "yaw_rate_measured"), u, strict=True):
+        for n, x in zip(WSM["input_fields"], u, strict=True):
             s.set(n, x)
         s.s.doStep(k * dt, dt)
         rows.append([s.get(names.get(f, f)) for f in WSM["output_fields"]])
@@ -90,8 +90,9 @@ def test_fmi3_wsm_reproduces_the_shared_vectors(fmi3, case):
 @pytest.mark.parametrize("case", CTL["cases"], ids=lambda c: c["name"])
 def test_fmi3_controller_reproduces_the_shared_vectors(fmi3, case):
     s, rows, dt = Slave(fmi3["controller"], "atvsim_controller"), [], case["dt"]
-    for k, (v, d, vm, c) in enumerate(case["inputs"]):
+    for k, (v, d, vm, c, bank) in enumerate(case["inputs"]):
         s.set("v_rider", v), s.set("delta_rider", d), s.set("v_measured", vm), s.set("selected_class", int(c))
+        s.set("bank_angle", bank)
         s.s.doStep(k * dt, dt)
         rows.append([s.get(f) for f in CTL["output_fields"]])
     s.close()

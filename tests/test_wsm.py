@@ -123,3 +123,52 @@ def test_past_the_roll_equilibrium_the_model_predicts_rollover():
         x = wsm.rk4_step(k * 0.01, x, np.array([7.0, 0.0, 0.2]), 0.01, soft)
     assert np.all(np.isfinite(x)) and x[2] == pytest.approx(wsm.PHI_MAX, abs=0.05)
     assert wsm.outputs(6.0, x, np.array([7.0, 0.0, 0.2]), soft)["LLT"] == 1.0
+
+
+# ------------------------------------------------------------ banked ground (φ_r)
+
+
+def test_on_a_bank_at_rest_the_lean_solves_the_roll_balance():
+    """At rest on a slope the body leans under g sin φ_r and presses with g cos φ_r:
+    k_r φ cos φ = m h g sin φ_r (eq. 8), then eqs. 9–10 give LLT = 2 h sin φ / c."""
+    from scipy.optimize import brentq
+
+    bank = 0.1
+    phi = brentq(lambda f: P.k_r * f * math.cos(f) - P.m * P.h * wsm.G * math.sin(bank), 0.0, 1.0)
+    ss = wsm.steady_state(0.0, 0.0, P, bank=bank)
+    assert ss.roll == pytest.approx(phi, rel=1e-9)
+    assert pytest.approx(2 * P.h * math.sin(phi) / P.c, rel=1e-9) == ss.LLT
+    assert ss.LLT > 0  # the left side is higher: the right wheels carry more
+    assert wsm.nsm_steady_llt(0.0, 0.0, P, bank) == pytest.approx(ss.LLT, rel=1e-12)
+
+
+def test_going_straight_on_a_bank_the_tires_hold_the_slope():
+    """r = 0 and F_f + F_r = m g sin φ_r: with linear tires β = −m g sin φ_r / (2C)."""
+    bank = 0.05
+    ss = wsm.steady_state(5.0, 0.0, P, bank=bank)
+    assert ss.converged and abs(ss.yaw_rate) < 1e-9
+    assert ss.beta == pytest.approx(-P.m_yaw * wsm.G * math.sin(bank) / (2 * P.C), rel=1e-6)
+
+
+@pytest.mark.parametrize("bank", [0.06, -0.06])
+def test_a_right_turn_on_a_bank_mirrors_a_left_turn_on_the_opposite_bank(bank):
+    left = wsm.steady_state(5.0, 0.1, P, bank=bank)
+    right = wsm.steady_state(5.0, -0.1, P, bank=-bank)
+    assert pytest.approx(-left.LLT, rel=1e-9) == right.LLT
+    assert right.roll == pytest.approx(-left.roll, rel=1e-9)
+
+
+def test_a_bank_toward_the_outside_adds_to_the_turn():
+    flat = wsm.steady_state(5.0, 0.1, P).LLT
+    assert flat + 0.05 < wsm.steady_state(5.0, 0.1, P, bank=0.06).LLT  # left side up: loads the right
+    assert flat - 0.05 > wsm.steady_state(5.0, 0.1, P, bank=-0.06).LLT
+
+
+def test_on_a_bank_the_dynamics_settle_on_the_steady_state():
+    bank, u = 0.06, np.array([5.0, 0.0, 0.1, 0.06])
+    x = np.zeros(4)
+    for k in range(1500):
+        x = wsm.rk4_step(k * 0.01, x, u, 0.01, P)
+    ss = wsm.steady_state(5.0, 0.1, P, bank=bank)
+    assert x[1] == pytest.approx(ss.yaw_rate, rel=1e-6) and x[2] == pytest.approx(ss.roll, rel=1e-5)
+    assert wsm.outputs(0.0, x, u, P)["LLT"] == pytest.approx(ss.LLT, rel=1e-5)

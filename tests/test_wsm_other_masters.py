@@ -20,7 +20,7 @@ def ours(fmu, case) -> dict[str, np.ndarray]:
     times = tuple(k * dt for k in range(len(u)))
     inputs = [
         InputProfile(f"wsm.{name}", times, tuple(u[:, i]), Interpolation.PREVIOUS)
-        for i, name in enumerate(("v", "delta", "yaw_rate_measured"))
+        for i, name in enumerate(VECTORS["input_fields"])
     ]
     spec = SystemSpec(
         [ComponentSpec("wsm", fmu)],
@@ -49,7 +49,7 @@ def libcosim(fmu, case) -> dict[str, np.ndarray]:
     assert execution.add_manipulator(manipulator=manipulator)
     observer = CosimObserver.create_last_value()
     assert execution.add_observer(observer=observer)
-    ins = [refs["v"], refs["delta"], refs["yaw_rate_measured"]]
+    ins = [refs[name] for name in VECTORS["input_fields"]]
     outs = [refs[o] for o in OUTPUTS]
     rows = []
     for u in case["inputs"]:

@@ -35,15 +35,15 @@ def assert_close(actual, expected, what: str) -> None:
 @pytest.mark.parametrize("case", VECTORS["indicator"], ids=lambda c: c["name"])
 def test_python_reference_reproduces_the_vectors(case):
     state, rows = ind.initial_state(PARAMS), []
-    for v, d, r in case["inputs"]:
-        state, out = ind.step(state, v, d, r, case["dt"], PARAMS)
+    for v, d, r, bank in case["inputs"]:
+        state, out = ind.step(state, v, d, r, case["dt"], PARAMS, bank)
         rows.append([float(getattr(out, f)) for f in VECTORS["output_fields"]])
     assert_close(rows, case["outputs"], case["name"])
 
 
 def test_python_steady_states_reproduce_the_vectors():
-    for v, d, k, *expected in VECTORS["steady_state"]:
-        ss = ind.class_steady_state(PARAMS.vehicle, PARAMS.classes[int(k)], v, d)
+    for v, d, k, bank, *expected in VECTORS["steady_state"]:
+        ss = ind.class_steady_state(PARAMS.vehicle, PARAMS.classes[int(k)], v, d, bank=bank)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)], expected, f"{v} {d} {k}"
         )
@@ -110,11 +110,12 @@ def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
         ctypes.POINTER(CWsmParams),
         ctypes.POINTER(CWsmClass),
         ctypes.c_void_p,
+        ctypes.c_double,
     ]
     vehicle = CWsmParams(**{n: getattr(PARAMS.vehicle, n) for n, _ in CWsmParams._fields_})
-    for v, d, k, *expected in VECTORS["steady_state"]:
+    for v, d, k, bank, *expected in VECTORS["steady_state"]:
         ground = CWsmClass.of(PARAMS.classes[int(k)])
-        ss = lib.wsm_class_steady_state(v, d, ctypes.byref(vehicle), ctypes.byref(ground), None)
+        ss = lib.wsm_class_steady_state(v, d, ctypes.byref(vehicle), ctypes.byref(ground), None, bank)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged], expected, f"C {v} {d} {k}"
         )
@@ -139,7 +140,7 @@ def run_fmu(fmu: Path, case: dict, start: dict | None = None) -> list[list[float
             (s.setInteger if types[name] == "Integer" else s.setReal)([refs[name]], [value])
         s.enterInitializationMode()
         s.exitInitializationMode()
-        ins = [refs[n] for n in ("v", "delta", "yaw_rate_measured")]
+        ins = [refs[n] for n in VECTORS["input_fields"]]
         names = {"selected": "selected_class"}
         rows, dt = [], case["dt"]
         for k, u in enumerate(case["inputs"]):
@@ -216,7 +217,7 @@ for name in ("cosim", "controllers", "pythonfmu"):
 u = np.array({case["inputs"][:50]!r})
 t = np.arange(50) * {case["dt"]!r}
 signals = np.array([tuple([ti, *ui]) for ti, ui in zip(t, u)],
-                   dtype=[("time", float), ("v", float), ("delta", float), ("yaw_rate_measured", float)])
+                   dtype=[("time", float), *[(n, float) for n in {VECTORS["input_fields"]!r}]])
 r = simulate_fmu({str(wsm_fmu)!r}, start_time=0.0, stop_time=float(t[-1]), output_interval={case["dt"]!r},
                  input=signals, output=["llt", "llt_predicted", "alarm", "selected_class"])
 print(repr(float(r["llt"][-1])), repr(float(r["llt_predicted"][-1])), int(r["selected_class"][-1]))

@@ -37,7 +37,7 @@ int main(int argc, char **argv) {
     clock_gettime(CLOCK_MONOTONIC, &a);
     for (long i = 0; i < n; i++) {
         double t = (i % 1000) * 0.01;
-        IndicatorOutputs o = indicator_step(&s, 7.0, 0.0017 * t, 0.0024 * t, 0.01, &p);
+        IndicatorOutputs o = indicator_step(&s, 7.0, 0.0017 * t, 0.0024 * t, 0.0, 0.01, &p);
         sink += o.llt_predicted;
         if (i % 1000 == 999) indicator_init(&s, &p);
     }

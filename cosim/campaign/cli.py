@@ -39,11 +39,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .runner import _scenario_load
+    from .runner import _model_identity, _scenario_load
     from .spec import load_campaign, resolve_runs
 
     spec = load_campaign(Path(args.campaign))
-    runs = resolve_runs(spec, _scenario_load(spec.base))
+    runs = resolve_runs(spec, _scenario_load(spec.base), _model_identity())
     print(f"campaign {spec.name}: base {spec.base}, {len(runs)} run(s)")
     for run in runs:
         print(f"  {run.id[:16]}  {json.dumps(run.parameters, sort_keys=True)}")

@@ -115,6 +115,12 @@ def _scenario_run(scenario: dict[str, Any], outdir: Path | None) -> Any:
     return run_scenario(scenario, outdir)
 
 
+def _model_identity():
+    from ..scenario import model_identity
+
+    return model_identity
+
+
 def _scenario_load(path: Path) -> dict[str, Any]:
     from ..scenario import load_scenario
 
@@ -228,7 +234,7 @@ def _prepare(
 ) -> tuple[Any, list[RunSpec], CampaignStore]:
     spec = load_campaign(path)
     base = (load_fn or _scenario_load)(spec.base)
-    runs = resolve_runs(spec, base)
+    runs = resolve_runs(spec, base, None if load_fn else _model_identity())
     outdir = Path(outdir) if outdir is not None else Path("out") / spec.source.stem
     store = CampaignStore(outdir)
     tmp = outdir / ".campaign.toml.tmp"

@@ -425,9 +425,15 @@ def _strip_meta(doc: Any) -> Any:
     return doc
 
 
-def run_id(scenario: Mapping[str, Any]) -> str:
-    """The run's identity: SHA-256 (hex, 64 characters) of :func:`canonical_json`."""
-    return hashlib.sha256(canonical_json(scenario).encode("utf-8")).hexdigest()
+def run_id(scenario: Mapping[str, Any], models: Mapping[str, str] | None = None) -> str:
+    """The run's identity: SHA-256 (hex, 64 characters) of :func:`canonical_json`.
+
+    ``models`` names what the run's models are beyond the document (hashes of the FMUs'
+    sources or files, and of learnt parameter files: ``cosim.scenario.model_identity``),
+    so that a resume never trusts a run made with other models.
+    """
+    doc = scenario if not models else {"models": dict(models), "scenario": _strip_meta(scenario)}
+    return hashlib.sha256(canonical_json(doc).encode("utf-8")).hexdigest()
 
 
 def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
@@ -464,11 +470,12 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
             raise KeyError(f"'{format_key(parts[:depth])}' is a value, not a table: cannot set '{key}'")
 
 
-def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any]) -> list[RunSpec]:
+def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any], identity: Any = None) -> list[RunSpec]:
     """Expand the sweeps (their product, in file order) into runs over ``base``.
 
     Each run is a deep copy of ``base`` with its overrides applied. Runs whose resolved
-    scenarios are identical (same id) are merged, the first kept.
+    scenarios are identical (same id) are merged, the first kept. ``identity``, if
+    given, maps a run's document to its models' identity (:func:`run_id`'s ``models``).
 
     Raises:
         InvalidSystemError: a key does not fit the base scenario (every such key listed,
@@ -493,6 +500,6 @@ def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any]) -> list[RunSpec]:
         doc = copy.deepcopy(dict(base))
         for key, value in params.items():
             apply_override(doc, key, value)
-        rid = run_id(doc)
+        rid = run_id(doc, identity(doc) if identity else None)
         runs.setdefault(rid, RunSpec(rid, params, doc))
     return list(runs.values())

@@ -36,6 +36,7 @@ VARIABLES = (
     Var("delta_rider", "Real", "input", "delta_rider", "rad", "rider's steering"),
     Var("v_measured", "Real", "input", "v_measured", "m/s", "measured speed at the rear axle"),
     Var("selected_class", "Integer", "input", "selected_class", None, "the WSM's ground class"),
+    Var("bank_angle", "Real", "input", "bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
     *vehicle_and_classes("p."),
     *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _SETTINGS),
     Var(

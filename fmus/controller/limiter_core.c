@@ -7,13 +7,13 @@
 
 /* limiter.max_safe_speed: scan for the first inadmissible speed, then bisect */
 double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *cls, double llt_limit, double v_lo,
-                              double v_hi) {
+                              double v_hi, double bank) {
     const double scan = 0.5; /* limiter.SCAN */
-    if (fabs(wsm_class_steady_state(v_lo, delta, p, cls, NULL).llt) > llt_limit) return v_lo;
+    if (fabs(wsm_class_steady_state(v_lo, delta, p, cls, NULL, bank).llt) > llt_limit) return v_lo;
     double lo = v_lo, hi = -1.0, v = v_lo;
     while (v < v_hi) {
         v = fmin(v + scan, v_hi);
-        if (fabs(wsm_class_steady_state(v, delta, p, cls, NULL).llt) > llt_limit) {
+        if (fabs(wsm_class_steady_state(v, delta, p, cls, NULL, bank).llt) > llt_limit) {
             hi = v;
             break;
         }
@@ -22,7 +22,7 @@ double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *
     if (hi < 0) return v_hi;
     for (int i = 0; i < 30; i++) {
         double mid = 0.5 * (lo + hi);
-        if (fabs(wsm_class_steady_state(mid, delta, p, cls, NULL).llt) <= llt_limit)
+        if (fabs(wsm_class_steady_state(mid, delta, p, cls, NULL, bank).llt) <= llt_limit)
             lo = mid;
         else
             hi = mid;
@@ -32,12 +32,12 @@ double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *
 
 /* limiter.max_safe_steering */
 double limiter_max_safe_steering(double v, const WsmParams *p, const WsmClass *cls, double llt_limit,
-                                 double delta_hi) {
-    if (fabs(wsm_class_steady_state(v, delta_hi, p, cls, NULL).llt) <= llt_limit) return delta_hi;
+                                 double delta_hi, double bank) {
+    if (fabs(wsm_class_steady_state(v, delta_hi, p, cls, NULL, bank).llt) <= llt_limit) return delta_hi;
     double lo = 0.0, hi = delta_hi;
     for (int i = 0; i < 30; i++) {
         double mid = 0.5 * (lo + hi);
-        if (fabs(wsm_class_steady_state(v, mid, p, cls, NULL).llt) <= llt_limit)
+        if (fabs(wsm_class_steady_state(v, mid, p, cls, NULL, bank).llt) <= llt_limit)
             lo = mid;
         else
             hi = mid;
@@ -92,7 +92,7 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
 
 /* limiter.step */
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
-                            double dt, const LimiterParams *p) {
+                            double bank, double dt, const LimiterParams *p) {
     int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
     int higher = k - p->class_margin, lower = k + p->class_margin;
     const WsmClass *cls = &p->classes[higher < 0 ? 0 : higher];                     /* the larger LLT */
@@ -100,7 +100,9 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     double delta_h = delta_rider + p->horizon * delta_dot;
-    double v_max = limiter_max_safe_speed(delta_h, &p->vehicle, cls, p->llt_limit, p->min_speed, p->v_search_max);
+    const double adds = bank * delta_h > 0 ? bank : 0.0; /* a slope counts where it adds to the turn */
+    double v_max =
+        limiter_max_safe_speed(delta_h, &p->vehicle, cls, p->llt_limit, p->min_speed, p->v_search_max, adds);
     const int active = v_max < v_rider;
     double v_ref, v_cmd;
     if (active) {
@@ -119,8 +121,10 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double brake = over > 0 ? fmin(1.0, p->brake_gain * over) : 0.0;
     double correction = 0.0; /* reduction of |delta| [rad] */
     if (p->max_steering_correction > 0 && v_measured > v_max) {
-        double limit = limiter_max_safe_steering(v_measured, &p->vehicle, cls, p->llt_limit - LIMITER_STEER_MARGIN,
-                                                 0.6);
+        /* left turns only: a right turn on a bank b is the mirror image of a left turn on -b */
+        double mirrored = fmax(copysign(1.0, delta_rider) * bank, 0.0); /* where it adds */
+        double limit =
+            limiter_max_safe_steering(v_measured, &p->vehicle, cls, p->llt_limit - LIMITER_STEER_MARGIN, 0.6, mirrored);
         correction = fmin(fmax(fabs(delta_rider) - limit, 0.0), p->max_steering_correction);
     }
     correction = fmin(correction, s->correction + LIMITER_APPLY_RATE * dt);   /* an actuator's rate */

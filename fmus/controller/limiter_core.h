@@ -32,12 +32,13 @@ typedef struct {
 } LimiterOutputs;
 
 double limiter_max_safe_speed(double delta, const WsmParams *p, const WsmClass *cls, double llt_limit, double v_lo,
-                              double v_hi);
+                              double v_hi, double bank);
 double limiter_max_safe_steering(double v, const WsmParams *p, const WsmClass *cls, double llt_limit,
-                                 double delta_hi);
+                                 double delta_hi, double bank);
 /* Returns 0 when valid; otherwise writes a message naming every invalid parameter. */
 int limiter_check(const LimiterParams *p, char *message, int size);
+/* bank: the ground's bank angle [rad], > 0 raises the left side */
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
-                            double dt, const LimiterParams *p);
+                            double bank, double dt, const LimiterParams *p);
 
 #endif

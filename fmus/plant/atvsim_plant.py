@@ -45,8 +45,11 @@ REAL_PARAMETERS = {
     "max_drive_torque": ("drivetrain.max_drive_torque", "N.m", "drive torque limit"),
     "speed_kp": ("drivetrain.speed_kp", "N.s", "PI driver proportional gain"),
     "speed_ki": ("drivetrain.speed_ki", "N", "PI driver integral gain"),
-    "internal_step": ("solver.step_size", "s", "Exudyn's internal step"),
+    "internal_step": ("solver.step_size", "s", "Exudyn's internal step; 0: the morphology's"),
 }
+
+#: Parameters whose start value 0 means the morphology's own default (default_params).
+MORPHOLOGY_DEFAULT = frozenset({"internal_step"})
 
 
 def _get(obj, path: str):
@@ -160,7 +163,7 @@ class atvsim_plant(Fmi2Slave):
     def _register_parameters(self, defaults) -> None:
         fixed = {"causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed}
         for name, (path, _, _) in REAL_PARAMETERS.items():
-            setattr(self, name, float(_get(defaults, path)))
+            setattr(self, name, 0.0 if name in MORPHOLOGY_DEFAULT else float(_get(defaults, path)))
             self.register_variable(Real(name, **fixed))
         for name in ("patch_x_min", "patch_x_max", "patch_mu"):
             self.register_variable(Real(name, **fixed))
@@ -182,6 +185,8 @@ class atvsim_plant(Fmi2Slave):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ValueError(f"parameter {name} = {value} is not finite")
+            if name in MORPHOLOGY_DEFAULT and value == 0.0:
+                continue  # the morphology's own default (default_params)
             p = _set(p, path, value)
         p = _set(p, "drivetrain.drive", Drive.RWD if self.drive == 2 else Drive.AWD)
         p = _set(p, "pilot.enabled", bool(self.pilot))

@@ -38,6 +38,7 @@ VARIABLES = (
     Var("v", "Real", "input", "v", "m/s", "speed at the rear-axle centre"),
     Var("delta", "Real", "input", "delta", "rad", "front steering angle, > 0 to the left"),
     Var("yaw_rate_measured", "Real", "input", "yaw_rate_measured", "rad/s", "gyro yaw rate"),
+    Var("bank_angle", "Real", "input", "bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
     *vehicle_and_classes("p."),
     *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _INDICATOR),
     Var("substeps", "Integer", "parameter", "p.substeps", None, "minimum RK4 substeps per step"),

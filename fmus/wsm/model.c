@@ -30,7 +30,7 @@ AtvStatus model_initialize(void *model, const char **message) {
 
 AtvStatus model_do_step(void *model, fmi2Real t, fmi2Real h, const char **message) {
     WsmData *m = (WsmData *)model;
-    m->out = indicator_step(&m->s, m->v, m->delta, m->yaw_rate_measured, h, &m->p);
+    m->out = indicator_step(&m->s, m->v, m->delta, m->yaw_rate_measured, m->bank_angle, h, &m->p);
     if (!(m->out.llt == m->out.llt) || !(m->out.llt_predicted == m->out.llt_predicted)) {
         snprintf(m->message, sizeof(m->message), "the LLT is not a number at t = %g s (inputs v = %g, delta = %g)",
                  t + h, m->v, m->delta);

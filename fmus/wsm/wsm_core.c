@@ -23,9 +23,12 @@ double wsm_speed_at_roll_centre(double v, double beta, double r, double b) {
     return v * cos(alpha_r) / cb;
 }
 
+/* wsm.specific_force: a_y less gravity's component along y on ground banked by bank */
+static double specific_force(double a_y, double bank) { return bank != 0.0 ? a_y + WSM_G * sin(bank) : a_y; }
+
 /* wsm.yaw_frame (with wsm.slip_angles) */
-static void yaw_frame(double beta, double r, double U, double delta, const WsmParams *p, double *beta_dot,
-                      double *r_dot) {
+static void yaw_frame(double beta, double r, double U, double delta, const WsmParams *p, double bank,
+                      double *beta_dot, double *r_dot) {
     double vx = U * cos(beta), vy = U * sin(beta);
     double alpha_f = atan((vy + p->a * r) / vx) - delta;
     double alpha_r = atan((vy - p->b * r) / vx);
@@ -33,6 +36,7 @@ static void yaw_frame(double beta, double r, double U, double delta, const WsmPa
     double F_f = wsm_tire_force(alpha_f, p->C * 2.0 * p->b / L, p->S); /* C shared by static axle loads */
     double F_r = wsm_tire_force(alpha_r, p->C * 2.0 * p->a / L, p->S);
     *beta_dot = (F_f * cos(delta - beta) + F_r * cos(beta)) / (p->m_yaw * U) - r;
+    if (bank != 0.0) *beta_dot -= WSM_G * sin(bank) * cos(beta) / U;
     *r_dot = (p->a * F_f * cos(delta) - p->b * F_r) / p->I_z_yaw;
 }
 
@@ -44,11 +48,12 @@ static double roll_acceleration(double phi, double phi_dot, double r, double a_y
 }
 
 /* wsm.normal_forces (eqs. 9, 10) */
-void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p,
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p, double bank,
                        double *Fn1, double *Fn2) {
     double restoring = (p->k_r * phi + p->b_r * phi_dot) / (p->m * p->h);
-    double total = p->m * (-p->h * phi_ddot * sin(phi) - p->h * phi_dot * phi_dot * cos(phi) + WSM_G -
-                           restoring * sin(phi));
+    double g_n = bank != 0.0 ? WSM_G * cos(bank) : WSM_G;
+    double total =
+        p->m * (-p->h * phi_ddot * sin(phi) - p->h * phi_dot * phi_dot * cos(phi) + g_n - restoring * sin(phi));
     double diff = (2.0 / p->c) *
                   (p->I_x * phi_ddot + (p->I_z - p->I_y) * r * r * cos(phi) * sin(phi) - p->h * sin(phi) * total);
     *Fn1 = 0.5 * (total + diff);
@@ -63,21 +68,21 @@ double wsm_load_transfer(double Fn1, double Fn2) {
 }
 
 /* wsm.yaw_derivatives */
-static void yaw_derivatives(double beta, double r, double v, double v_dot, double delta, const WsmParams *p,
-                            double *beta_dot, double *r_dot, double *a_y) {
+static void yaw_derivatives(double beta, double r, double v, double v_dot, double delta, double bank,
+                            const WsmParams *p, double *beta_dot, double *r_dot, double *a_y) {
     *beta_dot = *r_dot = *a_y = 0.0;
     if (v < p->u_min) return;
     double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
-    yaw_frame(beta, r, U, delta, p, beta_dot, r_dot);
+    yaw_frame(beta, r, U, delta, p, bank, beta_dot, r_dot);
     *a_y = v_dot * sin(beta) + U * (*beta_dot + r) * cos(beta);
 }
 
 /* wsm.derivatives */
-void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, double xdot[4], double *a_y) {
+void wsm_derivatives(const double x[4], const double u[4], const WsmParams *p, double xdot[4], double *a_y) {
     double beta = x[0], r = x[1], phi = x[2], phi_dot = x[3];
     double beta_dot, r_dot;
-    yaw_derivatives(beta, r, u[0], u[1], u[2], p, &beta_dot, &r_dot, a_y);
-    double phi_ddot = roll_acceleration(phi, phi_dot, r, *a_y, p);
+    yaw_derivatives(beta, r, u[0], u[1], u[2], u[3], p, &beta_dot, &r_dot, a_y);
+    double phi_ddot = roll_acceleration(phi, phi_dot, r, specific_force(*a_y, u[3]), p);
     if (fabs(phi) >= WSM_PHI_MAX && phi * phi_dot >= 0 && phi * phi_ddot > 0) {
         phi_dot = 0.0;
         phi_ddot = 0.0;
@@ -89,16 +94,16 @@ void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, d
 }
 
 /* wsm.outputs, its LLT */
-double wsm_output_llt(const double x[4], const double u[3], const WsmParams *p) {
+double wsm_output_llt(const double x[4], const double u[4], const WsmParams *p) {
     double xdot[4], a_y, Fn1, Fn2;
     wsm_derivatives(x, u, p, xdot, &a_y);
-    wsm_normal_forces(x[2], x[3], xdot[3], x[1], p, &Fn1, &Fn2);
+    wsm_normal_forces(x[2], x[3], xdot[3], x[1], p, u[3], &Fn1, &Fn2);
     if (fabs(x[2]) >= WSM_PHI_MAX) return copysign(1.0, x[2]);
     return wsm_load_transfer(Fn1, Fn2);
 }
 
 /* wsm.rk4_step */
-void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p, int substeps) {
+void wsm_rk4_step(double x[4], const double u[4], double dt, const WsmParams *p, int substeps) {
     double h = dt / substeps, k1[4], k2[4], k3[4], k4[4], tmp[4], a_y;
     for (int s = 0; s < substeps; s++) {
         wsm_derivatives(x, u, p, k1, &a_y);
@@ -126,14 +131,14 @@ int wsm_substeps_for(double dt, double v, const WsmParams *p, int minimum) {
 }
 
 /* wsm.rk4_yaw */
-void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const WsmParams *p, int substeps) {
+void wsm_rk4_yaw(double *beta, double *r, const double u[4], double dt, const WsmParams *p, int substeps) {
     double h = dt / substeps, b = *beta, y = *r, a;
     double k1b, k1r, k2b, k2r, k3b, k3r, k4b, k4r;
     for (int s = 0; s < substeps; s++) {
-        yaw_derivatives(b, y, u[0], u[1], u[2], p, &k1b, &k1r, &a);
-        yaw_derivatives(b + h / 2 * k1b, y + h / 2 * k1r, u[0], u[1], u[2], p, &k2b, &k2r, &a);
-        yaw_derivatives(b + h / 2 * k2b, y + h / 2 * k2r, u[0], u[1], u[2], p, &k3b, &k3r, &a);
-        yaw_derivatives(b + h * k3b, y + h * k3r, u[0], u[1], u[2], p, &k4b, &k4r, &a);
+        yaw_derivatives(b, y, u[0], u[1], u[2], u[3], p, &k1b, &k1r, &a);
+        yaw_derivatives(b + h / 2 * k1b, y + h / 2 * k1r, u[0], u[1], u[2], u[3], p, &k2b, &k2r, &a);
+        yaw_derivatives(b + h / 2 * k2b, y + h / 2 * k2r, u[0], u[1], u[2], u[3], p, &k3b, &k3r, &a);
+        yaw_derivatives(b + h * k3b, y + h * k3r, u[0], u[1], u[2], u[3], p, &k4b, &k4r, &a);
         b = b + h / 6 * (k1b + 2 * k2b + 2 * k3b + k4b);
         y = y + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r);
     }
@@ -142,21 +147,21 @@ void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const Ws
 }
 
 /* wsm._yaw_residual */
-static void yaw_residual(double beta, double r, double v, double delta, const WsmParams *p, double *f1,
-                         double *f2) {
+static void yaw_residual(double beta, double r, double v, double delta, double bank, const WsmParams *p,
+                         double *f1, double *f2) {
     double U = wsm_speed_at_roll_centre(v, beta, r, p->b), beta_dot, r_dot;
-    yaw_frame(beta, r, U, delta, p, &beta_dot, &r_dot);
+    yaw_frame(beta, r, U, delta, p, bank, &beta_dot, &r_dot);
     *f1 = beta_dot;
     *f2 = r_dot * p->I_z_yaw / (p->m_yaw * fmax(U, p->u_min));
 }
 
 /* wsm._newton_yaw */
-static int newton_yaw(double v, double delta, const WsmParams *p, double beta, double r, double *beta_out,
-                      double *r_out) {
+static int newton_yaw(double v, double delta, double bank, const WsmParams *p, double beta, double r,
+                      double *beta_out, double *r_out) {
     const double eps = 1e-7;
     double f1, f2;
     for (int it = 0; it < 40; it++) {
-        yaw_residual(beta, r, v, delta, p, &f1, &f2);
+        yaw_residual(beta, r, v, delta, bank, p, &f1, &f2);
         double norm = hypot(f1, f2);
         if (norm < 1e-12) {
             *beta_out = beta;
@@ -164,8 +169,8 @@ static int newton_yaw(double v, double delta, const WsmParams *p, double beta, d
             return 1;
         }
         double a1, a2, b1, b2;
-        yaw_residual(beta + eps, r, v, delta, p, &a1, &a2);
-        yaw_residual(beta, r + eps, v, delta, p, &b1, &b2);
+        yaw_residual(beta + eps, r, v, delta, bank, p, &a1, &a2);
+        yaw_residual(beta, r + eps, v, delta, bank, p, &b1, &b2);
         double j11 = (a1 - f1) / eps, j21 = (a2 - f2) / eps, j12 = (b1 - f1) / eps, j22 = (b2 - f2) / eps;
         double det = j11 * j22 - j12 * j21;
         if (det == 0.0) {
@@ -178,25 +183,25 @@ static int newton_yaw(double v, double delta, const WsmParams *p, double beta, d
         double lam = 1.0;
         while (lam > 1e-3) {
             double g1, g2;
-            yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, p, &g1, &g2);
+            yaw_residual(beta + lam * d_beta, r + lam * d_r, v, delta, bank, p, &g1, &g2);
             if (hypot(g1, g2) < norm) break;
             lam *= 0.5;
         }
         beta = beta + lam * d_beta;
         r = r + lam * d_r;
     }
-    yaw_residual(beta, r, v, delta, p, &f1, &f2);
+    yaw_residual(beta, r, v, delta, bank, p, &f1, &f2);
     *beta_out = beta;
     *r_out = r;
     return hypot(f1, f2) < 1e-9;
 }
 
 /* wsm.solve_yaw: warm start from guess (may be NULL), retried cold */
-static int solve_yaw(double v, double delta, const WsmParams *p, const double *guess, double *beta_out,
-                     double *r_out) {
-    if (guess && newton_yaw(v, delta, p, guess[0], guess[1], beta_out, r_out)) return 1;
+static int solve_yaw(double v, double delta, double bank, const WsmParams *p, const double *guess,
+                     double *beta_out, double *r_out) {
+    if (guess && newton_yaw(v, delta, bank, p, guess[0], guess[1], beta_out, r_out)) return 1;
     const double L = p->a + p->b;
-    return newton_yaw(v, delta, p, atan(p->b * tan(delta) / L), v * tan(delta) / L, beta_out, r_out);
+    return newton_yaw(v, delta, bank, p, atan(p->b * tan(delta) / L), v * tan(delta) / L, beta_out, r_out);
 }
 
 /* wsm._roll_residual, with the sign of a_y folded in */
@@ -241,26 +246,35 @@ static double solve_roll(double a_y, double r, const WsmParams *p, const double 
 }
 
 /* wsm.steady_state; guess (may be NULL) is a previous steady state, for a warm start */
-WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess) {
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess, double bank) {
     WsmSteady out = {0.0, 0.0, 0.0, 0.0, 0.0, 1};
-    if (v < p->u_min) return out;
+    double Fn1, Fn2;
+    if (v < p->u_min) {
+        if (bank == 0.0) return out;
+        out.roll = solve_roll(specific_force(0.0, bank), 0.0, p, NULL);
+        wsm_normal_forces(out.roll, 0.0, 0.0, 0.0, p, bank, &Fn1, &Fn2);
+        out.llt = wsm_load_transfer(Fn1, Fn2);
+        return out;
+    }
     double beta, r, warm[2];
     const int use_warm = guess && guess->converged && guess->yaw_rate != 0.0;
     if (use_warm) {
         warm[0] = guess->beta;
         warm[1] = guess->yaw_rate;
     }
-    int ok = solve_yaw(v, delta, p, use_warm ? warm : NULL, &beta, &r);
+    int ok = solve_yaw(v, delta, bank, p, use_warm ? warm : NULL, &beta, &r);
     double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
     double a_y = U * r * cos(beta);
     if (!ok) {
-        a_y = copysign(2.0 * p->C * p->S / p->m_yaw, delta);
+        const double slope = bank != 0.0 ? WSM_G * sin(bank) : 0.0;
+        const double demand = v * v * tan(delta) / (p->a + p->b) + slope;
+        a_y = copysign(2.0 * p->C * p->S / p->m_yaw, demand) - slope;
         beta = 0.0;
         r = a_y / v;
         U = v;
     }
-    double phi = solve_roll(a_y, r, p, guess ? &guess->roll : NULL), Fn1, Fn2;
-    wsm_normal_forces(phi, 0.0, 0.0, r, p, &Fn1, &Fn2);
+    double phi = solve_roll(specific_force(a_y, bank), r, p, guess ? &guess->roll : NULL);
+    wsm_normal_forces(phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
     out.beta = beta;
     out.yaw_rate = r;
     out.roll = phi;
@@ -271,11 +285,11 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
 }
 
 /* wsm.nsm_steady_llt: the kinematic turn in the roll frame at rest */
-double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p) {
-    if (v < p->u_min) return 0.0;
-    double r = v * tan(delta) / (p->a + p->b), Fn1, Fn2;
-    double phi = solve_roll(v * r, r, p, NULL);
-    wsm_normal_forces(phi, 0.0, 0.0, r, p, &Fn1, &Fn2);
+double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p, double bank) {
+    double r = v >= p->u_min ? v * tan(delta) / (p->a + p->b) : 0.0, Fn1, Fn2;
+    if (r == 0.0 && bank == 0.0) return 0.0;
+    double phi = solve_roll(specific_force(v * r, bank), r, p, NULL);
+    wsm_normal_forces(phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
     return wsm_load_transfer(Fn1, Fn2);
 }
 
@@ -309,9 +323,9 @@ WsmParams wsm_class_params(const WsmParams *vehicle, const WsmClass *cls, double
 
 /* indicator.class_steady_state */
 WsmSteady wsm_class_steady_state(double v, double delta, const WsmParams *vehicle, const WsmClass *cls,
-                                 const WsmSteady *guess) {
-    WsmParams cp = wsm_class_params(vehicle, cls, cls->n_load ? wsm_nsm_steady_llt(v, delta, vehicle) : 0.0);
-    return wsm_steady_state(v, delta, &cp, guess);
+                                 const WsmSteady *guess, double bank) {
+    WsmParams cp = wsm_class_params(vehicle, cls, cls->n_load ? wsm_nsm_steady_llt(v, delta, vehicle, bank) : 0.0);
+    return wsm_steady_state(v, delta, &cp, guess, bank);
 }
 
 /* ------------------------------------------------------------------ indicator */
@@ -383,7 +397,7 @@ void indicator_filter(double prev, double x, double dt, double tau, double *out,
 }
 
 /* indicator.step */
-IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
+IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p) {
     double vf, df, v_dot, delta_dot;
     if (!s->started) {
@@ -394,11 +408,11 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
         indicator_filter(s->v_filtered, v, dt, p->tau_derivative, &vf, &v_dot);
         indicator_filter(s->delta_filtered, delta, dt, p->tau_derivative, &df, &delta_dot);
     }
-    const double u[3] = {v, v_dot, delta};
+    const double u[4] = {v, v_dot, delta, bank};
     const double a_err = dt / (p->tau_error + dt);
     int has_network = 0; /* IndicatorParams.has_network */
     for (int k = 0; k < p->n_classes; k++) has_network |= p->classes[k].n_load > 0;
-    const double load = has_network ? wsm_nsm_steady_llt(v, delta, &p->vehicle) : 0.0;
+    const double load = has_network ? wsm_nsm_steady_llt(v, delta, &p->vehicle, bank) : 0.0;
     for (int k = 0; k < p->n_classes; k++) {
         WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[k], load);
         int n = wsm_substeps_for(dt, v, &cp, p->substeps);
@@ -427,7 +441,8 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     }
     WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[selected], load);
     WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot,
-                                              &p->vehicle, &p->classes[selected], s->has_steady ? &s->steady : NULL);
+                                              &p->vehicle, &p->classes[selected], s->has_steady ? &s->steady : NULL,
+                                              bank);
     s->steady = future;
     s->has_steady = 1;
     const double x_out[4] = {s->yaw[selected][0], s->yaw[selected][1], s->roll[0], s->roll[1]};

@@ -70,17 +70,18 @@ typedef struct {
 /* WSM (controllers/wsm.py) */
 double wsm_tire_force(double alpha, double C, double S);
 double wsm_speed_at_roll_centre(double v, double beta, double r, double b);
-void wsm_derivatives(const double x[4], const double u[3], const WsmParams *p, double xdot[4], double *a_y);
-void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p,
+/* u = {v, v_dot, delta, bank}: the ground's bank angle [rad], > 0 raises the left side */
+void wsm_derivatives(const double x[4], const double u[4], const WsmParams *p, double xdot[4], double *a_y);
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p, double bank,
                        double *Fn1, double *Fn2);
 double wsm_load_transfer(double Fn1, double Fn2);
-double wsm_output_llt(const double x[4], const double u[3], const WsmParams *p);
-void wsm_rk4_step(double x[4], const double u[3], double dt, const WsmParams *p, int substeps);
+double wsm_output_llt(const double x[4], const double u[4], const WsmParams *p);
+void wsm_rk4_step(double x[4], const double u[4], double dt, const WsmParams *p, int substeps);
 int wsm_substeps_for(double dt, double v, const WsmParams *p, int minimum);
-void wsm_rk4_yaw(double *beta, double *r, const double u[3], double dt, const WsmParams *p, int substeps);
-/* guess: a previous steady state at nearby inputs, or NULL */
-WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess);
-double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p);
+void wsm_rk4_yaw(double *beta, double *r, const double u[4], double dt, const WsmParams *p, int substeps);
+/* guess: a previous steady state at nearby inputs, or NULL; bank: the ground's bank angle [rad] */
+WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess, double bank);
+double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p, double bank);
 
 /* Ground classes (controllers/indicator.py) */
 void wsm_class_at(const WsmClass *cls, double llt, double *C, double *S);
@@ -88,7 +89,7 @@ void wsm_class_at(const WsmClass *cls, double llt, double *C, double *S);
 WsmParams wsm_class_params(const WsmParams *vehicle, const WsmClass *cls, double llt);
 /* indicator.class_steady_state: the network read at the NSM's steady LLT at (v, delta). */
 WsmSteady wsm_class_steady_state(double v, double delta, const WsmParams *vehicle, const WsmClass *cls,
-                                 const WsmSteady *guess);
+                                 const WsmSteady *guess, double bank);
 
 /* Indicator (controllers/indicator.py) */
 /* Returns 0 when valid; otherwise writes a message naming the first invalid parameter. */
@@ -96,7 +97,7 @@ int indicator_check(const IndicatorParams *p, char *message, int size);
 void indicator_init(IndicatorState *s, const IndicatorParams *p);
 /* The dirty-derivative filter s/(tau s + 1), backward Euler: new low-pass value and rate. */
 void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate);
-IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double dt,
+IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p);
 
 #endif /* ATVSIM_WSM_CORE_H */

@@ -6,7 +6,7 @@
 #include "wsm_core.h"
 
 typedef struct {
-    double v, delta, yaw_rate_measured; /* inputs [m/s], [rad], [rad/s] */
+    double v, delta, yaw_rate_measured, bank_angle; /* inputs [m/s], [rad], [rad/s], [rad] */
     IndicatorParams p;
     IndicatorState s;
     IndicatorOutputs out;

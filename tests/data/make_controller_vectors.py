@@ -23,17 +23,23 @@ DT, N = 0.02, 400
 
 
 def scenarios():
-    """(name, inputs per step: v_rider, delta_rider, v_measured, selected_class)."""
+    """(name, inputs per step: v_rider, delta_rider, v_measured, selected_class, bank_angle)."""
     rows = []
     for k in range(N):  # steering ramp at 7 m/s; the vehicle slows as commanded
         t = k * DT
-        rows.append([7.0, math.radians(1.5 * t), 7.0 - 0.2 * max(0.0, t - 3.0), 0])
+        rows.append([7.0, math.radians(1.5 * t), 7.0 - 0.2 * max(0.0, t - 3.0), 0, 0.0])
     yield "ramp on high grip", rows
     rows = []
     for k in range(N):  # steering steps, the class changes to slippery at 4 s
         t = k * DT
-        rows.append([6.0, math.radians(4.0 if t < 2 else 9.0 if t < 5 else 2.0), 6.0, 0 if t < 4 else 2])
+        rows.append([6.0, math.radians(4.0 if t < 2 else 9.0 if t < 5 else 2.0), 6.0, 0 if t < 4 else 2, 0.0])
     yield "steps and a class change", rows
+    rows = []
+    for k in range(N):  # right-hand ramp on a slope whose left side is higher by 0.08 rad,
+        t = k * DT  # which relieves the turn, then lower by 0.08 rad from 4 s, which adds to it
+        bank = 0.08 if t < 4 else -0.08
+        rows.append([7.0, -math.radians(1.5 * t), 7.0 - 0.2 * max(0.0, t - 3.0), 0, bank])
+    yield "right-hand ramp on a bank", rows
 
 
 def main() -> None:
@@ -41,15 +47,16 @@ def main() -> None:
     cases = []
     for name, rows in scenarios():
         state, outs = lim.initial_state(params), []
-        for v, d, vm, c in rows:
-            state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c)), DT, params)
+        for v, d, vm, c, bank in rows:
+            state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c), bank), DT, params)
             outs.append([float(getattr(out, f)) for f in FIELDS])
         cases.append({"name": name, "dt": DT, "inputs": rows, "outputs": outs})
     OUT.write_text(
         json.dumps(
             {
                 "format": "atvsim-controller-vectors",
-                "version": 1,
+                "version": 2,
+                "input_fields": ["v_rider", "delta_rider", "v_measured", "selected_class", "bank_angle"],
                 "parameters": PARAMETERS.name,
                 "output_fields": FIELDS,
                 "cases": cases,

@@ -1,0 +1,47 @@
+"""Banked ground (the WSM's φ_r input): the indicator and the controller receive the
+ground's bank angle, and the WSM FMU's LLT then matches the Exudyn plant's on a slope."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim.scenario import run_scenario, scenario_system
+
+BANK = 0.08  # rad, the left side higher
+
+
+def doc(system: str, bank: float = BANK) -> dict:
+    return {
+        "__source__": "<bank test>",
+        "description": "straight on a banked slope, then a gentle left turn",
+        "system": system,
+        "stop": 8.0,
+        "vehicle": {"morphology": "ISM"},
+        "ground": {"mu": 1.0, "bank_angle": bank},
+        "inputs": {
+            "speed": {"kind": "ramp", "start": 0.0, "end": 3.0, "from": 0.0, "to": 5.0},
+            "steering": {"kind": "ramp", "unit": "deg", "start": 5.0, "end": 6.0, "from": 0.0, "to": 4.0},
+        },
+        "outputs": {"variables": ["plant.LLT", "wsm.llt"], "interval": 0.02},
+    }
+
+
+def test_the_bank_angle_reaches_the_indicator_and_the_controller():
+    spec = scenario_system(doc("plant+wsm+controller"))
+    targets = {p.target: p.values for p in spec.inputs}
+    assert targets["wsm.bank_angle"] == (BANK, BANK) and targets["controller.bank_angle"] == (BANK, BANK)
+    assert not any(
+        t.endswith("bank_angle") for t in {p.target for p in scenario_system(doc("plant+wsm", 0.0)).inputs}
+    )
+
+
+def test_on_a_bank_the_wsm_fmu_tracks_the_plant():
+    r = run_scenario(doc("plant+wsm"))
+    t, plant, wsm = r["time"], r["plant.LLT"], r["wsm.llt"]
+    straight = (t > 3.5) & (t < 5.0)  # at speed, straight: the slope alone loads the right wheels
+    assert np.mean(plant[straight]) > 0.1
+    assert np.mean(wsm[straight]) == pytest.approx(np.mean(plant[straight]), abs=0.02)
+    turning = t > 7.0  # a left turn on top: both load the right wheels
+    assert np.mean(plant[turning]) > np.mean(plant[straight]) + 0.1
+    assert np.mean(wsm[turning]) == pytest.approx(np.mean(plant[turning]), abs=0.08)
