@@ -24,6 +24,9 @@ The paper stops at the alarm; its future work is a stabilising law acting on the
    The default 0.25 is the rear axle's share for this vehicle. Its static share is
    a/L ≈ 0.56, and the deceleration moves load forward (÷ 1.4 at μ = 0.7). Half the
    rear's friction is left for cornering (× 0.87), with a margin of 0.75.
+   While the vehicle oversteers (the gyro's yaw rate beyond ``oversteer_ratio`` times
+   the kinematic one: ``oversteering``), the trajectory falls no lower than the measured
+   speed, as an ESC's engine drag torque control does.
 4. Optionally brake when the measured speed exceeds v_cmd by more than
    ``brake_margin``, proportionally (``brake_gain``), up to full braking. It is off by
    default: braking in the turn, on top of the PI driver's engine braking, lifted the
@@ -32,7 +35,7 @@ The paper stops at the alarm; its future work is a stabilising law acting on the
 
 5. Steering correction (bounded): while the vehicle is still faster than v_max (speed
    cannot drop at once), the steering is limited to the largest angle whose steady LLT
-   at the measured speed is STEER_MARGIN below the limit, changing the rider's steering
+   at the measured speed is ``steer_margin`` below the limit, changing the rider's steering
    by at most ``max_steering_correction`` [rad] (0 turns it off). The correction is
    applied at most at APPLY_RATE (an actuator's rate) and released at most at
    RELEASE_RATE: a quick release is itself a steering step.
@@ -68,6 +71,12 @@ class LimiterParams:
         max_steering_correction: the largest change of the rider's steering [rad]; 0: off.
         decel_fraction: the reference trajectory falls at most at this fraction of a
             class's friction-limited acceleration 2 C S / m_yaw [1]; 0: no limit.
+        steer_margin: the steering limit aims this much below llt_limit [1]: it acts on a
+            fast transient (a steering step), where the plant's roll overshoots its
+            steady state.
+        oversteer_ratio: the vehicle oversteers when the gyro's yaw rate exceeds this
+            times the kinematic one (plus OVERSTEER_MARGIN); the reference trajectory
+            then falls no lower than the measured speed [1]; 0: off.
         class_margin: the grip may be this many classes off the selected one, whichever
             way is worse: v_max and the steering limit come from the class that many
             places higher in grip, the deceleration limit from the one that many lower.
@@ -84,6 +93,8 @@ class LimiterParams:
     min_speed: float = 1.0
     max_steering_correction: float = 0.15
     decel_fraction: float = 0.25
+    oversteer_ratio: float = 1.3
+    steer_margin: float = 0.2
     class_margin: int = 1
 
     def problems(self) -> list[str]:
@@ -97,9 +108,12 @@ class LimiterParams:
             "brake_gain",
             "max_steering_correction",
             "decel_fraction",
+            "oversteer_ratio",
         ):
             if not getattr(self, name) >= 0:
                 out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
+        if not 0 <= self.steer_margin < self.llt_limit:
+            out.append(f"steer_margin = {self.steer_margin!r}: must be in [0, llt_limit)")
         if not (isinstance(self.class_margin, int) and self.class_margin >= 0):
             out.append(f"class_margin = {self.class_margin!r}: must be an integer >= 0")
         if not self.closing_time > 0:
@@ -121,6 +135,7 @@ class LimiterInputs:
     v_measured: float  #: measured speed at the rear axle [m/s]
     selected_class: int  #: the WSM's ground class
     bank_angle: float = 0.0  #: the ground's bank angle [rad], > 0 raises the left side
+    yaw_rate_measured: float = 0.0  #: the gyro's yaw rate [rad/s]
 
 
 @dataclass(frozen=True)
@@ -130,6 +145,7 @@ class LimiterState:
     active: bool  #: the reference trajectory is engaged (v_max below the rider's speed)
     correction: float  #: the steering correction applied [rad] (reduction of |δ|)
     started: bool
+    delta_cmd: float = 0.0  #: the steering last commanded [rad]
 
 
 @dataclass(frozen=True)
@@ -206,14 +222,31 @@ def max_safe_steering(
     return lo
 
 
-#: The steering correction aims this much below the LLT limit: it acts on a fast transient
-#: (a steering step), where the plant's roll overshoots its steady state.
-STEER_MARGIN = 0.1
 #: The steering correction is released at most this fast [rad/s] (2 deg/s).
 RELEASE_RATE = math.radians(2.0)
 #: The steering correction is applied at most this fast [rad/s]: a steering actuator's rate,
 #: and the plant's knuckles would otherwise jump within one step.
 APPLY_RATE = 0.5
+
+
+#: The yaw rate must exceed the kinematic one by this much too [rad/s] (the gyro's noise).
+OVERSTEER_MARGIN = 0.05
+
+
+def oversteering(u: LimiterInputs, delta_cmd: float, vehicle: wsm.WsmParams, p: LimiterParams) -> bool:
+    """Whether the gyro's yaw rate exceeds the kinematic one, v tan δ / L at the steering
+    last commanded, by ``oversteer_ratio`` and OVERSTEER_MARGIN, turning the same way.
+
+    Slowing down on the driven axle in a turn can use up that axle's grip on a sudden
+    low-grip patch: the rear slides, and the yaw rate runs away from the kinematic one.
+    Then, as the engine drag torque control of an ESC does, the controller stops asking
+    for deceleration, so that the rear wheels grip again.
+    """
+    if not p.oversteer_ratio > 0:
+        return False
+    r_kin = u.v_measured * math.tan(delta_cmd) / (vehicle.a + vehicle.b)
+    r = u.yaw_rate_measured
+    return r * r_kin >= 0 and abs(r) > p.oversteer_ratio * abs(r_kin) + OVERSTEER_MARGIN
 
 
 def initial_state(p: LimiterParams) -> LimiterState:
@@ -245,6 +278,8 @@ def step(
         if p.decel_fraction > 0:  # within the driven axle's friction budget
             C, S = slip.at(0.0)
             v_ref = max(v_ref, start - p.decel_fraction * 2.0 * C * S / vehicle.m_yaw * dt)
+        if oversteering(u, state.delta_cmd, vehicle, p):  # drag torque control
+            v_ref = max(v_ref, u.v_measured)
         v_cmd = min(u.v_rider, v_ref)
     else:
         v_ref = v_cmd = u.v_rider
@@ -255,7 +290,7 @@ def step(
         # max_safe_steering works on left turns: a right turn on a bank b is the mirror
         # image of a left turn on the bank -b
         mirrored = max(math.copysign(1.0, u.delta_rider) * u.bank_angle, 0.0)  # where it adds
-        limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - STEER_MARGIN, bank=mirrored)
+        limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - p.steer_margin, bank=mirrored)
         correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
     # released gently (a quick release is itself a steering step)
     correction = min(correction, state.correction + APPLY_RATE * dt)
@@ -266,4 +301,4 @@ def step(
     )
     intervening = v_cmd < u.v_rider - 0.05 or delta_cmd != u.delta_rider
     out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
-    return LimiterState(v_ref, df, active, correction, True), out
+    return LimiterState(v_ref, df, active, correction, True, delta_cmd), out

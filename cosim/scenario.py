@@ -51,6 +51,7 @@ WSM_CONNECTIONS = (
     ("plant.speed", "wsm.v"),
     ("plant.steering_angle", "wsm.delta"),
     ("plant.yaw_rate", "wsm.yaw_rate_measured"),
+    ("plant.cross_slope", "wsm.bank_angle"),  # the inclinometer: the ground's bank across the heading
 )
 #: The closed loop: the rider's commands go to the controller, its commands to the plant.
 #: The class reaches the controller one sample late (a delay): it depends on the steering
@@ -60,6 +61,8 @@ CONTROLLER_CONNECTIONS = (
     ("controller.brake", "plant.brake", False),
     ("controller.delta_cmd", "plant.steering", False),
     ("plant.speed", "controller.v_measured", False),
+    ("plant.yaw_rate", "controller.yaw_rate_measured", False),
+    ("plant.cross_slope", "controller.bank_angle", False),
     ("wsm.selected_class", "controller.selected_class", True),
 )
 CLOSED_LOOP_INPUTS = {"speed": "controller.v_rider", "steering": "controller.delta_rider"}
@@ -487,12 +490,6 @@ def scenario_system(doc: Mapping[str, Any]) -> SystemSpec:
             steering = table
     if steering is not None:
         inputs += _lean_profiles(doc, steering, stop, dt)
-    bank = float(doc.get("ground", {}).get("bank_angle", 0.0))
-    if bank != 0.0:  # the indicator and the controller know the ground's bank (an inclinometer)
-        for comp in base.components:
-            if system in STANDARD_SYSTEMS and comp.name in ("wsm", "controller"):
-                target = f"{comp.name}.bank_angle"
-                inputs.append(InputProfile(target, (0.0, stop), (bank, bank), Interpolation.PREVIOUS))
     for ev in doc.get("events", []):
         for target, value in ev["set"].items():
             target = NAMED_INPUTS.get(target, target)

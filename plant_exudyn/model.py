@@ -435,6 +435,7 @@ class QuadBikeModel:
             wheel_lifted=lifted,  # type: ignore[arg-type]
             rollover=self._rollover,
             drive_torque=self._drive_torque,
+            cross_slope=math.asin(math.sin(self.params.ground.bank_angle) * left[1]),
         )
 
     def _wheel_kinematics(self) -> list[tuple[float, float, float, float, float]]:

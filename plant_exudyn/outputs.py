@@ -74,6 +74,9 @@ class PlantOutputs:
         wheel_lifted: clamped normal force below the lift threshold.
         rollover: two wheels of one side lifted, or |roll| past tipping; latched.
         drive_torque: total drive torque applied at the wheels during the step [N m].
+        cross_slope: the ground's bank across the vehicle's heading, asin(sin φ_r cos ψ)
+            for the ground's bank φ_r (about the world x axis) and the heading ψ [rad]:
+            what an inclinometer on the vehicle would read, > 0 with the left side higher.
     """
 
     time: float
@@ -93,6 +96,7 @@ class PlantOutputs:
     wheel_lifted: tuple[bool, bool, bool, bool]
     rollover: bool
     drive_torque: float
+    cross_slope: float = 0.0
 
     def flat(self) -> dict[str, float | bool]:
         """Scalar outputs by name (units in :data:`OUTPUT_UNITS`), e.g. for an FMU's variables.
@@ -114,6 +118,7 @@ class PlantOutputs:
             "z": self.position[2],
             "rollover": self.rollover,
             "drive_torque": self.drive_torque,
+            "cross_slope": self.cross_slope,
         }
         for i, wheel in enumerate(WHEEL_NAMES):
             flat[f"Fn_{wheel}"] = self.normal_forces[i]
@@ -139,6 +144,7 @@ def _output_units() -> dict[str, str]:
         "z": "m",
         "rollover": "",
         "drive_torque": "N.m",
+        "cross_slope": "rad",
     }
     for wheel in WHEEL_NAMES:
         units |= {f"Fn_{wheel}": "N", f"alpha_{wheel}": "rad", f"g_{wheel}": "1", f"lifted_{wheel}": ""}

@@ -23,17 +23,25 @@ def doc(system: str, bank: float = BANK) -> dict:
             "speed": {"kind": "ramp", "start": 0.0, "end": 3.0, "from": 0.0, "to": 5.0},
             "steering": {"kind": "ramp", "unit": "deg", "start": 5.0, "end": 6.0, "from": 0.0, "to": 4.0},
         },
-        "outputs": {"variables": ["plant.LLT", "wsm.llt"], "interval": 0.02},
+        "outputs": {
+            "variables": ["plant.LLT", "plant.cross_slope", "plant.yaw", "wsm.llt"],
+            "interval": 0.02,
+        },
     }
 
 
-def test_the_bank_angle_reaches_the_indicator_and_the_controller():
+def test_the_cross_slope_reaches_the_indicator_and_the_controller():
     spec = scenario_system(doc("plant+wsm+controller"))
-    targets = {p.target: p.values for p in spec.inputs}
-    assert targets["wsm.bank_angle"] == (BANK, BANK) and targets["controller.bank_angle"] == (BANK, BANK)
-    assert not any(
-        t.endswith("bank_angle") for t in {p.target for p in scenario_system(doc("plant+wsm", 0.0)).inputs}
-    )
+    links = {(c.source, c.target) for c in spec.connections}
+    assert {("plant.cross_slope", "wsm.bank_angle"), ("plant.cross_slope", "controller.bank_angle")} <= links
+
+
+def test_the_plant_reads_the_cross_slope_across_its_heading():
+    """asin(sin φ_r cos ψ): the full bank heading along x, none heading along the slope."""
+    r = run_scenario(doc("plant+wsm"))
+    slope, yaw = r["plant.cross_slope"], r["plant.yaw"]
+    np.testing.assert_allclose(slope, np.arcsin(np.sin(BANK) * np.cos(yaw)), rtol=1e-9, atol=1e-12)
+    assert slope[0] == pytest.approx(BANK, rel=1e-9) and np.ptp(yaw) > 0.5  # the turn changes it
 
 
 def test_on_a_bank_the_wsm_fmu_tracks_the_plant():
@@ -44,4 +52,4 @@ def test_on_a_bank_the_wsm_fmu_tracks_the_plant():
     assert np.mean(wsm[straight]) == pytest.approx(np.mean(plant[straight]), abs=0.02)
     turning = t > 7.0  # a left turn on top: both load the right wheels
     assert np.mean(plant[turning]) > np.mean(plant[straight]) + 0.1
-    assert np.mean(wsm[turning]) == pytest.approx(np.mean(plant[turning]), abs=0.08)
+    assert np.mean(wsm[turning]) == pytest.approx(np.mean(plant[turning]), abs=0.03)

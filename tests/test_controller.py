@@ -46,8 +46,8 @@ def test_max_safe_speed_is_where_the_steady_llt_meets_the_limit():
 @pytest.mark.parametrize("case", VECTORS["cases"], ids=lambda c: c["name"])
 def test_python_reference_reproduces_the_vectors(case):
     state, rows = lim.initial_state(PARAMS), []
-    for v, d, vm, c, bank in case["inputs"]:
-        state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c), bank), case["dt"], PARAMS)
+    for v, d, vm, c, bank, r in case["inputs"]:
+        state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c), bank, r), case["dt"], PARAMS)
         rows.append([float(getattr(out, f)) for f in VECTORS["output_fields"]])
     close(rows, case["outputs"], case["name"])
 
@@ -76,9 +76,10 @@ def test_c_fmu_reproduces_the_vectors(controller_fmu, case):
     s.enterInitializationMode()
     s.exitInitializationMode()
     rows = []
-    for k, (v, d, vm, c, bank) in enumerate(case["inputs"]):
+    for k, (v, d, vm, c, bank, r) in enumerate(case["inputs"]):
         s.setReal(
-            [refs["v_rider"], refs["delta_rider"], refs["v_measured"], refs["bank_angle"]], [v, d, vm, bank]
+            [refs[n] for n in ("v_rider", "delta_rider", "v_measured", "bank_angle", "yaw_rate_measured")],
+            [v, d, vm, bank, r],
         )
         s.setInteger([refs["selected_class"]], [int(c)])
         s.doStep(k * case["dt"], case["dt"])

@@ -90,9 +90,9 @@ def test_fmi3_wsm_reproduces_the_shared_vectors(fmi3, case):
 @pytest.mark.parametrize("case", CTL["cases"], ids=lambda c: c["name"])
 def test_fmi3_controller_reproduces_the_shared_vectors(fmi3, case):
     s, rows, dt = Slave(fmi3["controller"], "atvsim_controller"), [], case["dt"]
-    for k, (v, d, vm, c, bank) in enumerate(case["inputs"]):
+    for k, (v, d, vm, c, bank, r) in enumerate(case["inputs"]):
         s.set("v_rider", v), s.set("delta_rider", d), s.set("v_measured", vm), s.set("selected_class", int(c))
-        s.set("bank_angle", bank)
+        s.set("bank_angle", bank), s.set("yaw_rate_measured", r)
         s.s.doStep(k * dt, dt)
         rows.append([s.get(f) for f in CTL["output_fields"]])
     s.close()

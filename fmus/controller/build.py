@@ -29,6 +29,8 @@ _SETTINGS = (
     ("min_speed", "m/s", "the admissible speed is never below this"),
     ("max_steering_correction", "rad", "largest change of the rider's steering; 0: off"),
     ("decel_fraction", "1", "fastest fall of the reference, a fraction of 2 C S / m_yaw; 0: no limit"),
+    ("oversteer_ratio", "1", "gyro over kinematic yaw rate that stops the deceleration; 0: off"),
+    ("steer_margin", "1", "the steering limit aims this much below llt_limit"),
 )
 
 VARIABLES = (
@@ -37,6 +39,7 @@ VARIABLES = (
     Var("v_measured", "Real", "input", "v_measured", "m/s", "measured speed at the rear axle"),
     Var("selected_class", "Integer", "input", "selected_class", None, "the WSM's ground class"),
     Var("bank_angle", "Real", "input", "bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
+    Var("yaw_rate_measured", "Real", "input", "yaw_rate_measured", "rad/s", "gyro yaw rate"),
     *vehicle_and_classes("p."),
     *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _SETTINGS),
     Var(

@@ -5,7 +5,7 @@
 #include "limiter_core.h"
 
 typedef struct {
-    double v_rider, delta_rider, v_measured, bank_angle; /* inputs [m/s], [rad], [m/s], [rad] */
+    double v_rider, delta_rider, v_measured, bank_angle, yaw_rate_measured; /* inputs, SI */
     int selected_class;                                /* input: the WSM's ground class       */
     LimiterParams p;
     LimiterState s;

@@ -65,15 +65,19 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
         snprintf(buf, sizeof(buf), "llt_limit = %g: must be in (0, 1)", p->llt_limit);
         append(message, size, buf);
     }
-    const char *names[] = {"horizon",    "tau_derivative",          "brake_margin",
-                           "brake_gain", "max_steering_correction", "decel_fraction"};
-    const double values[] = {p->horizon,    p->tau_derivative,          p->brake_margin,
-                             p->brake_gain, p->max_steering_correction, p->decel_fraction};
-    for (int i = 0; i < 6; i++)
+    const char *names[] = {"horizon",    "tau_derivative",          "brake_margin",   "brake_gain",
+                           "max_steering_correction", "decel_fraction", "oversteer_ratio"};
+    const double values[] = {p->horizon,    p->tau_derivative, p->brake_margin,   p->brake_gain,
+                             p->max_steering_correction, p->decel_fraction, p->oversteer_ratio};
+    for (int i = 0; i < 7; i++)
         if (!(values[i] >= 0)) {
             snprintf(buf, sizeof(buf), "%s = %g: must be >= 0", names[i], values[i]);
             append(message, size, buf);
         }
+    if (!(p->steer_margin >= 0 && p->steer_margin < p->llt_limit)) {
+        snprintf(buf, sizeof(buf), "steer_margin = %g: must be in [0, llt_limit)", p->steer_margin);
+        append(message, size, buf);
+    }
     if (p->class_margin < 0) {
         snprintf(buf, sizeof(buf), "class_margin = %d: must be >= 0", p->class_margin);
         append(message, size, buf);
@@ -91,8 +95,15 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
 }
 
 /* limiter.step */
+/* limiter.oversteering */
+static int oversteering(double v_measured, double yaw_rate, double delta_cmd, const LimiterParams *p) {
+    if (!(p->oversteer_ratio > 0)) return 0;
+    double r_kin = v_measured * tan(delta_cmd) / (p->vehicle.a + p->vehicle.b);
+    return yaw_rate * r_kin >= 0 && fabs(yaw_rate) > p->oversteer_ratio * fabs(r_kin) + LIMITER_OVERSTEER_MARGIN;
+}
+
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
-                            double bank, double dt, const LimiterParams *p) {
+                            double bank, double yaw_rate, double dt, const LimiterParams *p) {
     int k = selected < 0 ? 0 : selected > p->n_classes - 1 ? p->n_classes - 1 : selected;
     int higher = k - p->class_margin, lower = k + p->class_margin;
     const WsmClass *cls = &p->classes[higher < 0 ? 0 : higher];                     /* the larger LLT */
@@ -113,6 +124,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
             wsm_class_at(slip, 0.0, &C, &S);
             v_ref = fmax(v_ref, start - p->decel_fraction * 2.0 * C * S / p->vehicle.m_yaw * dt);
         }
+        if (oversteering(v_measured, yaw_rate, s->delta_cmd, p)) v_ref = fmax(v_ref, v_measured); /* drag torque */
         v_cmd = fmin(v_rider, v_ref);
     } else {
         v_ref = v_cmd = v_rider;
@@ -124,7 +136,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
         /* left turns only: a right turn on a bank b is the mirror image of a left turn on -b */
         double mirrored = fmax(copysign(1.0, delta_rider) * bank, 0.0); /* where it adds */
         double limit =
-            limiter_max_safe_steering(v_measured, &p->vehicle, cls, p->llt_limit - LIMITER_STEER_MARGIN, 0.6, mirrored);
+            limiter_max_safe_steering(v_measured, &p->vehicle, cls, p->llt_limit - p->steer_margin, 0.6, mirrored);
         correction = fmin(fmax(fabs(delta_rider) - limit, 0.0), p->max_steering_correction);
     }
     correction = fmin(correction, s->correction + LIMITER_APPLY_RATE * dt);   /* an actuator's rate */
@@ -133,6 +145,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double delta_cmd = correction > 0 ? copysign(fabs(delta_rider) - correction, delta_rider) : delta_rider;
     LimiterOutputs out = {v_cmd, brake, delta_cmd, v_max, v_cmd < v_rider - 0.05 || delta_cmd != delta_rider};
     s->correction = correction;
+    s->delta_cmd = delta_cmd;
     s->v_ref = v_ref;
     s->delta_filtered = df;
     s->active = active;

@@ -13,17 +13,17 @@ typedef struct {
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
     double llt_limit, horizon, tau_derivative, closing_time, v_search_max, brake_margin, brake_gain, min_speed;
-    double max_steering_correction, decel_fraction;
+    double max_steering_correction, decel_fraction, oversteer_ratio, steer_margin;
     int class_margin;
 } LimiterParams;
 
 typedef struct {
-    double v_ref, delta_filtered, correction;
+    double v_ref, delta_filtered, correction, delta_cmd;
     int active, started;
 } LimiterState;
 
-#define LIMITER_STEER_MARGIN 0.1                        /* limiter.STEER_MARGIN */
 #define LIMITER_RELEASE_RATE (2.0 * 3.14159265358979323846 / 180.0) /* limiter.RELEASE_RATE */
+#define LIMITER_OVERSTEER_MARGIN 0.05 /* limiter.OVERSTEER_MARGIN */
 #define LIMITER_APPLY_RATE 0.5                                     /* limiter.APPLY_RATE */
 
 typedef struct {
@@ -39,6 +39,6 @@ double limiter_max_safe_steering(double v, const WsmParams *p, const WsmClass *c
 int limiter_check(const LimiterParams *p, char *message, int size);
 /* bank: the ground's bank angle [rad], > 0 raises the left side */
 LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider, double v_measured, int selected,
-                            double bank, double dt, const LimiterParams *p);
+                            double bank, double yaw_rate, double dt, const LimiterParams *p);
 
 #endif

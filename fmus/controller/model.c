@@ -28,7 +28,7 @@ AtvStatus model_initialize(void *model, const char **message) {
 AtvStatus model_do_step(void *model, fmi2Real t, fmi2Real h, const char **message) {
     CtlData *m = (CtlData *)model;
     (void)t, (void)message;
-    m->out = limiter_step(&m->s, m->v_rider, m->delta_rider, m->v_measured, m->selected_class, m->bank_angle, h,
-                          &m->p);
+    m->out = limiter_step(&m->s, m->v_rider, m->delta_rider, m->v_measured, m->selected_class, m->bank_angle,
+                          m->yaw_rate_measured, h, &m->p);
     return ATV_OK;
 }

@@ -107,6 +107,7 @@ _OUTPUTS_REAL = (
     "y",
     "z",
     "drive_torque_applied",
+    "cross_slope",
     *(f"{q}_{w}" for q in ("Fn", "alpha", "g") for w in WHEELS),
 )
 _OUTPUTS_BOOL = ("rollover", *(f"lifted_{w}" for w in WHEELS))

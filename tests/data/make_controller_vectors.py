@@ -23,12 +23,14 @@ DT, N = 0.02, 400
 
 
 def scenarios():
-    """(name, inputs per step: v_rider, delta_rider, v_measured, selected_class, bank_angle)."""
+    """(name, inputs per step: v_rider, delta_rider, v_measured, selected_class, bank_angle,
+    yaw_rate_measured). The gyro reads the kinematic yaw rate v tan δ / L, except while
+    the vehicle oversteers (twice that, from 6 s in the first case)."""
     rows = []
     for k in range(N):  # steering ramp at 7 m/s; the vehicle slows as commanded
         t = k * DT
         rows.append([7.0, math.radians(1.5 * t), 7.0 - 0.2 * max(0.0, t - 3.0), 0, 0.0])
-    yield "ramp on high grip", rows
+    yield "ramp on high grip, oversteering from 6 s", rows
     rows = []
     for k in range(N):  # steering steps, the class changes to slippery at 4 s
         t = k * DT
@@ -45,10 +47,14 @@ def scenarios():
 def main() -> None:
     params = lim.LimiterParams(indicator=ind.load_params(PARAMETERS))
     cases = []
+    length = params.indicator.vehicle.a + params.indicator.vehicle.b
     for name, rows in scenarios():
         state, outs = lim.initial_state(params), []
-        for v, d, vm, c, bank in rows:
-            state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c), bank), DT, params)
+        for k, row in enumerate(rows):
+            v, d, vm, c, bank = row
+            gyro = vm * math.tan(d) / length * (2.0 if name.endswith("from 6 s") and k * DT >= 6 else 1.0)
+            row.append(gyro)
+            state, out = lim.step(state, lim.LimiterInputs(v, d, vm, int(c), bank, gyro), DT, params)
             outs.append([float(getattr(out, f)) for f in FIELDS])
         cases.append({"name": name, "dt": DT, "inputs": rows, "outputs": outs})
     OUT.write_text(
@@ -56,7 +62,14 @@ def main() -> None:
             {
                 "format": "atvsim-controller-vectors",
                 "version": 2,
-                "input_fields": ["v_rider", "delta_rider", "v_measured", "selected_class", "bank_angle"],
+                "input_fields": [
+                    "v_rider",
+                    "delta_rider",
+                    "v_measured",
+                    "selected_class",
+                    "bank_angle",
+                    "yaw_rate_measured",
+                ],
                 "parameters": PARAMETERS.name,
                 "output_fields": FIELDS,
                 "cases": cases,
