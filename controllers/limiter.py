@@ -292,7 +292,7 @@ def step(
         mirrored = max(math.copysign(1.0, u.delta_rider) * u.bank_angle, 0.0)  # where it adds
         limit = max_safe_steering(u.v_measured, vehicle, cls, p.llt_limit - p.steer_margin, bank=mirrored)
         correction = min(max(abs(u.delta_rider) - limit, 0.0), p.max_steering_correction)
-    # released gently (a quick release is itself a steering step)
+    # applied at an actuator's rate, released gently (a quick release is itself a step)
     correction = min(correction, state.correction + APPLY_RATE * dt)
     correction = max(correction, state.correction - RELEASE_RATE * dt)
     correction = min(correction, abs(u.delta_rider))
