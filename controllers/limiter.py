@@ -91,7 +91,7 @@ class LimiterParams:
     brake_margin: float = 0.3
     brake_gain: float = 0.0
     min_speed: float = 1.0
-    max_steering_correction: float = 0.15
+    max_steering_correction: float = 0.2
     decel_fraction: float = 0.25
     oversteer_ratio: float = 1.3
     steer_margin: float = 0.2
