@@ -436,12 +436,9 @@ def steady_state(
     ``guess``, a previous steady state at nearby inputs, warm-starts both solves. Below
     u_min the vehicle is at rest: on a bank it still leans (a_y = r = 0).
     """
-    if v < p.u_min:
-        if bank == 0.0:
-            return SteadyState(0.0, 0.0, 0.0, 0.0, 0.0, True)
-        phi = solve_roll(specific_force(0.0, bank), 0.0, p)
-        Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, 0.0, p, bank)
-        return SteadyState(0.0, 0.0, phi, 0.0, load_transfer(Fn1, Fn2), True)
+    if v < p.u_min:  # at rest: the NSM's lean on the slope (none on flat ground)
+        llt, phi = nsm_steady(v, delta, p, bank)
+        return SteadyState(0.0, 0.0, phi, 0.0, llt, True)
     warm = guess if guess is not None and guess.converged and guess.yaw_rate != 0.0 else None
     beta, r, ok = solve_yaw(v, delta, p, None if warm is None else (warm.beta, warm.yaw_rate), bank=bank)
     U = speed_at_roll_centre(v, beta, r, p.b)
@@ -450,8 +447,9 @@ def steady_state(
         # No equilibrium: the demand exceeds what both saturated axles can give, and the
         # vehicle slides at the friction limit: the tires' lateral force is 2 C S, in
         # the direction of the demand (the turn's, and the slope's).
-        demand = v * v * math.tan(delta) / (p.a + p.b) + (G * math.sin(bank) if bank != 0.0 else 0.0)
-        a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, demand) - (G * math.sin(bank) if bank != 0.0 else 0.0)
+        slope = specific_force(0.0, bank)  # g sin(bank): the slope's own lateral demand
+        demand = v * v * math.tan(delta) / (p.a + p.b) + slope
+        a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, demand) - slope
         beta, r, U = 0.0, a_y / v, v
     phi = solve_roll(specific_force(a_y, bank), r, p, None if guess is None else guess.roll)
     Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)

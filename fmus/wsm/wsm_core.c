@@ -245,15 +245,28 @@ static double solve_roll(double a_y, double r, const WsmParams *p, const double 
     return sign * 0.5 * (lo + hi);
 }
 
+/* wsm.nsm_steady: the kinematic turn in the roll frame at rest; its LLT, and its roll in *phi */
+static double nsm_steady(double v, double delta, const WsmParams *p, double bank, double *phi) {
+    double r = v >= p->u_min ? v * tan(delta) / (p->a + p->b) : 0.0, Fn1, Fn2;
+    *phi = 0.0;
+    if (r == 0.0 && bank == 0.0) return 0.0;
+    *phi = solve_roll(specific_force(v * r, bank), r, p, NULL);
+    wsm_normal_forces(*phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
+    return wsm_load_transfer(Fn1, Fn2);
+}
+
+/* wsm.nsm_steady_llt */
+double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p, double bank) {
+    double phi;
+    return nsm_steady(v, delta, p, bank, &phi);
+}
+
 /* wsm.steady_state; guess (may be NULL) is a previous steady state, for a warm start */
 WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const WsmSteady *guess, double bank) {
     WsmSteady out = {0.0, 0.0, 0.0, 0.0, 0.0, 1};
     double Fn1, Fn2;
-    if (v < p->u_min) {
-        if (bank == 0.0) return out;
-        out.roll = solve_roll(specific_force(0.0, bank), 0.0, p, NULL);
-        wsm_normal_forces(out.roll, 0.0, 0.0, 0.0, p, bank, &Fn1, &Fn2);
-        out.llt = wsm_load_transfer(Fn1, Fn2);
+    if (v < p->u_min) { /* at rest: the NSM's lean on the slope (none on flat ground) */
+        out.llt = nsm_steady(v, delta, p, bank, &out.roll);
         return out;
     }
     double beta, r, warm[2];
@@ -266,7 +279,7 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
     double U = wsm_speed_at_roll_centre(v, beta, r, p->b);
     double a_y = U * r * cos(beta);
     if (!ok) {
-        const double slope = bank != 0.0 ? WSM_G * sin(bank) : 0.0;
+        const double slope = specific_force(0.0, bank); /* g sin(bank): the slope's own demand */
         const double demand = v * v * tan(delta) / (p->a + p->b) + slope;
         a_y = copysign(2.0 * p->C * p->S / p->m_yaw, demand) - slope;
         beta = 0.0;
@@ -282,15 +295,6 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
     out.llt = wsm_load_transfer(Fn1, Fn2);
     out.converged = ok;
     return out;
-}
-
-/* wsm.nsm_steady_llt: the kinematic turn in the roll frame at rest */
-double wsm_nsm_steady_llt(double v, double delta, const WsmParams *p, double bank) {
-    double r = v >= p->u_min ? v * tan(delta) / (p->a + p->b) : 0.0, Fn1, Fn2;
-    if (r == 0.0 && bank == 0.0) return 0.0;
-    double phi = solve_roll(specific_force(v * r, bank), r, p, NULL);
-    wsm_normal_forces(phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
-    return wsm_load_transfer(Fn1, Fn2);
 }
 
 /* ------------------------------------------------------------- ground classes */
