@@ -36,16 +36,22 @@ def test_the_cross_slope_reaches_the_indicator_and_the_controller():
     assert {("plant.cross_slope", "wsm.bank_angle"), ("plant.cross_slope", "controller.bank_angle")} <= links
 
 
-def test_the_plant_reads_the_cross_slope_across_its_heading():
+@pytest.fixture(scope="module")
+def banked_run():
+    """The plant and WSM FMUs on the banked slope, run once for the tests below."""
+    return run_scenario(doc("plant+wsm"))
+
+
+def test_the_plant_reads_the_cross_slope_across_its_heading(banked_run):
     """asin(sin φ_r cos ψ): the full bank heading along x, none heading along the slope."""
-    r = run_scenario(doc("plant+wsm"))
+    r = banked_run
     slope, yaw = r["plant.cross_slope"], r["plant.yaw"]
     np.testing.assert_allclose(slope, np.arcsin(np.sin(BANK) * np.cos(yaw)), rtol=1e-9, atol=1e-12)
     assert slope[0] == pytest.approx(BANK, rel=1e-9) and np.ptp(yaw) > 0.5  # the turn changes it
 
 
-def test_on_a_bank_the_wsm_fmu_tracks_the_plant():
-    r = run_scenario(doc("plant+wsm"))
+def test_on_a_bank_the_wsm_fmu_tracks_the_plant(banked_run):
+    r = banked_run
     t, plant, wsm = r["time"], r["plant.LLT"], r["wsm.llt"]
     straight = (t > 3.5) & (t < 5.0)  # at speed, straight: the slope alone loads the right wheels
     assert np.mean(plant[straight]) > 0.1
