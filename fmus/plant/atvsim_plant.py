@@ -20,10 +20,8 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from plant_exudyn.model import build_quad_bike
-from plant_exudyn.outputs import OUTPUT_UNITS, WHEEL_NAMES, PlantInputs
+from plant_exudyn.outputs import OUTPUT_UNITS, PlantInputs
 from plant_exudyn.params import Drive, GripPatch, Morphology, default_params
-
-WHEELS = WHEEL_NAMES
 
 # name -> (path in QuadBikeParams, unit, description): the Real parameters exposed.
 REAL_PARAMETERS = {
@@ -93,24 +91,10 @@ def _units() -> dict[str, str]:
     return units
 
 
-_OUTPUTS_REAL = (
-    "LLT",
-    "yaw_rate",
-    "roll",
-    "pitch",
-    "yaw",
-    "speed",
-    "forward_speed",
-    "lateral_acceleration",
-    "lateral_acceleration_cg",
-    "x",
-    "y",
-    "z",
-    "drive_torque_applied",
-    "cross_slope",
-    *(f"{q}_{w}" for q in ("Fn", "alpha", "g") for w in WHEELS),
-)
-_OUTPUTS_BOOL = ("rollover", *(f"lifted_{w}" for w in WHEELS))
+# The outputs: every name of PlantOutputs.flat() (as the FMU spells it), Boolean where it
+# has no unit
+_OUTPUTS_REAL = tuple(_FMU_NAME.get(n, n) for n, unit in OUTPUT_UNITS.items() if unit)
+_OUTPUTS_BOOL = tuple(_FMU_NAME.get(n, n) for n, unit in OUTPUT_UNITS.items() if not unit)
 
 
 class atvsim_plant(Fmi2Slave):
