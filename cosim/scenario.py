@@ -46,6 +46,7 @@ NAMED_INPUTS = {
     "steering": "plant.steering",
     "brake": "plant.brake",
     "drive_torque": "plant.drive_torque",
+    "tilt": "plant.ground_tilt",
 }
 WSM_CONNECTIONS = (
     ("plant.speed", "wsm.v"),

@@ -24,6 +24,7 @@ GRAVITY = 9.81  # m/s^2
 _FREE_TRAVEL_AND_SPIN = [1, 1, 0, 1, 0, 1]  # JointGeneric: free z travel and spin about y
 _REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
 _PIVOT_XY = [1, 1, 1, 0, 0, 1]  # swing-arm pivot with roll compliance: free about x and y
+_HIP = [1, 1, 1, 0, 0, 1]  # the pilot's hip: free in lateral and fore-aft lean
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,17 @@ class Assembly:
         chassis_cg: chassis body CG at t = 0 in the world frame [m].
         center_coupling: the 4WD centre coupling's ``ObjectGenericODE2``, or -1; its damping
             matrix is :func:`center_coupling_damping` of the knuckle angles.
+        holders: per wheel, a ``ObjectConnectorCartesianSpringDamper`` from the disc's
+            lowest point to the ground under it, which stands in for the tire during the
+            static equilibrium: the contact's stiffness along z, and stiff in x and y for the
+            static friction (at zero velocity the regularised Coulomb friction carries
+            nothing). Exudyn's static solver did not converge with the rolling-disc contact
+            itself (a numerical Jacobian of its gap and friction logic). Deactivated before
+            the first step.
+        friction_loads: per wheel, a ``LoadForceVector`` at the disc's lowest point: the
+            static friction each tire carries in the equilibrium, in proportion to its
+            normal force (see ``QuadBikeModel._static_equilibrium``); zero while driving.
+        gravity_loads: the ``LoadMassProportional`` of every body, turned with the ground.
     """
 
     system_container: exu.SystemContainer
@@ -92,6 +104,15 @@ class Assembly:
     chassis_mass: float
     chassis_cg: tuple[float, float, float]
     center_coupling: int = -1
+    holders: tuple[int, ...] = ()
+    friction_loads: tuple[int, ...] = ()
+    gravity_loads: tuple[int, ...] = ()
+
+
+#: Stiffness of the holders in the ground plane [N/m]: they only keep the vehicle in place
+#: while the friction loads carry the slope; their offsets are reset to their deflection,
+#: so at equilibrium they carry nothing.
+HOLDER_STIFFNESS = 1.0e6
 
 
 @dataclass(frozen=True)
@@ -164,7 +185,9 @@ def _add_body(
     )
     marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localPosition=[0.0, 0.0, 0.0]))
     mass_marker = mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=body))
-    mbs.AddLoad(eii.LoadMassProportional(markerNumber=mass_marker, loadVector=gravity))
+    mbs.AddLoad(
+        eii.LoadMassProportional(markerNumber=mass_marker, loadVector=gravity, name=f"gravity_{body}")
+    )
     return node, body, marker
 
 
@@ -283,24 +306,28 @@ def _marker_world(mbs: exu.MainSystem, point: tuple[int, np.ndarray]) -> np.ndar
 def _add_torso(
     mbs: exu.MainSystem, p: QuadBikeParams, bodies: _Bodies, chassis_body: int, grav: list[float]
 ) -> tuple[int, int]:
-    """Torso body on the hip, held by a stiff PD; returns (connector, node)."""
+    """Torso body on the hip, held by a PD in lean; returns (connector, node).
+
+    The hip is a universal joint (``ObjectJointGeneric``: translations and yaw fixed, the
+    two lean rotations free), and a rotational spring-damper about the two lean axes holds
+    the torso to its commanded lean (its ``offset``). An earlier stiff translational spring
+    at the hip (2e5 N/m) stalled Newton at rest on banks of 0.0003-0.003 rad.
+    """
     pl = p.pilot
     assert bodies.torso is not None
     node, body, _ = _add_body(mbs, bodies.torso, grav)
     hip_on_chassis = _joint_frame(mbs, chassis_body, bodies.hip - bodies.chassis.position)
     hip_on_torso = _joint_frame(mbs, body, np.array([0.0, 0.0, -pl.torso_cg_above_hip]))
-    k_t = pl.hip_stiffness
-    d_t = 2.0 * math.sqrt(k_t * pl.torso_mass)
-    k_yaw, d_yaw = pl.lean_stiffness, pl.lean_damping
-    stiffness = np.diag([k_t, k_t, k_t, pl.lean_stiffness, pl.lean_stiffness, k_yaw])
-    damping = np.diag([d_t, d_t, d_t, pl.lean_damping, pl.lean_damping, d_yaw])
-    sag = pl.torso_mass * GRAVITY / k_t  # static hip compression, pre-set as an offset
+    mbs.AddObject(eii.ObjectJointGeneric(markerNumbers=[hip_on_chassis, hip_on_torso], constrainedAxes=_HIP))
+    stiffness, damping = np.zeros((6, 6)), np.zeros((6, 6))
+    for axis in (3, 4):
+        stiffness[axis, axis], damping[axis, axis] = pl.lean_stiffness, pl.lean_damping
     connector = mbs.AddObject(
         eii.ObjectConnectorRigidBodySpringDamper(
             markerNumbers=[hip_on_chassis, hip_on_torso],
             stiffness=stiffness.tolist(),
             damping=damping.tolist(),
-            offset=[0.0, 0.0, sag, 0.0, 0.0, 0.0],
+            useIntrinsicFormulation=False,
         )
     )
     return connector, node
@@ -364,6 +391,8 @@ class _WheelItems:
     carrier_node: int
     plane_marker: int
     strut_top: np.ndarray  # strut top in the chassis body frame
+    holder: int
+    friction_load: int
 
 
 @dataclass(frozen=True)
@@ -401,6 +430,18 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
     if p.ground.bumps:  # one movable contact-plane point per wheel
         plane_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=f.ground, localPosition=[0.0, 0.0, 0.0]))
     carrier_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=[0.0, 0.0, 0.0]))
+    contact_point = [pos[0], pos[1], 0.0]
+    lowest = mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=body, localPosition=[0.0, 0.0, -wheel.radius]))
+    holder = mbs.AddObject(
+        eii.ObjectConnectorCartesianSpringDamper(
+            markerNumbers=[
+                mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=f.ground, localPosition=contact_point)),
+                lowest,
+            ],
+            stiffness=[HOLDER_STIFFNESS, HOLDER_STIFFNESS, p.tire.contact_stiffness],
+            damping=[0.0, 0.0, 0.0],
+        )
+    )
     zero = [0.0, 0.0, 0.0]
     return _WheelItems(
         node=node,
@@ -414,6 +455,8 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
         carrier_node=mbs.GetObject(carrier)["nodeNumber"],
         plane_marker=plane_marker,
         strut_top=top_local,
+        holder=holder,
+        friction_load=mbs.AddLoad(eii.LoadForceVector(markerNumber=lowest, loadVector=zero)),
     )
 
 
@@ -515,4 +558,9 @@ def assemble(p: QuadBikeParams) -> Assembly:
         chassis_mass=bodies.chassis.mass,
         chassis_cg=tuple(bodies.chassis.position.tolist()),
         center_coupling=coupling,
+        holders=tuple(w.holder for w in wheels),
+        friction_loads=tuple(w.friction_load for w in wheels),
+        gravity_loads=tuple(
+            i for i in range(mbs.systemData.NumberOfLoads()) if mbs.GetLoad(i)["name"].startswith("gravity_")
+        ),
     )

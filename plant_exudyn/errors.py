@@ -6,6 +6,7 @@ numpy but without atvsim must still import this module: then a local base class 
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 try:
@@ -45,4 +46,22 @@ class PlantDivergedError(PlantError):
         self.detail = detail
         super().__init__(
             f"plant diverged in the step from t = {time:.9g} s (h = {step_size:.3g} s): {detail}"
+        )
+
+
+class PlantEquilibriumError(PlantError):
+    """No static equilibrium was found on the plant's ground, so it cannot start at rest.
+
+    Attributes:
+        bank_angle: the bank at which the static solver failed [rad].
+        detail: what failed.
+    """
+
+    def __init__(self, bank_angle: float, detail: str) -> None:
+        self.bank_angle = bank_angle
+        self.detail = detail
+        super().__init__(
+            f"no static equilibrium of the quad bike on a bank of {bank_angle:.4g} rad "
+            f"({math.degrees(bank_angle):.1f} deg): {detail}; a bank past the vehicle's tipping "
+            "angle has none (docs/plant.md, tilt table)"
         )

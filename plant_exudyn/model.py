@@ -24,8 +24,13 @@ from dataclasses import dataclass
 import exudyn as exu
 import numpy as np
 
-from plant_exudyn.assembly import Assembly, assemble, center_coupling_damping
-from plant_exudyn.errors import PlantDivergedError, PlantUsageError
+from plant_exudyn.assembly import (
+    Assembly,
+    assemble,
+    center_coupling_damping,
+    gravity_vector,
+)
+from plant_exudyn.errors import PlantDivergedError, PlantEquilibriumError, PlantUsageError
 from plant_exudyn.outputs import (
     PlantInputs,
     PlantOutputs,
@@ -41,6 +46,12 @@ from plant_exudyn.outputs import (
 from plant_exudyn.params import Drive, GripPatch, Integrator, QuadBikeParams
 
 _OUT = exu.OutputVariableType
+_BANK_STEP = 0.05  # rad: continuation step of the static equilibrium on a bank
+_FIXED_POINT_ITERATIONS = 30  # static equilibrium: bar forces and contact planes
+_FORCE_TOLERANCE = 0.01  # N: a bar or friction force this close to the last is converged
+_HOLDER_MOVE_TOLERANCE = 1e-6  # m: a holder's ground height this close to the last is converged
+_LIFTED_STIFFNESS = 1.0  # N/m: a released holder, only to keep the static Jacobian regular
+_SLIP_STATE = 1e-9  # m/s: the contacts' initial slip state (any non-zero slip in the zone)
 
 
 @dataclass(frozen=True)
@@ -109,6 +120,7 @@ def solver_settings(p: QuadBikeParams) -> exu.SimulationSettings:
     ti.verboseMode = 0
     ti.newton.useModifiedNewton = True
     ti.newton.relativeTolerance = sp.relative_tolerance
+    ti.newton.absoluteTolerance = sp.absolute_tolerance
     ti.newton.maxIterations = sp.max_newton_iterations
     ti.discontinuous.maxIterations = 1
     ga = ti.generalizedAlpha
@@ -123,6 +135,23 @@ def solver_settings(p: QuadBikeParams) -> exu.SimulationSettings:
     s.show.computationTime = False
     s.show.statistics = False
     s.linearSolver.solverType = exu.LinearSolverType.EXUdense  # small system: dense LU is fastest
+    return s
+
+
+def static_settings() -> exu.SimulationSettings:
+    """Exudyn's static solver: full Newton, one load step at full load, no files."""
+    s = exu.SimulationSettings()
+    st = s.staticSolver
+    st.numberOfLoadSteps = 1
+    st.useLoadFactor = False
+    st.verboseMode = 0
+    st.newton.relativeTolerance = 1e-10
+    st.newton.absoluteTolerance = 1e-8
+    st.newton.maxIterations = 50
+    st.discontinuous.maxIterations = 10
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.linearSolver.solverType = exu.LinearSolverType.EXUdense
     return s
 
 
@@ -152,10 +181,24 @@ class QuadBikeModel:
         self._outputs: PlantOutputs | None = None
         self._driven = (0, 1, 2, 3) if params.drivetrain.drive is Drive.AWD else (2, 3)
         self._arb_rates = (params.suspension.front_arb_rate, params.suspension.rear_arb_rate)
+        self._arb_force = [0.0, 0.0]  # bar force of each axle in force [N]
+        self._bank = params.ground.bank_angle  # the ground's bank now [rad]
         chassis_z = self._mbs.GetNode(assembly.chassis_node)["referenceCoordinates"][2]
         self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
         self._kin: list[tuple[float, float, float, float, float]] = []
+        self._rotation_indices = [  # first ODE2 index of each rigid node's rotation vector
+            self._mbs.GetNodeODE2Index(n) + 3
+            for n in range(self._mbs.systemData.NumberOfNodes())
+            if "RigidBody" in str(self._mbs.GetNode(n)["nodeType"])
+        ]
+        self._lifted: set[int] = set()  # wheels lifted in the static equilibrium
+        self._data_index: dict[int, int] = {}  # data node -> its first data coordinate
+        for n in range(self._mbs.systemData.NumberOfNodes()):
+            node = self._mbs.GetNode(n)
+            if node["nodeType"] == "GenericData":
+                sizes = (self._mbs.GetNode(i)["numberOfDataCoordinates"] for i in self._data_index)
+                self._data_index[n] = sum(sizes)
         self._knuckle_markers = []  # (chassis-side marker of a front strut joint, its local position)
         for joint in assembly.wheel_joints[:2]:
             marker = self._mbs.GetObject(joint)["markerNumbers"][0]
@@ -181,6 +224,7 @@ class QuadBikeModel:
         """Step 2: initialize the solver once (computes initial accelerations)."""
         if self._solver is not None:
             raise PlantUsageError("initialize() called twice")
+        self._static_equilibrium()
         self._mbs.SetPreStepUserFunction(self._pre_step)
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._solver.InitializeSolver(self._mbs, self._settings)
@@ -200,6 +244,7 @@ class QuadBikeModel:
         if h <= 0.0 or abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
             raise PlantUsageError(f"step(t={t!r}, h={h!r}) but the plant is at t = {self.time!r}")
         start = self.save_state()
+        self._wrap_rotation_vectors()
         self._apply_inputs(h)
         it = solver.it  # pybind returns a copy: modify it and write it back
         it.startTime = t  # without this SolveSteps re-integrates from the initial start time
@@ -256,6 +301,7 @@ class QuadBikeModel:
         self._pi_integral = state.pi_integral
         self._rollover = state.rollover
         self._inputs = state.inputs
+        self._set_gravity(self.params.ground.bank_angle + state.inputs.ground_tilt)
         self._set_knuckles(state.knuckle_angles, force=True)
         self._knuckle_from = self._knuckle_to = state.knuckle_angles
         self._set_mu(state.wheel_mu, force=True)
@@ -270,10 +316,181 @@ class QuadBikeModel:
             self._solver = None
 
     # ------------------------------------------------------------ internals
+    def _static_equilibrium(self) -> None:
+        """Put the model in static equilibrium on its ground; it becomes the initial state.
+
+        Exudyn's static solver, started from the flat-ground layout of the assembly, with
+        the holders standing in for the tires (see :class:`~plant_exudyn.assembly.Assembly`).
+        The bank is reached by continuation in steps of at most ``_BANK_STEP``; the explicit
+        anti-roll bar forces and the holders' ground heights under bumps are updated by
+        fixed-point iteration. Then the tires take over: holders off, contacts on, each
+        contact's gap state set to its penetration and its slip state to a tiny slip in
+        the proportional zone, so that friction acts from the first step (a zero slip
+        state turns Exudyn's friction off for that step).
+
+        Raises :class:`PlantEquilibriumError` when no equilibrium is found (the vehicle
+        cannot stand on this ground, e.g. a bank past its tipping angle).
+        """
+        mbs, a, bank = self._mbs, self._a, self.params.ground.bank_angle
+        for contact in a.contacts:
+            mbs.SetObjectParameter(contact, "activeConnector", False)
+        settings = static_settings()
+        steps = max(1, math.ceil(abs(bank) / _BANK_STEP))
+        for k in range(1, steps + 1):
+            self._set_gravity(bank * k / steps)
+            for _ in range(_FIXED_POINT_ITERATIONS):
+                moved = self._move_holders() if self.params.ground.bumps else 0.0
+                try:
+                    ok = exu.SolveStatic(mbs, settings, updateInitialValues=True)
+                except (RuntimeError, ValueError) as err:
+                    raise PlantEquilibriumError(bank * k / steps, f"Exudyn raised: {err}") from err
+                if not ok:
+                    raise PlantEquilibriumError(bank * k / steps, "the static solver did not converge")
+                change = self._arb_forces(mbs) if a.arb_wheel_loads else 0.0
+                lifted = self._lift_holders()
+                held = max(math.hypot(f[0], f[1]) for f in self._holder_forces())  # should be 0
+                shared = self._share_friction()
+                settled = max(change, shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE
+                if settled and not lifted:
+                    break
+        if side_lifted(tuple(i in self._lifted for i in range(4))):
+            raise PlantEquilibriumError(bank, "both wheels of one side lift: the vehicle tips over")
+        self._hand_over_to_tires()
+
+    def _lift_holders(self) -> bool:
+        """Release the holders that pull their wheel down (a lifted wheel); True if any."""
+        released = False
+        for i, (holder, force) in enumerate(zip(self._a.holders, self._holder_forces(), strict=True)):
+            if i not in self._lifted and force[2] > 0.0:
+                self._lifted.add(i)
+                self._mbs.SetObjectParameter(holder, "stiffness", [_LIFTED_STIFFNESS] * 3)
+                released = True
+        return released
+
+    def _holder_ends(self, holder: int) -> tuple[np.ndarray, np.ndarray]:
+        """World positions of a holder's ground point and of its disc's lowest point [m]."""
+        ground, lowest = self._mbs.GetObject(holder)["markerNumbers"]
+        position = self._mbs.GetMarkerOutput
+        return position(ground, _OUT.Position), position(lowest, _OUT.Position)
+
+    def _holder_forces(self) -> list[list[float]]:
+        """Per wheel, the force of its holder on the ground (x, y, z) [N]."""
+        return [self._mbs.GetObjectOutput(h, _OUT.Force).tolist() for h in self._a.holders]
+
+    def _share_friction(self) -> float:
+        """Give every tire the static friction of a creeping vehicle; returns its change [N].
+
+        Regularised Coulomb friction gives every wheel of a vehicle creeping at rest the
+        same slip, so each tire carries in-plane force in proportion to its normal force.
+        The friction loads take the whole in-plane weight that way; each holder's offset is
+        reset to its deflection, so that the holders carry nothing but keep the vehicle in
+        place (stiff holders alone shared the force by the suspension's kinematics, and
+        the run then left that state within 0.03 s).
+        """
+        mbs, a = self._mbs, self._a
+        g = gravity_vector(self._bank)
+        weight_in_plane = [self.total_mass * g[0], self.total_mass * g[1]]
+        forces = self._holder_forces()
+        normal = [max(-f[2], 0.0) for f in forces]
+        total = sum(normal)
+        change = 0.0
+        for holder, load, n in zip(a.holders, a.friction_loads, normal, strict=True):
+            friction = [-w * n / total for w in weight_in_plane]
+            old = mbs.GetLoadParameter(load, "loadVector")
+            change = max(change, abs(friction[0] - old[0]), abs(friction[1] - old[1]))
+            mbs.SetLoadParameter(load, "loadVector", [*friction, 0.0])
+            ground, lowest = self._holder_ends(holder)
+            offset = mbs.GetObjectParameter(holder, "offset")
+            deflection = [lowest[0] - ground[0], lowest[1] - ground[1], offset[2]]
+            mbs.SetObjectParameter(holder, "offset", deflection)
+        return change
+
+    def _hand_over_to_tires(self) -> None:
+        """Holders off, contacts on, at the creep of the regularised friction.
+
+        At rest on a slope, Coulomb friction regularised by a proportional zone of
+        ``v_reg`` carries the in-plane force F only while the tires slip at
+        v = v_reg F / (mu Fn). The whole vehicle is given that common creep velocity
+        (downhill, in the ground plane), and each contact's slip state the same slip, so
+        the first step continues the equilibrium instead of releasing it (a zero slip state
+        turns Exudyn's friction off for a step). Each contact's gap state is its
+        penetration. Where mu cannot hold the slope the creep is capped at v_reg: the
+        vehicle then slides from the start.
+        """
+        mbs, a, sd = self._mbs, self._a, self._mbs.systemData
+        loads = [mbs.GetLoadParameter(load, "loadVector") for load in a.friction_loads]
+        in_plane = [-sum(f[0] for f in loads), -sum(f[1] for f in loads)]  # friction on the ground
+        normal = sum(abs(f[2]) for f in self._holder_forces())
+        total = math.hypot(*in_plane)
+        mu = [self._ground_mu(*mbs.GetNodeOutput(n, _OUT.Position).tolist()[:2]) for n in a.wheel_nodes]
+        fraction = min(1.0, total / (sum(mu) / len(mu) * normal)) if normal > 0.0 else 0.0
+        v_reg = self.params.tire.regularisation_velocity
+        creep = [0.0, 0.0] if total == 0.0 else [fraction * v_reg * c / total for c in in_plane]
+        velocities = sd.GetODE2Coordinates_t()
+        for i in self._rotation_indices:  # rigid nodes: translation velocities just before
+            velocities[i - 3], velocities[i - 2] = creep
+        sd.SetODE2Coordinates_t(velocities, configuration=exu.ConfigurationType.Initial)
+        sd.SetODE2Coordinates_t(velocities)
+        data = sd.GetDataCoordinates()
+        for holder, contact, load in zip(a.holders, a.contacts, a.friction_loads, strict=True):
+            mbs.SetObjectParameter(holder, "activeConnector", False)
+            mbs.SetLoadParameter(load, "loadVector", [0.0, 0.0, 0.0])
+            mbs.SetObjectParameter(contact, "activeConnector", True)
+            ground, lowest = self._holder_ends(holder)
+            first = self._data_index[int(mbs.GetObject(contact)["nodeNumber"])]
+            lateral = creep[1] if abs(creep[1]) > 0.0 else _SLIP_STATE  # contact frame: y lateral, x along
+            gap = lowest[2] - ground[2] - mbs.GetObjectParameter(holder, "offset")[2]
+            data[first : first + 3] = [lateral, creep[0], gap if gap > 0.0 else min(gap, -1e-6)]
+        sd.SetDataCoordinates(data, configuration=exu.ConfigurationType.Initial)
+        sd.SetDataCoordinates(data)
+        if self.params.ground.bumps:
+            self._move_contact_planes(mbs)
+
+    def _move_holders(self) -> float:
+        """Set each holder's ground point to the bump height under its wheel; returns the
+        largest change of height [m]."""
+        moved = 0.0
+        for holder, node in zip(self._a.holders, self._a.wheel_nodes, strict=True):
+            x, y, _ = self._mbs.GetNodeOutput(node, _OUT.Position).tolist()
+            h, _ = bump_height(self.params.ground.bumps, x, y)
+            offset = self._mbs.GetObjectParameter(holder, "offset")
+            moved = max(moved, abs(h - offset[2]))
+            self._mbs.SetObjectParameter(holder, "offset", [offset[0], offset[1], h])
+        return moved
+
+    def _set_gravity(self, bank: float) -> None:
+        """Turn gravity for a ground banked by ``bank`` [rad] (about the world x axis)."""
+        for load in self._a.gravity_loads:
+            self._mbs.SetLoadParameter(load, "loadVector", gravity_vector(bank))
+        self._bank = bank
+
     def _require_solver(self) -> exu.MainSolverImplicitSecondOrder:
         if self._solver is None:
             raise PlantUsageError("call initialize() first (build -> initialize -> set_inputs -> step)")
         return self._solver
+
+    def _wrap_rotation_vectors(self) -> None:
+        """Replace each rotation vector longer than pi [rad] by its equivalent, shorter one.
+
+        A rotation by |theta| about u is the rotation by |theta| - 2 pi about u. Exudyn's
+        Lie-group nodes let a spinning wheel's vector grow to about 2 pi, where the
+        rotation-vector parametrisation is singular: a straight drive diverged after about
+        390 rad of wheel rotation (x = 127 m at 2 and 4 m/s). The velocity coordinates of
+        Lie-group nodes are angular velocities, independent of the parametrisation, so only
+        the positions change; the rotation, and so the trajectory, is the same.
+        """
+        sd = self._mbs.systemData
+        q = sd.GetODE2Coordinates()
+        changed = False
+        for i in self._rotation_indices:
+            x, y, z = q[i], q[i + 1], q[i + 2]
+            norm = math.sqrt(x * x + y * y + z * z)
+            if norm > math.pi:
+                scale = 1.0 - 2.0 * math.pi / norm
+                q[i], q[i + 1], q[i + 2] = x * scale, y * scale, z * scale
+                changed = True
+        if changed:
+            sd.SetODE2Coordinates(q)
 
     def _set_knuckles(self, angles: tuple[float, float], force: bool = False) -> None:
         """Rotate the chassis-side frames of the front strut joints about z (steering)."""
@@ -318,6 +535,9 @@ class QuadBikeModel:
     def _apply_inputs(self, h: float) -> None:
         a, u, dt = self._a, self._inputs, self.params.drivetrain
         geo = self.params.geometry
+        bank = self.params.ground.bank_angle + u.ground_tilt
+        if bank != self._bank:
+            self._set_gravity(bank)
         self._knuckle_from = self._knuckles
         self._knuckle_to = ackermann_angles(u.steering, geo.wheelbase, geo.track)
         self._step_start, self._step_length = self.time, h
@@ -338,8 +558,7 @@ class QuadBikeModel:
             reaction = [torque * math.sin(knuckle), -torque * math.cos(knuckle), 0.0]
             self._mbs.SetLoadParameter(a.reaction_loads[i], "loadVector", reaction)
         if int(a.torso_connector) >= 0:
-            offset = self._mbs.GetObjectParameter(a.torso_connector, "offset")
-            offset = [offset[0], offset[1], offset[2], -u.lean_lateral, u.lean_fore_aft, 0.0]
+            offset = [0.0, 0.0, 0.0, -u.lean_lateral, u.lean_fore_aft, 0.0]
             self._mbs.SetObjectParameter(a.torso_connector, "offset", offset)
 
     def _pre_step(self, mbs: exu.MainSystem, t: float) -> bool:
@@ -369,12 +588,13 @@ class QuadBikeModel:
             mbs.SetMarkerParameter(marker, "localPosition", [x, y, h])
             mbs.SetObjectParameter(contact, "planeNormal", [-slope / norm, 0.0, 1.0 / norm])
 
-    def _arb_forces(self, mbs: exu.MainSystem) -> None:
+    def _arb_forces(self, mbs: exu.MainSystem) -> float:
         """Anti-roll bar forces from the travel difference at the start of the internal step.
 
         Travel is the wheel centre's displacement along the chassis z axis from its static
         position; each bar pushes its wheels apart along that axis and the chassis strut
-        tops the opposite way (an explicit force, updated every internal step).
+        tops the opposite way (an explicit force, updated every internal step). Returns the
+        largest change of a bar force [N].
         """
         a = self._a
         rot = mbs.GetNodeOutput(a.chassis_node, _OUT.RotationMatrix).tolist()
@@ -384,14 +604,18 @@ class QuadBikeModel:
         for i, node in enumerate(a.wheel_nodes):
             x, y, z = mbs.GetNodeOutput(node, _OUT.Position).tolist()
             travel.append((x - px) * zx + (y - py) * zy + (z - pz) * zz - self._wheel_local_z[i])
+        change = 0.0
         for axle, rate in enumerate(self._arb_rates):
             left, right = 2 * axle, 2 * axle + 1
             f = rate * (travel[left] - travel[right])
+            change = max(change, abs(f - self._arb_force[axle]))
+            self._arb_force[axle] = f
             up, down = [f * zx, f * zy, f * zz], [-f * zx, -f * zy, -f * zz]
             mbs.SetLoadParameter(a.arb_wheel_loads[left], "loadVector", down)
             mbs.SetLoadParameter(a.arb_chassis_loads[left], "loadVector", up)
             mbs.SetLoadParameter(a.arb_wheel_loads[right], "loadVector", up)
             mbs.SetLoadParameter(a.arb_chassis_loads[right], "loadVector", down)
+        return change
 
     def _compute_outputs(self) -> PlantOutputs:
         a, sp, mbs = self._a, self.params.solver, self._mbs
@@ -435,7 +659,7 @@ class QuadBikeModel:
             wheel_lifted=lifted,  # type: ignore[arg-type]
             rollover=self._rollover,
             drive_torque=self._drive_torque,
-            cross_slope=math.asin(math.sin(self.params.ground.bank_angle) * left[1]),
+            cross_slope=math.asin(math.sin(self._bank) * left[1]),
         )
 
     def _wheel_kinematics(self) -> list[tuple[float, float, float, float, float]]:

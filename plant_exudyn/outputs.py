@@ -42,6 +42,9 @@ class PlantInputs:
         brake: brake command in [0, 1] (fraction of the maximum brake torque).
         lean_lateral: commanded torso lean [rad], > 0 to the left (into a left turn).
         lean_fore_aft: commanded torso lean [rad], > 0 forward.
+        ground_tilt: a tilt of the ground added to its bank angle [rad], > 0 raises the
+            left side: gravity turns about the world x axis, as on a tilt table. Tilt it
+            slowly (a quasi-static change: the tilt table turns at 0.25 deg/s or less).
     """
 
     steering: float = 0.0
@@ -51,6 +54,7 @@ class PlantInputs:
     brake: float = 0.0
     lean_lateral: float = 0.0
     lean_fore_aft: float = 0.0
+    ground_tilt: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -250,8 +250,8 @@ class Pilot:
 
     The pelvis, thighs, shanks and feet are fixed to the seat (merged into the chassis
     body). The torso (trunk above the pelvis, head, arms) is one rigid body on a
-    hip joint, held by a stiff PD (Exudyn ``ObjectConnectorRigidBodySpringDamper``) to
-    the commanded lateral and fore-aft lean.
+    universal hip joint (lateral and fore-aft lean free, yaw fixed), held by a PD
+    (Exudyn ``ObjectConnectorRigidBodySpringDamper``) to the commanded lean.
 
     Attributes:
         enabled: with or without pilot.
@@ -264,8 +264,6 @@ class Pilot:
         torso_inertia: (I_x, I_y, I_z) of the torso about its CG [kg m^2] **[est]**.
         lean_stiffness: PD stiffness about lateral and fore-aft lean [N m/rad] **[est]**.
         lean_damping: PD damping [N m s/rad] **[est]**.
-        hip_stiffness: translational and yaw stiffness holding the torso on the hip
-            [N/m] and [N m/rad] **[est]**.
     """
 
     enabled: bool = False
@@ -278,7 +276,6 @@ class Pilot:
     torso_inertia: tuple[float, float, float] = (2.0, 1.8, 0.5)
     lean_stiffness: float = 6000.0
     lean_damping: float = 300.0
-    hip_stiffness: float = 2.0e5
 
 
 @dataclass(frozen=True)
@@ -293,6 +290,11 @@ class Solver:
             (gamma + 1/2)^2 / 4.
         spectral_radius: generalized-alpha spectral radius at infinity.
         relative_tolerance: Newton relative tolerance.
+        absolute_tolerance: Newton absolute tolerance on Exudyn's residual norm. Exudyn's
+            default (1e-10) lies below the residual's round-off floor once the coordinates
+            grow: driving straight, modified Newton stalled at a residual of 1.7e-10 at
+            x = 255 m (8 m/s) and 127 m (4 m/s) and the step failed. 1e-7 ends only such
+            stalled iterations: the Fig. 6-8 run is bit-identical with 1e-10 and 1e-7.
         max_newton_iterations: Newton iterations before the step is declared failed.
         lift_force: a wheel is lifted when its clamped normal force is below this [N].
         tipping_roll: roll angle (against the ground) beyond which rollover is declared
@@ -304,6 +306,7 @@ class Solver:
     newmark_gamma: float = 0.6
     spectral_radius: float = 0.6
     relative_tolerance: float = 1e-6
+    absolute_tolerance: float = 1e-5
     max_newton_iterations: int = 12
     lift_force: float = 1.0
     tipping_roll: float = math.atan2(0.475, 0.70)

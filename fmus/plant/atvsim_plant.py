@@ -63,6 +63,9 @@ def _set(obj, path: str, value):
     return replace(obj, **{head: _set(getattr(obj, head), rest, value)})
 
 
+#: The Real inputs (PlantInputs' fields of the same names).
+_INPUTS = ("steering", "speed_ref", "drive_torque", "brake", "lean_lateral", "lean_fore_aft", "ground_tilt")
+
 # PlantOutputs.flat() names that the FMU spells otherwise ("drive_torque" is an input here)
 _FMU_NAME = {
     "a_y": "lateral_acceleration",
@@ -81,6 +84,7 @@ def _units() -> dict[str, str]:
             "brake": "1",
             "lean_lateral": "rad",
             "lean_fore_aft": "rad",
+            "ground_tilt": "rad",
             "steering_angle": "rad",
             "patch_x_min": "m",
             "patch_x_max": "m",
@@ -121,9 +125,9 @@ class atvsim_plant(Fmi2Slave):
         self.patch_mu = 1.0
         self._register_parameters(defaults)
         self.steering = self.speed_ref = self.drive_torque = self.brake = 0.0
-        self.lean_lateral = self.lean_fore_aft = 0.0
+        self.lean_lateral = self.lean_fore_aft = self.ground_tilt = 0.0
         self.speed_control = True
-        for name in ("steering", "speed_ref", "drive_torque", "brake", "lean_lateral", "lean_fore_aft"):
+        for name in _INPUTS:
             self.register_variable(Real(name, causality=Fmi2Causality.input))
         self.register_variable(
             Boolean("speed_control", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete)
@@ -200,6 +204,7 @@ class atvsim_plant(Fmi2Slave):
                 brake=self.brake,
                 lean_lateral=self.lean_lateral,
                 lean_fore_aft=self.lean_fore_aft,
+                ground_tilt=self.ground_tilt,
             )
         )
         self._copy_outputs(self.model.step(current_time, step_size))
