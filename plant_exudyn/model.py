@@ -216,6 +216,23 @@ class QuadBikeModel:
         return self._a.total_mass
 
     @property
+    def cg_height(self) -> float:
+        """Height of the mass-weighted CG of every body (vehicle and pilot) at rest on flat
+        ground, as assembled [m]."""
+        moment = 0.0
+        for i in range(self._mbs.systemData.NumberOfObjects()):
+            item = self._mbs.GetObject(i)
+            if item["objectType"] == "RigidBody":
+                node = self._mbs.GetNode(item["nodeNumber"])
+                moment += item["mass"] * node["referenceCoordinates"][2]
+        return moment / self.total_mass
+
+    @property
+    def static_stability_factor(self) -> float:
+        """Kst = c / (2 h) of the track and :attr:`cg_height` [1]."""
+        return self.params.geometry.track / (2.0 * self.cg_height)
+
+    @property
     def chassis_mass_and_height(self) -> tuple[float, float]:
         """Chassis body mass [kg] (with the pilot's fixed segments) and its CG height at rest [m]."""
         return self._a.chassis_mass, self._a.chassis_cg[2]
@@ -346,7 +363,7 @@ class QuadBikeModel:
                     raise PlantEquilibriumError(bank * k / steps, f"Exudyn raised: {err}") from err
                 if not ok:
                     raise PlantEquilibriumError(bank * k / steps, "the static solver did not converge")
-                change = self._arb_forces(mbs) if a.arb_wheel_loads else 0.0
+                change = self._arb_forces(mbs, relaxed=True) if a.arb_wheel_loads else 0.0
                 lifted = self._lift_holders()
                 held = max(math.hypot(f[0], f[1]) for f in self._holder_forces())  # should be 0
                 shared = self._share_friction()
@@ -588,13 +605,18 @@ class QuadBikeModel:
             mbs.SetMarkerParameter(marker, "localPosition", [x, y, h])
             mbs.SetObjectParameter(contact, "planeNormal", [-slope / norm, 0.0, 1.0 / norm])
 
-    def _arb_forces(self, mbs: exu.MainSystem) -> float:
+    def _arb_forces(self, mbs: exu.MainSystem, relaxed: bool = False) -> float:
         """Anti-roll bar forces from the travel difference at the start of the internal step.
 
         Travel is the wheel centre's displacement along the chassis z axis from its static
         position; each bar pushes its wheels apart along that axis and the chassis strut
         tops the opposite way (an explicit force, updated every internal step). Returns the
         largest change of a bar force [N].
+
+        ``relaxed`` (the static equilibrium): a bar force F lowers the travel difference by
+        about 2 F / k (k the wheel rate), so the plain fixed point F <- rate (s_L - s_R)
+        diverges for rate > k / 2 (contraction 2 rate / k); relaxing by 1 / (1 + 2 rate / k)
+        makes it contract.
         """
         a = self._a
         rot = mbs.GetNodeOutput(a.chassis_node, _OUT.RotationMatrix).tolist()
@@ -608,6 +630,9 @@ class QuadBikeModel:
         for axle, rate in enumerate(self._arb_rates):
             left, right = 2 * axle, 2 * axle + 1
             f = rate * (travel[left] - travel[right])
+            if relaxed:  # the static fixed point: f -> f_old + w (f - f_old), see below
+                k = min(self.params.suspension.front_stiffness, self.params.suspension.rear_stiffness)
+                f = self._arb_force[axle] + (f - self._arb_force[axle]) / (1.0 + 2.0 * rate / k)
             change = max(change, abs(f - self._arb_force[axle]))
             self._arb_force[axle] = f
             up, down = [f * zx, f * zy, f * zz], [-f * zx, -f * zy, -f * zz]
