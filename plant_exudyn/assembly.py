@@ -24,7 +24,7 @@ GRAVITY = 9.81  # m/s^2
 _FREE_TRAVEL_AND_SPIN = [1, 1, 0, 1, 0, 1]  # JointGeneric: free z travel and spin about y
 _REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
 _PIVOT_XY = [1, 1, 1, 0, 0, 1]  # swing-arm pivot with roll compliance: free about x and y
-_HIP = [1, 1, 1, 0, 0, 1]  # the pilot's hip: free in lateral and fore-aft lean
+_HIP = _PIVOT_XY  # the pilot's hip: free in lateral and fore-aft lean
 
 
 @dataclass(frozen=True)

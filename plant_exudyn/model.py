@@ -181,24 +181,23 @@ class QuadBikeModel:
         self._outputs: PlantOutputs | None = None
         self._driven = (0, 1, 2, 3) if params.drivetrain.drive is Drive.AWD else (2, 3)
         self._arb_rates = (params.suspension.front_arb_rate, params.suspension.rear_arb_rate)
-        self._arb_force = [0.0, 0.0]  # bar force of each axle in force [N]
+        self._arb_force = [0.0, 0.0]  # the bar force of each axle last applied [N]
         self._bank = params.ground.bank_angle  # the ground's bank now [rad]
         chassis_z = self._mbs.GetNode(assembly.chassis_node)["referenceCoordinates"][2]
         self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
         self._kin: list[tuple[float, float, float, float, float]] = []
-        self._rotation_indices = [  # first ODE2 index of each rigid node's rotation vector
-            self._mbs.GetNodeODE2Index(n) + 3
-            for n in range(self._mbs.systemData.NumberOfNodes())
-            if "RigidBody" in str(self._mbs.GetNode(n)["nodeType"])
-        ]
         self._lifted: set[int] = set()  # wheels lifted in the static equilibrium
+        self._rotation_indices: list[int] = []  # first ODE2 index of each rigid node's rotation vector
         self._data_index: dict[int, int] = {}  # data node -> its first data coordinate
+        data_size = 0
         for n in range(self._mbs.systemData.NumberOfNodes()):
             node = self._mbs.GetNode(n)
             if node["nodeType"] == "GenericData":
-                sizes = (self._mbs.GetNode(i)["numberOfDataCoordinates"] for i in self._data_index)
-                self._data_index[n] = sum(sizes)
+                self._data_index[n] = data_size
+                data_size += node["numberOfDataCoordinates"]
+            elif "RigidBody" in str(node["nodeType"]):
+                self._rotation_indices.append(self._mbs.GetNodeODE2Index(n) + 3)
         self._knuckle_markers = []  # (chassis-side marker of a front strut joint, its local position)
         for joint in assembly.wheel_joints[:2]:
             marker = self._mbs.GetObject(joint)["markerNumbers"][0]
@@ -339,11 +338,9 @@ class QuadBikeModel:
         Exudyn's static solver, started from the flat-ground layout of the assembly, with
         the holders standing in for the tires (see :class:`~plant_exudyn.assembly.Assembly`).
         The bank is reached by continuation in steps of at most ``_BANK_STEP``; the explicit
-        anti-roll bar forces and the holders' ground heights under bumps are updated by
-        fixed-point iteration. Then the tires take over: holders off, contacts on, each
-        contact's gap state set to its penetration and its slip state to a tiny slip in
-        the proportional zone, so that friction acts from the first step (a zero slip
-        state turns Exudyn's friction off for that step).
+        anti-roll bar forces, the friction loads (:meth:`_share_friction`), the lifted
+        wheels and the holders' ground heights under bumps are updated by fixed-point
+        iteration. Then the tires take over (:meth:`_hand_over_to_tires`).
 
         Raises :class:`PlantEquilibriumError` when no equilibrium is found (the vehicle
         cannot stand on this ground, e.g. a bank past its tipping angle).
@@ -364,9 +361,10 @@ class QuadBikeModel:
                 if not ok:
                     raise PlantEquilibriumError(bank * k / steps, "the static solver did not converge")
                 change = self._arb_forces(mbs, relaxed=True) if a.arb_wheel_loads else 0.0
-                lifted = self._lift_holders()
-                held = max(math.hypot(f[0], f[1]) for f in self._holder_forces())  # should be 0
-                shared = self._share_friction()
+                forces = self._holder_forces()
+                lifted = self._lift_holders(forces)
+                held = max(math.hypot(f[0], f[1]) for f in forces)  # 0 at the fixed point
+                shared = self._share_friction(forces)
                 settled = max(change, shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE
                 if settled and not lifted:
                     break
@@ -374,10 +372,11 @@ class QuadBikeModel:
             raise PlantEquilibriumError(bank, "both wheels of one side lift: the vehicle tips over")
         self._hand_over_to_tires()
 
-    def _lift_holders(self) -> bool:
-        """Release the holders that pull their wheel down (a lifted wheel); True if any."""
+    def _lift_holders(self, forces: list[list[float]]) -> bool:
+        """Release the holders that pull their wheel down (a lifted wheel), given their
+        :meth:`_holder_forces`; True if any."""
         released = False
-        for i, (holder, force) in enumerate(zip(self._a.holders, self._holder_forces(), strict=True)):
+        for i, (holder, force) in enumerate(zip(self._a.holders, forces, strict=True)):
             if i not in self._lifted and force[2] > 0.0:
                 self._lifted.add(i)
                 self._mbs.SetObjectParameter(holder, "stiffness", [_LIFTED_STIFFNESS] * 3)
@@ -394,8 +393,9 @@ class QuadBikeModel:
         """Per wheel, the force of its holder on the ground (x, y, z) [N]."""
         return [self._mbs.GetObjectOutput(h, _OUT.Force).tolist() for h in self._a.holders]
 
-    def _share_friction(self) -> float:
-        """Give every tire the static friction of a creeping vehicle; returns its change [N].
+    def _share_friction(self, forces: list[list[float]]) -> float:
+        """Give every tire the static friction of a creeping vehicle, given the holders'
+        :meth:`_holder_forces`; returns the largest change of a friction load [N].
 
         Regularised Coulomb friction gives every wheel of a vehicle creeping at rest the
         same slip, so each tire carries in-plane force in proportion to its normal force.
@@ -407,7 +407,6 @@ class QuadBikeModel:
         mbs, a = self._mbs, self._a
         g = gravity_vector(self._bank)
         weight_in_plane = [self.total_mass * g[0], self.total_mass * g[1]]
-        forces = self._holder_forces()
         normal = [max(-f[2], 0.0) for f in forces]
         total = sum(normal)
         change = 0.0
@@ -477,8 +476,9 @@ class QuadBikeModel:
 
     def _set_gravity(self, bank: float) -> None:
         """Turn gravity for a ground banked by ``bank`` [rad] (about the world x axis)."""
+        gravity = gravity_vector(bank)
         for load in self._a.gravity_loads:
-            self._mbs.SetLoadParameter(load, "loadVector", gravity_vector(bank))
+            self._mbs.SetLoadParameter(load, "loadVector", gravity)
         self._bank = bank
 
     def _require_solver(self) -> exu.MainSolverImplicitSecondOrder:
