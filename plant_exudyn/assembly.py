@@ -17,11 +17,13 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 import numpy as np
 
+from plant_exudyn.kinematics import swing_kinematics
 from plant_exudyn.params import Drive, Morphology, QuadBikeParams
 
 GRAVITY = 9.81  # m/s^2
 
-_FREE_TRAVEL_AND_SPIN = [1, 1, 0, 1, 0, 1]  # JointGeneric: free z travel and spin about y
+_KNUCKLE = [0, 0, 0, 1, 0, 1]  # JointGeneric: spin about y free, no camber or steer of its own
+_SLIDE = [1, 1, 0, 0, 0, 0]  # JointGeneric: travel along the frame's z axis only
 _REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
 _PIVOT_XY = [1, 1, 1, 0, 0, 1]  # swing-arm pivot with roll compliance: free about x and y
 _HIP = _PIVOT_XY  # the pilot's hip: free in lateral and fore-aft lean
@@ -76,6 +78,10 @@ class Assembly:
             nothing). Exudyn's static solver did not converge with the rolling-disc contact
             itself (a numerical Jacobian of its gap and friction logic). Deactivated before
             the first step.
+        spin_locks: per wheel, a ``ObjectJointGeneric`` locking its spin to its carrier during
+            the static equilibrium (a parked wheel does not roll: without it the holders,
+            at the disc's lowest point, barely resisted rolling and so the vehicle's yaw);
+            deactivated with the holders.
         friction_loads: per wheel, a ``LoadForceVector`` at the disc's lowest point: the
             static friction each tire carries in the equilibrium, in proportion to its
             normal force (see ``QuadBikeModel._static_equilibrium``); zero while driving.
@@ -105,14 +111,30 @@ class Assembly:
     chassis_cg: tuple[float, float, float]
     center_coupling: int = -1
     holders: tuple[int, ...] = ()
+    spin_locks: tuple[int, ...] = ()
     friction_loads: tuple[int, ...] = ()
     gravity_loads: tuple[int, ...] = ()
 
 
-#: Stiffness of the holders in the ground plane [N/m]: they only keep the vehicle in place
-#: while the friction loads carry the slope; their offsets are reset to their deflection,
-#: so at equilibrium they carry nothing.
+#: Stiffness of the holders in the ground plane [N/m], where they hold (:func:`holder_axes`).
+#: They only keep the vehicle in place while the friction loads carry the slope; their
+#: offsets are reset to their deflection, so at equilibrium they carry nothing.
 HOLDER_STIFFNESS = 1.0e6
+
+
+def holder_axes(wheel: int, bank_angle: float, bumps: bool) -> tuple[bool, bool]:
+    """Whether the holder of ``wheel`` (0-3: FL, FR, RL, RR) holds along x and along y.
+
+    Three holds for the three in-plane rigid motions, all on the lower side of the bank
+    (the right for a bank >= 0), whose wheels do not lift before the vehicle tips: both of
+    its wheels along y, its rear wheel along x. A statically determinate support: four
+    holders stiff in the ground plane fought the struts' track change (their inclined
+    travel) and the swing arm's wheelbase change, a self-stress that the offset resets
+    relaxed by only 6 % per iteration. On bumps every holder holds along x: there the
+    contact normals tilt with the profile and push the wheels along x.
+    """
+    low = (1, 3) if bank_angle >= 0.0 else (0, 2)
+    return bumps or wheel == low[1], wheel in low
 
 
 @dataclass(frozen=True)
@@ -390,8 +412,9 @@ class _WheelItems:
     reaction_load: int
     carrier_node: int
     plane_marker: int
-    strut_top: np.ndarray  # strut top in the chassis body frame
+    chassis_point: np.ndarray  # the wheel centre at t = 0 in the chassis body frame
     holder: int
+    spin_lock: int
     friction_load: int
 
 
@@ -407,7 +430,9 @@ class _Frame:
     gravity: list[float]
 
 
-def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout) -> _WheelItems:
+def _add_wheel(
+    f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout, hold: tuple[bool, bool]
+) -> _WheelItems:
     """One wheel: body, strut joint (or revolute on the SISM arm), strut, tire, torque loads."""
     mbs, s = f.mbs, p.suspension
     pos = np.array(wheel.position)
@@ -416,16 +441,38 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
     independent = wheel.front or p.morphology is Morphology.ISM
     carrier = f.chassis_body if independent else f.arm_body
     carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
-    joint = mbs.AddObject(
+    local = (pos - carrier_cg).tolist()
+    # the knuckle: spin about y free, steered by turning this marker's frame about z
+    knuckle = mbs.AddObject(
         eii.ObjectJointGeneric(
             markerNumbers=[_joint_frame(mbs, carrier, pos - carrier_cg), marker],
-            constrainedAxes=_FREE_TRAVEL_AND_SPIN if independent else _REVOLUTE_Y,
+            constrainedAxes=_KNUCKLE if independent else _REVOLUTE_Y,
         )
     )
-    top_local = pos + np.array([0.0, 0.0, s.strut_length]) - bodies.chassis.position
-    if independent:
+    chassis_point = pos - bodies.chassis.position
+    if independent:  # travel along the strut's direction at the wheel (a slide in that frame)
+        strut = s.front_struts if wheel.front else s.rear_struts
+        angle = swing_kinematics(strut, 0.5 * p.geometry.track).travel_angle
+        side = 1.0 if wheel.position[1] > 0.0 else -1.0
+        travel = np.array([0.0, side * math.sin(angle), math.cos(angle)])
+        tilt = -side * angle  # about x: turns the frame's z axis onto the travel
+        frame = np.eye(4)  # the slide's frame on the carrier: at the wheel centre, z along the travel
+        frame[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
+        frame[:3, 3] = local
+        slide_frame = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=local))
+        mbs.SetMarkerParameter(slide_frame, "localHT", frame)
+        mbs.AddObject(eii.ObjectJointGeneric(markerNumbers=[slide_frame, marker], constrainedAxes=_SLIDE))
         k, d = (s.front_stiffness, s.front_damping) if wheel.front else (s.rear_stiffness, s.rear_damping)
-        _add_strut(mbs, (f.chassis_body, top_local), (body, np.zeros(3)), k, d, wheel.strut_preload)
+        along = math.cos(angle) ** 2  # wheel rate k needs a spring of k cos^2 along the travel
+        top = chassis_point + s.strut_length * travel
+        _add_strut(
+            mbs,
+            (f.chassis_body, top),
+            (body, np.zeros(3)),
+            k * along,
+            d * along,
+            wheel.strut_preload * math.cos(angle),
+        )
     plane_marker = f.ground_marker
     if p.ground.bumps:  # one movable contact-plane point per wheel
         plane_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=f.ground, localPosition=[0.0, 0.0, 0.0]))
@@ -438,7 +485,7 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
                 mbs.AddMarker(eii.MarkerBodyPosition(bodyNumber=f.ground, localPosition=contact_point)),
                 lowest,
             ],
-            stiffness=[HOLDER_STIFFNESS, HOLDER_STIFFNESS, p.tire.contact_stiffness],
+            stiffness=[HOLDER_STIFFNESS * hold[0], HOLDER_STIFFNESS * hold[1], p.tire.contact_stiffness],
             damping=[0.0, 0.0, 0.0],
         )
     )
@@ -446,7 +493,7 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
     return _WheelItems(
         node=node,
         marker=marker,
-        joint=joint,
+        joint=knuckle,
         contact=_add_contact(mbs, p, plane_marker, wheel, marker),
         wheel_load=mbs.AddLoad(eii.LoadTorqueVector(markerNumber=marker, loadVector=zero, bodyFixed=True)),
         reaction_load=mbs.AddLoad(
@@ -454,8 +501,17 @@ def _add_wheel(f: _Frame, p: QuadBikeParams, bodies: _Bodies, wheel: WheelLayout
         ),
         carrier_node=mbs.GetObject(carrier)["nodeNumber"],
         plane_marker=plane_marker,
-        strut_top=top_local,
+        chassis_point=chassis_point,
         holder=holder,
+        spin_lock=mbs.AddObject(  # the static equilibrium only: a parked wheel does not roll
+            eii.ObjectJointGeneric(
+                markerNumbers=[
+                    mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=local)),
+                    marker,
+                ],
+                constrainedAxes=[0, 0, 0, 0, 1, 0],
+            )
+        ),
         friction_load=mbs.AddLoad(eii.LoadForceVector(markerNumber=lowest, loadVector=zero)),
     )
 
@@ -468,7 +524,7 @@ def _add_arb_loads(f: _Frame, p: QuadBikeParams, wheels: list[_WheelItems]) -> t
     on_wheels, on_chassis = [], []
     for w in wheels:
         on_wheels.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=w.marker, loadVector=[0.0] * 3)))
-        top = _joint_frame(f.mbs, f.chassis_body, w.strut_top)
+        top = _joint_frame(f.mbs, f.chassis_body, w.chassis_point)
         on_chassis.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=top, loadVector=[0.0] * 3)))
     return on_wheels, on_chassis
 
@@ -527,7 +583,11 @@ def assemble(p: QuadBikeParams) -> Assembly:
     if p.morphology is Morphology.SISM:
         arm_body = _add_swing_arm(mbs, p, bodies, layout, ch_body, grav)
     frame = _Frame(mbs, ground, ground_marker, ch_body, arm_body, grav)
-    wheels = [_add_wheel(frame, p, bodies, wheel) for wheel in layout]
+    bank = p.ground.bank_angle
+    wheels = [
+        _add_wheel(frame, p, bodies, wheel, holder_axes(i, bank, bool(p.ground.bumps)))
+        for i, wheel in enumerate(layout)
+    ]
     arb_w, arb_c = _add_arb_loads(frame, p, wheels)
     coupling = _add_center_coupling(frame, p, wheels)
     torso_connector, torso_node = -1, -1
@@ -559,6 +619,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         chassis_cg=tuple(bodies.chassis.position.tolist()),
         center_coupling=coupling,
         holders=tuple(w.holder for w in wheels),
+        spin_locks=tuple(w.spin_lock for w in wheels),
         friction_loads=tuple(w.friction_load for w in wheels),
         gravity_loads=tuple(
             i for i in range(mbs.systemData.NumberOfLoads()) if mbs.GetLoad(i)["name"].startswith("gravity_")

@@ -48,7 +48,7 @@ from plant_exudyn.params import Drive, GripPatch, Integrator, QuadBikeParams
 _OUT = exu.OutputVariableType
 _BANK_STEP = 0.05  # rad: continuation step of the static equilibrium on a bank
 _FIXED_POINT_ITERATIONS = 30  # static equilibrium: bar forces and contact planes
-_FORCE_TOLERANCE = 0.01  # N: a bar or friction force this close to the last is converged
+_FORCE_TOLERANCE = 0.1  # N: a bar, friction or holder force this close to the last (or to 0) is converged
 _HOLDER_MOVE_TOLERANCE = 1e-6  # m: a holder's ground height this close to the last is converged
 _LIFTED_STIFFNESS = 1.0  # N/m: a released holder, only to keep the static Jacobian regular
 _SLIP_STATE = 1e-9  # m/s: the contacts' initial slip state (any non-zero slip in the zone)
@@ -147,8 +147,12 @@ def static_settings() -> exu.SimulationSettings:
     st.verboseMode = 0
     st.newton.relativeTolerance = 1e-10
     st.newton.absoluteTolerance = 1e-8
-    st.newton.maxIterations = 50
+    st.newton.maxIterations = 100  # linear convergence (0.75 per iteration) with the pilot on a bank
     st.discontinuous.maxIterations = 10
+    # a mass-proportional term in the Jacobian only (the residual, so the solution, is
+    # unchanged): without it Newton diverged with the pilot on a 0.35 rad bank once the
+    # lateral holders were released
+    st.stabilizerODE2term = 1.0
     s.solution.file.write = False
     s.solution.sensors.active = False
     s.linearSolver.solverType = exu.LinearSolverType.EXUdense
@@ -340,7 +344,7 @@ class QuadBikeModel:
         The bank is reached by continuation in steps of at most ``_BANK_STEP``; the explicit
         anti-roll bar forces, the friction loads (:meth:`_share_friction`), the lifted
         wheels and the holders' ground heights under bumps are updated by fixed-point
-        iteration. Then the tires take over (:meth:`_hand_over_to_tires`).
+        iteration (:meth:`_settle`). Then the tires take over (:meth:`_hand_over_to_tires`).
 
         Raises :class:`PlantEquilibriumError` when no equilibrium is found (the vehicle
         cannot stand on this ground, e.g. a bank past its tipping angle).
@@ -348,29 +352,41 @@ class QuadBikeModel:
         mbs, a, bank = self._mbs, self._a, self.params.ground.bank_angle
         for contact in a.contacts:
             mbs.SetObjectParameter(contact, "activeConnector", False)
-        settings = static_settings()
         steps = max(1, math.ceil(abs(bank) / _BANK_STEP))
         for k in range(1, steps + 1):
             self._set_gravity(bank * k / steps)
-            for _ in range(_FIXED_POINT_ITERATIONS):
-                moved = self._move_holders() if self.params.ground.bumps else 0.0
-                try:
-                    ok = exu.SolveStatic(mbs, settings, updateInitialValues=True)
-                except (RuntimeError, ValueError) as err:
-                    raise PlantEquilibriumError(bank * k / steps, f"Exudyn raised: {err}") from err
-                if not ok:
-                    raise PlantEquilibriumError(bank * k / steps, "the static solver did not converge")
-                change = self._arb_forces(mbs, relaxed=True) if a.arb_wheel_loads else 0.0
-                forces = self._holder_forces()
-                lifted = self._lift_holders(forces)
-                held = max(math.hypot(f[0], f[1]) for f in forces)  # 0 at the fixed point
-                shared = self._share_friction(forces)
-                settled = max(change, shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE
-                if settled and not lifted:
-                    break
+            if k > 1:  # the friction loads follow the in-plane weight
+                scale = math.sin(bank * k / steps) / math.sin(bank * (k - 1) / steps)
+                for load in a.friction_loads:
+                    old = mbs.GetLoadParameter(load, "loadVector")
+                    mbs.SetLoadParameter(load, "loadVector", [old[0] * scale, old[1] * scale, 0.0])
+            self._settle(bank * k / steps, bank)
         if side_lifted(tuple(i in self._lifted for i in range(4))):
             raise PlantEquilibriumError(bank, "both wheels of one side lift: the vehicle tips over")
         self._hand_over_to_tires()
+
+    def _settle(self, bank: float, target: float) -> None:
+        """Static solves and fixed-point updates at one bank [rad] of the continuation
+        towards ``target`` [rad], until the bar, friction and holder forces and the holders'
+        heights have settled (or the iterations end)."""
+        mbs, a, settings = self._mbs, self._a, static_settings()
+        towards = "" if bank == target else f" (on the way to the ground's bank of {target:.4g} rad)"
+        for _ in range(_FIXED_POINT_ITERATIONS):
+            moved = self._move_holders() if self.params.ground.bumps else 0.0
+            moved = max(moved, self._place_holders())
+            try:
+                ok = exu.SolveStatic(mbs, settings, updateInitialValues=True)
+            except (RuntimeError, ValueError) as err:
+                raise PlantEquilibriumError(bank, f"Exudyn raised: {err}{towards}") from err
+            if not ok:
+                raise PlantEquilibriumError(bank, f"the static solver did not converge{towards}")
+            change = self._arb_forces(mbs, relaxed=True) if a.arb_wheel_loads else 0.0
+            forces = self._holder_forces()
+            lifted = self._lift_holders(forces)
+            held = max(math.hypot(f[0], f[1]) for f in forces)  # 0 at the fixed point
+            shared = self._share_friction(forces)
+            if max(change, shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE and not lifted:
+                return
 
     def _lift_holders(self, forces: list[list[float]]) -> bool:
         """Release the holders that pull their wheel down (a lifted wheel), given their
@@ -448,8 +464,11 @@ class QuadBikeModel:
         sd.SetODE2Coordinates_t(velocities, configuration=exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(velocities)
         data = sd.GetDataCoordinates()
-        for holder, contact, load in zip(a.holders, a.contacts, a.friction_loads, strict=True):
+        for holder, contact, load, lock in zip(
+            a.holders, a.contacts, a.friction_loads, a.spin_locks, strict=True
+        ):
             mbs.SetObjectParameter(holder, "activeConnector", False)
+            mbs.SetObjectParameter(lock, "activeConnector", False)
             mbs.SetLoadParameter(load, "loadVector", [0.0, 0.0, 0.0])
             mbs.SetObjectParameter(contact, "activeConnector", True)
             ground, lowest = self._holder_ends(holder)
@@ -461,6 +480,23 @@ class QuadBikeModel:
         sd.SetDataCoordinates(data)
         if self.params.ground.bumps:
             self._move_contact_planes(mbs)
+
+    def _place_holders(self) -> float:
+        """Put each holder's wheel end at its disc's contact point: the rim point nearest the
+        ground plane under the wheel (the disc's bottom point only while the wheel has no
+        camber; its spin is locked, so it cannot roll there). Returns the largest move [m]."""
+        mbs, bumps, moved = self._mbs, self.params.ground.bumps, 0.0
+        for holder, node, wheel in zip(self._a.holders, self._a.wheel_nodes, self._a.layout, strict=True):
+            centre = mbs.GetNodeOutput(node, _OUT.Position)
+            rot = np.array(mbs.GetNodeOutput(node, _OUT.RotationMatrix)).reshape(3, 3)
+            slope = bump_height(bumps, centre[0], centre[1])[1] if bumps else 0.0
+            normal = np.array([-slope, 0.0, 1.0]) / math.hypot(slope, 1.0)
+            down = normal - float(normal @ rot[:, 1]) * rot[:, 1]
+            local = rot.T @ (-wheel.radius * down / np.linalg.norm(down))
+            marker = mbs.GetObject(holder)["markerNumbers"][1]
+            moved = max(moved, float(np.max(np.abs(local - mbs.GetMarkerParameter(marker, "localPosition")))))
+            mbs.SetMarkerParameter(marker, "localPosition", local.tolist())
+        return moved
 
     def _move_holders(self) -> float:
         """Set each holder's ground point to the bump height under its wheel; returns the

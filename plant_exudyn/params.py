@@ -91,20 +91,68 @@ class Masses:
 
 
 @dataclass(frozen=True)
+class StrutGeometry:
+    """Front view of one side's McPherson strut at the static ride height **[est]**.
+
+    The paper's ISM has McPherson struts at all four corners, and the SISM at the front:
+    a lower control arm to a ball joint on the knuckle, and a telescopic strut rigid with
+    the knuckle up to a top mount on the chassis. Points are (y, z) [m]: ``y`` outward from
+    the vehicle's centre line, ``z`` up from the ground.
+
+    The default is drawn to a quad bike's proportions: 0.95 m track, 0.33 m wheels,
+    0.26 m ground clearance under the arm's inner pivot, the ball joint 0.13 m below the
+    wheel centre inside the rim, the lower arm sloping down outward (long travel) and the
+    strut inclined 12.5 deg inward at the top (kingpin inclinations are 8-15 deg). Its
+    instant centre lies 1.27 m inboard of the contact point and 0.46 m up, which puts the
+    roll centre at 0.17 m (cars' McPherson fronts: 0.03-0.15 m; a quad's long arms and
+    ground clearance raise it). ``tests/test_kinematics.py`` reports it.
+
+    Attributes:
+        arm_inner, arm_outer: the lower arm's chassis pivot and its ball joint [m].
+        strut_top, strut_bottom: the strut's top mount on the chassis and a point of its
+            axis at the knuckle [m].
+    """
+
+    arm_inner: tuple[float, float] = (0.12, 0.26)
+    arm_outer: tuple[float, float] = (0.40, 0.20)
+    strut_top: tuple[float, float] = (0.30, 0.70)
+    strut_bottom: tuple[float, float] = (0.40, 0.25)
+
+
+#: A level arm and a vertical strut: the wheel travels vertically and the roll centre is on
+#: the ground (the plant before the strut geometry).
+VERTICAL_STRUTS = StrutGeometry(arm_inner=(0.12, 0.20), strut_top=(0.40, 0.70))
+
+
+@dataclass(frozen=True)
 class Suspension:
     """Struts, anti-roll bars and (SISM) the rear swing arm.
 
-    Each strut is a linear spring-damper along the strut axis (chassis z, through the wheel
-    centre), preloaded so that t = 0 is static equilibrium. Wheel travel is along that axis.
+    Each independently suspended wheel travels along the direction its McPherson strut
+    (:class:`StrutGeometry`) moves it at the ride height (:mod:`plant_exudyn.kinematics`), with a
+    linear spring-damper along that line, preloaded so that t = 0 is near static
+    equilibrium (the plant then solves for it exactly).
 
     Attributes:
-        front_stiffness / rear_stiffness: wheel rate of one strut [N/m] **[est]** (6-11 kN/m).
-        front_damping / rear_damping: strut damping [N s/m] **[est]** (400-800 N s/m).
-        strut_length: distance from the wheel centre up to the strut top on the chassis [m];
-            only the line of action matters **[est]**.
+        front_stiffness / rear_stiffness: wheel rate of one corner, vertical force per
+            vertical travel at the wheel [N/m] **[std]**: ride frequencies of 2.1 Hz front
+            and 1.95 Hz rear on the corners' sprung masses (45 and 60 kg), in the 1.5-2.5 Hz
+            of off-road vehicles. The spring along the inclined travel gets
+            ``rate * cos(angle)**2``.
+        front_damping / rear_damping: damping at the wheel, vertical [N s/m] **[std]**:
+            a ride damping ratio c / (2 sqrt(k m)) of 0.70 on those corners, the top of the
+            usual 0.25-0.7 band of low-speed damping (comfort tunings near its bottom, body
+            control near its top). It gives the roll mode a damping ratio near 0.4 without
+            anti-roll bars (docs/plant.md, step steer).
+        strut_length: distance from the wheel centre up to the strut top on the chassis,
+            along the travel [m]; only the line of action matters **[est]**.
+        front_struts / rear_struts: the strut geometry of the independently suspended
+            wheels (the SISM's rear axle has none) **[est]**.
         front_arb_rate / rear_arb_rate: anti-roll bar rate [N/m]: each wheel of the axle gets
             ``-rate * (own travel - other travel)`` and the chassis the opposite pair; 0
-            means no bar **[est]**.
+            means no bar. The paper's ISM has both bars (:func:`default_params`): 8 kN/m is a
+            14.6 mm solid steel bar, 0.6 m between 0.15 m levers, on links at a motion ratio
+            of 0.55 to the wheel: rate = (G pi d^4 / (32 l)) / r^2 * MR^2 **[std]**.
         arm_pivot_ahead: SISM swing-arm pivot distance ahead of the rear axle [m] **[est]**.
         arm_pivot_height: SISM pivot height above the rear wheel centre [m] **[est]**.
         arm_stiffness / arm_damping: SISM rear spring-damper between arm (above the axle)
@@ -119,9 +167,11 @@ class Suspension:
 
     front_stiffness: float = 8000.0
     rear_stiffness: float = 9000.0
-    front_damping: float = 600.0
-    rear_damping: float = 700.0
+    front_damping: float = 840.0
+    rear_damping: float = 1030.0
     strut_length: float = 0.30
+    front_struts: StrutGeometry = field(default_factory=StrutGeometry)
+    rear_struts: StrutGeometry = field(default_factory=StrutGeometry)
     front_arb_rate: float = 0.0
     rear_arb_rate: float = 0.0
     arm_pivot_ahead: float = 0.50
@@ -327,8 +377,16 @@ class QuadBikeParams:
     solver: Solver = field(default_factory=Solver)
 
 
+#: Rate of each of the paper's ISM anti-roll bars [N/m] (see :class:`Suspension`).
+PAPER_ARB_RATE = 8000.0
+
+
 def default_params(morphology: Morphology = Morphology.ISM) -> QuadBikeParams:
     """Default parameters of the ISM (Table 2) or SISM (Table 1) [paper].
+
+    The ISM is the paper's: McPherson struts at the four corners and front and rear
+    anti-roll bars (``PAPER_ARB_RATE`` each). The SISM has McPherson struts at the front
+    and the swing arm at the rear, and no bar.
 
     The SISM gets its Table 1 wheel radii (0.254 m front, 0.230 m rear). For a comparison at
     equal design parameters, as in the paper's Fig. 16, replace ``geometry`` by the ISM's.
@@ -340,6 +398,7 @@ def default_params(morphology: Morphology = Morphology.ISM) -> QuadBikeParams:
     every one of those runs completes, and that circle's LLT agrees with 0.25 ms to 2e-4.
     """
     if morphology is Morphology.ISM:
-        return QuadBikeParams(morphology=morphology)
+        bars = Suspension(front_arb_rate=PAPER_ARB_RATE, rear_arb_rate=PAPER_ARB_RATE)
+        return QuadBikeParams(morphology=morphology, suspension=bars)
     geometry = Geometry(wheel_radius_front=0.254, wheel_radius_rear=0.230)
     return QuadBikeParams(morphology=morphology, geometry=geometry, solver=Solver(step_size=0.0005))

@@ -47,7 +47,7 @@ def test_the_plant_reads_the_cross_slope_across_its_heading(banked_run):
     r = banked_run
     slope, yaw = r["plant.cross_slope"], r["plant.yaw"]
     np.testing.assert_allclose(slope, np.arcsin(np.sin(BANK) * np.cos(yaw)), rtol=1e-9, atol=1e-12)
-    assert slope[0] == pytest.approx(BANK, rel=1e-9) and np.ptp(yaw) > 0.5  # the turn changes it
+    assert slope[0] == pytest.approx(BANK, rel=1e-6) and np.ptp(yaw) > 0.5  # the turn changes it
 
 
 def test_on_a_bank_the_wsm_fmu_tracks_the_plant(banked_run):

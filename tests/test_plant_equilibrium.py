@@ -91,7 +91,9 @@ def test_pilot_at_rest_on_nearly_flat_banks_runs(bank: float) -> None:
 
 def test_no_equilibrium_past_tipping_is_a_clear_error() -> None:
     model = build_quad_bike(_params(Morphology.ISM, False, bank=0.75, mu=2.0))
-    with pytest.raises(PlantEquilibriumError, match=r"tips over|did not converge") as err:
+    with pytest.raises(
+        PlantEquilibriumError, match=r"tips over|did not converge|past the vehicle.s tipping angle"
+    ) as err:
         model.initialize()
     assert "0.75" in str(err.value) or "43" in str(err.value)
 

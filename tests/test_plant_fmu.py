@@ -119,5 +119,7 @@ def test_rollover_requests_termination_and_the_master_stops_cleanly(plant_fmu, t
     assert r.status is RunStatus.TERMINATED and "plant" in r.reason
     assert 14.0 < r.end_time < 15.5, r.end_time
     assert any(e.kind is EventKind.WARNING and "rollover" in e.message for e in r.events)
-    assert bool(r["plant.rollover"][-1]) and abs(r["plant.LLT"][-1]) == pytest.approx(1.0, abs=1e-6)
+    assert bool(r["plant.rollover"][-1]) and abs(r["plant.LLT"][-1]) == pytest.approx(
+        1.0, abs=1e-3
+    )  # lifted: Fn < 1 N
     assert (tmp_path / "results.parquet").is_file()

@@ -95,7 +95,9 @@ def test_low_grip_slides_instead_of_rolling() -> None:
 
 
 def test_rear_anti_roll_bar_lowers_llt() -> None:
+    """Fig. 18: the ISM without bars against the ISM with the rear bar."""
     p = default_params()
+    p = replace(p, suspension=replace(p.suspension, front_arb_rate=0.0, rear_arb_rate=0.0))
     bare = _manoeuvre(p, t_end=14.0)
     barred = _manoeuvre(replace(p, suspension=replace(p.suspension, rear_arb_rate=8000.0)), t_end=14.0)
     ratio = _mean_llt(barred, 13.0, 14.0) / _mean_llt(bare, 13.0, 14.0)

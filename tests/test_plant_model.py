@@ -240,6 +240,7 @@ def test_pilot_lean_moves_load() -> None:
 
 def test_anti_roll_bar_lowers_llt() -> None:
     p = default_params()
+    p = replace(p, suspension=replace(p.suspension, front_arb_rate=0.0, rear_arb_rate=0.0))
     with_bar = replace(p, suspension=replace(p.suspension, rear_arb_rate=8000.0))
     profile = _circle(5.0, 6.0)
     bare = _run(_started(p), profile, 9.0)[-1]
@@ -275,4 +276,5 @@ def test_bump_under_the_left_wheels() -> None:
     assert min(o.llt for o in out) < -0.2
     assert max(o.normal_forces[0] for o in out) > 1.5 * before[-1].normal_forces[0]
     assert not any(o.rollover for o in out)
-    assert abs(out[-1].llt) < 0.02 and abs(out[-1].position[1]) < 0.1
+    # the struts scrub the contact points sideways over the bump (their inclined travel)
+    assert abs(out[-1].llt) < 0.02 and abs(out[-1].position[1]) < 0.2

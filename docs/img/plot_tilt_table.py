@@ -18,8 +18,8 @@ from plant_exudyn.vehicle_tests import TiltTableResult, tilt_table
 
 def configurations() -> dict[str, QuadBikeParams]:
     """The configurations of docs/plant.md: bare ISM, the paper's ISM (both bars), with pilot, SISM."""
-    ism = default_params(Morphology.ISM)
-    bars = replace(ism, suspension=replace(ism.suspension, front_arb_rate=8000.0, rear_arb_rate=8000.0))
+    bars = default_params(Morphology.ISM)  # the paper's ISM: both bars
+    ism = replace(bars, suspension=replace(bars.suspension, front_arb_rate=0.0, rear_arb_rate=0.0))
     return {
         "ISM, no bars": ism,
         "ISM, both bars 8 kN/m": bars,
