@@ -56,6 +56,21 @@ def _window(t: np.ndarray, ex: Mapping) -> np.ndarray:
     return (t >= ex.get("start", -math.inf)) & (t <= ex.get("end", math.inf))
 
 
+def _uncovered(t: np.ndarray, w: np.ndarray, ex: Mapping) -> str | None:
+    """Why a window check cannot pass: no sample in it, or a run that ended inside it (a
+    window the run did not reach would otherwise pass vacuously)."""
+    if not w.any():
+        end = f", the run ended at t = {t[-1]:.3f} s" if len(t) else ""
+        return (
+            f"the window [{ex.get('start', -math.inf):g}, {ex.get('end', math.inf):g}] s holds no sample{end}"
+        )
+    end = ex.get("end", math.inf)
+    step = float(t[-1] - t[-2]) if len(t) > 1 else 0.0
+    if math.isfinite(end) and t[-1] < end - step - 1e-9:
+        return f"the run ended at t = {t[-1]:.3f} s, inside the window (it ends at {end:g} s)"
+    return None
+
+
 def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, float | None, float | None]:
     kind, t = ex["kind"], np.asarray(data["time"], dtype=float)
     name = ROLLOVER if kind in ("rollover", "no_rollover") else ex.get("variable")
@@ -63,9 +78,9 @@ def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, floa
         return False, f"'{name}' was not recorded", None, None
     x = np.asarray(data[name], dtype=float)
     w = _window(t, ex)
+    if kind in ("max_abs_below", "max_abs_above", "band") and (why := _uncovered(t, w, ex)):
+        return False, why, None, None
     if kind in ("max_abs_below", "max_abs_above"):
-        if not w.any():
-            return False, "the window holds no sample", None, None
         i = int(np.argmax(np.where(w, np.abs(x), -np.inf)))
         limit = ex["below"] if kind == "max_abs_below" else ex["above"]
         ok = abs(x[i]) < limit if kind == "max_abs_below" else abs(x[i]) > limit

@@ -60,8 +60,7 @@ class Assembly:
         wheel_loads: body-fixed torque loads on the wheels (about their axes).
         reaction_loads: per wheel, the body-fixed reaction torque load on its carrier.
         carrier_nodes: per wheel, the node its drive reaction acts on (chassis or arm).
-        arb_wheel_loads, arb_chassis_loads: per wheel, the global force load of the
-            anti-roll bar on the wheel and on its chassis strut top (empty if no bar).
+        bar_bodies: the heave slider of each anti-roll bar (none without bars).
         torso_connector, torso_node: the pilot's lean PD connector and torso node, or -1.
         layout: static layout per wheel.
         total_mass: vehicle plus pilot [kg].
@@ -99,8 +98,7 @@ class Assembly:
     wheel_loads: tuple[int, ...]
     reaction_loads: tuple[int, ...]
     carrier_nodes: tuple[int, ...]
-    arb_wheel_loads: tuple[int, ...]
-    arb_chassis_loads: tuple[int, ...]
+    bar_bodies: tuple[int, ...]
     torso_connector: int
     torso_node: int
     layout: tuple[WheelLayout, ...]
@@ -218,6 +216,33 @@ def gravity_vector(bank_angle: float) -> list[float]:
     return [0.0, -GRAVITY * math.sin(bank_angle), -GRAVITY * math.cos(bank_angle)]
 
 
+#: Mass of an anti-roll bar's heave slider [kg] (:func:`_add_bars`), taken from the chassis.
+BAR_MASS = 0.5
+
+
+def _bars(p: QuadBikeParams) -> list[tuple[int, float]]:
+    """(axle, rate) of each anti-roll bar: 0 front, 1 rear, where both wheels are independent."""
+    s = p.suspension
+    axles = [(0, s.front_arb_rate)]
+    if p.morphology is Morphology.ISM:
+        axles.append((1, s.rear_arb_rate))
+    return [(axle, rate) for axle, rate in axles if rate > 0.0]
+
+
+def _bar_positions(p: QuadBikeParams) -> list[np.ndarray]:
+    g = p.geometry
+    return [
+        np.array(
+            [
+                g.wheelbase if axle == 0 else 0.0,
+                0.0,
+                g.wheel_radius_front if axle == 0 else g.wheel_radius_rear,
+            ]
+        )
+        for axle, _ in _bars(p)
+    ]
+
+
 @dataclass(frozen=True)
 class _Bodies:
     chassis: _MassPoint
@@ -244,6 +269,7 @@ def _mass_budget(p: QuadBikeParams) -> _Bodies:
         arm_inertia = _box_inertia(m.swing_arm_mass, (s.arm_pivot_ahead, g.track, 0.1))
         arm = _MassPoint(m.swing_arm_mass, arm_pos, arm_inertia)
         others.append((m.swing_arm_mass, arm_pos))
+    others += [(BAR_MASS, pos) for pos in _bar_positions(p)]
     m_ch = m.vehicle_mass - sum(mi for mi, _ in others)
     if m_ch <= 0.0:
         raise ValueError(f"vehicle_mass {m.vehicle_mass} kg leaves no mass for the chassis")
@@ -516,17 +542,50 @@ def _add_wheel(
     )
 
 
-def _add_arb_loads(f: _Frame, p: QuadBikeParams, wheels: list[_WheelItems]) -> tuple[list[int], list[int]]:
-    """Force loads of the anti-roll bars on the wheels and the strut tops (ISM with a bar)."""
-    s = p.suspension
-    if p.morphology is not Morphology.ISM or (s.front_arb_rate <= 0.0 and s.rear_arb_rate <= 0.0):
-        return [], []
-    on_wheels, on_chassis = [], []
-    for w in wheels:
-        on_wheels.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=w.marker, loadVector=[0.0] * 3)))
-        top = _joint_frame(f.mbs, f.chassis_body, w.chassis_point)
-        on_chassis.append(f.mbs.AddLoad(eii.LoadForceVector(markerNumber=top, loadVector=[0.0] * 3)))
-    return on_wheels, on_chassis
+def _add_bars(
+    f: _Frame, p: QuadBikeParams, layout: tuple[WheelLayout, ...], wheels: list[_WheelItems]
+) -> list[int]:
+    """The anti-roll bars, implicit: per axle a heave slider that travels along the chassis
+    z axis (a prismatic joint at the axle centre), tied to each wheel centre by a spring of
+    ``2 rate`` along the chassis z axis. The slider settles at the mean of the two wheels'
+    travels, so each wheel gets ``rate * (own travel - other travel)``: a bar, free in heave.
+    Returns the sliders' bodies.
+
+    Implicit, unlike a bar force computed from the travels at the start of each step: the
+    static solver takes the bars in one solve, and no Python runs per internal step.
+    """
+    mbs, bodies = f.mbs, []
+    chassis_cg = np.array(
+        mbs.GetNode(mbs.GetObject(f.chassis_body)["nodeNumber"])["referenceCoordinates"][:3]
+    )
+    for (axle, rate), centre in zip(_bars(p), _bar_positions(p), strict=True):
+        left, right = 2 * axle, 2 * axle + 1
+        centre = np.array([centre[0], 0.0, 0.5 * (layout[left].position[2] + layout[right].position[2])])
+        inertia = _box_inertia(BAR_MASS, (0.05, p.geometry.track, 0.05))
+        _, body, _ = _add_body(mbs, _MassPoint(BAR_MASS, centre, inertia), f.gravity)
+        mbs.AddObject(
+            eii.ObjectJointGeneric(
+                markerNumbers=[
+                    _joint_frame(mbs, f.chassis_body, centre - chassis_cg),
+                    _joint_frame(mbs, body, np.zeros(3)),
+                ],
+                constrainedAxes=[1, 1, 0, 1, 1, 1],
+            )
+        )
+        stiffness = np.zeros((6, 6))
+        stiffness[2, 2] = 2.0 * rate
+        for i in (left, right):
+            end = np.array(layout[i].position) - centre
+            mbs.AddObject(
+                eii.ObjectConnectorRigidBodySpringDamper(
+                    markerNumbers=[_joint_frame(mbs, body, end), wheels[i].marker],
+                    stiffness=stiffness.tolist(),
+                    damping=np.zeros((6, 6)).tolist(),
+                    useIntrinsicFormulation=False,
+                )
+            )
+        bodies.append(body)
+    return bodies
 
 
 def center_coupling_damping(p: QuadBikeParams, knuckles: tuple[float, float]) -> np.ndarray:
@@ -588,7 +647,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         _add_wheel(frame, p, bodies, wheel, holder_axes(i, bank, bool(p.ground.bumps)))
         for i, wheel in enumerate(layout)
     ]
-    arb_w, arb_c = _add_arb_loads(frame, p, wheels)
+    bars = _add_bars(frame, p, layout, wheels)
     coupling = _add_center_coupling(frame, p, wheels)
     torso_connector, torso_node = -1, -1
     if p.pilot.enabled:
@@ -607,8 +666,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         wheel_loads=tuple(w.wheel_load for w in wheels),
         reaction_loads=tuple(w.reaction_load for w in wheels),
         carrier_nodes=tuple(w.carrier_node for w in wheels),
-        arb_wheel_loads=tuple(arb_w),
-        arb_chassis_loads=tuple(arb_c),
+        bar_bodies=tuple(bars),
         torso_connector=torso_connector,
         torso_node=torso_node,
         layout=layout,

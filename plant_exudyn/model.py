@@ -12,8 +12,8 @@ Order of use (preconditions are checked and raise :class:`PlantUsageError`):
 
 Each ``step`` moves the end time in the solver's iteration record and calls
 ``SolveSteps``: no re-assembly and no re-initialisation. Python runs once per
-communication step (inputs, steering, grip, drive loads) and, only with anti-roll bars,
-once per internal step (the bar forces).
+communication step (inputs, steering, grip, drive loads) and once per internal step (the
+knuckle ramp; the contact planes on bumps).
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ from plant_exudyn.params import Drive, GripPatch, Integrator, QuadBikeParams
 
 _OUT = exu.OutputVariableType
 _BANK_STEP = 0.05  # rad: continuation step of the static equilibrium on a bank
-_FIXED_POINT_ITERATIONS = 30  # static equilibrium: bar forces and contact planes
-_FORCE_TOLERANCE = 0.1  # N: a bar, friction or holder force this close to the last (or to 0) is converged
+_FIXED_POINT_ITERATIONS = 30  # static equilibrium: friction loads, lifted wheels, contact planes
+_FORCE_TOLERANCE = 0.1  # N: a friction or holder force this close to the last (or to 0) is converged
 _HOLDER_MOVE_TOLERANCE = 1e-6  # m: a holder's ground height this close to the last is converged
 _LIFTED_STIFFNESS = 1.0  # N/m: a released holder, only to keep the static Jacobian regular
 _SLIP_STATE = 1e-9  # m/s: the contacts' initial slip state (any non-zero slip in the zone)
@@ -184,11 +184,7 @@ class QuadBikeModel:
         self._drive_torque = 0.0
         self._outputs: PlantOutputs | None = None
         self._driven = (0, 1, 2, 3) if params.drivetrain.drive is Drive.AWD else (2, 3)
-        self._arb_rates = (params.suspension.front_arb_rate, params.suspension.rear_arb_rate)
-        self._arb_force = [0.0, 0.0]  # the bar force of each axle last applied [N]
         self._bank = params.ground.bank_angle  # the ground's bank now [rad]
-        chassis_z = self._mbs.GetNode(assembly.chassis_node)["referenceCoordinates"][2]
-        self._wheel_local_z = [w.position[2] - chassis_z for w in assembly.layout]  # static, chassis frame
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
         self._kin: list[tuple[float, float, float, float, float]] = []
         self._lifted: set[int] = set()  # wheels lifted in the static equilibrium
@@ -342,7 +338,7 @@ class QuadBikeModel:
         Exudyn's static solver, started from the flat-ground layout of the assembly, with
         the holders standing in for the tires (see :class:`~plant_exudyn.assembly.Assembly`).
         The bank is reached by continuation in steps of at most ``_BANK_STEP``; the explicit
-        anti-roll bar forces, the friction loads (:meth:`_share_friction`), the lifted
+        friction loads (:meth:`_share_friction`), the lifted
         wheels and the holders' ground heights under bumps are updated by fixed-point
         iteration (:meth:`_settle`). Then the tires take over (:meth:`_hand_over_to_tires`).
 
@@ -367,9 +363,9 @@ class QuadBikeModel:
 
     def _settle(self, bank: float, target: float) -> None:
         """Static solves and fixed-point updates at one bank [rad] of the continuation
-        towards ``target`` [rad], until the bar, friction and holder forces and the holders'
+        towards ``target`` [rad], until the friction and holder forces and the holders'
         heights have settled (or the iterations end)."""
-        mbs, a, settings = self._mbs, self._a, static_settings()
+        mbs, settings = self._mbs, static_settings()
         towards = "" if bank == target else f" (on the way to the ground's bank of {target:.4g} rad)"
         for _ in range(_FIXED_POINT_ITERATIONS):
             moved = self._move_holders() if self.params.ground.bumps else 0.0
@@ -380,12 +376,11 @@ class QuadBikeModel:
                 raise PlantEquilibriumError(bank, f"Exudyn raised: {err}{towards}") from err
             if not ok:
                 raise PlantEquilibriumError(bank, f"the static solver did not converge{towards}")
-            change = self._arb_forces(mbs, relaxed=True) if a.arb_wheel_loads else 0.0
             forces = self._holder_forces()
             lifted = self._lift_holders(forces)
             held = max(math.hypot(f[0], f[1]) for f in forces)  # 0 at the fixed point
             shared = self._share_friction(forces)
-            if max(change, shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE and not lifted:
+            if max(shared, held) < _FORCE_TOLERANCE and moved < _HOLDER_MOVE_TOLERANCE and not lifted:
                 return
 
     def _lift_holders(self, forces: list[list[float]]) -> bool:
@@ -615,7 +610,7 @@ class QuadBikeModel:
             self._mbs.SetObjectParameter(a.torso_connector, "offset", offset)
 
     def _pre_step(self, mbs: exu.MainSystem, t: float) -> bool:
-        """Before each internal step: ramp the knuckle angles, update anti-roll bar forces.
+        """Before each internal step: ramp the knuckle angles, move the contact planes on bumps.
 
         The knuckles move linearly from the previous command to the new one over the
         communication step (a jump would kick the wheels and the accelerations).
@@ -623,8 +618,6 @@ class QuadBikeModel:
         frac = min(1.0, max(0.0, (t + self._internal_step - self._step_start) / self._step_length))
         f, g = self._knuckle_from, self._knuckle_to
         self._set_knuckles((f[0] + frac * (g[0] - f[0]), f[1] + frac * (g[1] - f[1])))
-        if self._a.arb_wheel_loads:
-            self._arb_forces(mbs)
         if self.params.ground.bumps:
             self._move_contact_planes(mbs)
         return True
@@ -640,43 +633,6 @@ class QuadBikeModel:
             norm = math.sqrt(1.0 + slope * slope)
             mbs.SetMarkerParameter(marker, "localPosition", [x, y, h])
             mbs.SetObjectParameter(contact, "planeNormal", [-slope / norm, 0.0, 1.0 / norm])
-
-    def _arb_forces(self, mbs: exu.MainSystem, relaxed: bool = False) -> float:
-        """Anti-roll bar forces from the travel difference at the start of the internal step.
-
-        Travel is the wheel centre's displacement along the chassis z axis from its static
-        position; each bar pushes its wheels apart along that axis and the chassis strut
-        tops the opposite way (an explicit force, updated every internal step). Returns the
-        largest change of a bar force [N].
-
-        ``relaxed`` (the static equilibrium): a bar force F lowers the travel difference by
-        about 2 F / k (k the wheel rate), so the plain fixed point F <- rate (s_L - s_R)
-        diverges for rate > k / 2 (contraction 2 rate / k); relaxing by 1 / (1 + 2 rate / k)
-        makes it contract.
-        """
-        a = self._a
-        rot = mbs.GetNodeOutput(a.chassis_node, _OUT.RotationMatrix).tolist()
-        px, py, pz = mbs.GetNodeOutput(a.chassis_node, _OUT.Position).tolist()
-        zx, zy, zz = rot[2], rot[5], rot[8]  # chassis z axis: third column
-        travel = []
-        for i, node in enumerate(a.wheel_nodes):
-            x, y, z = mbs.GetNodeOutput(node, _OUT.Position).tolist()
-            travel.append((x - px) * zx + (y - py) * zy + (z - pz) * zz - self._wheel_local_z[i])
-        change = 0.0
-        for axle, rate in enumerate(self._arb_rates):
-            left, right = 2 * axle, 2 * axle + 1
-            f = rate * (travel[left] - travel[right])
-            if relaxed:  # the static fixed point: f -> f_old + w (f - f_old), see below
-                k = min(self.params.suspension.front_stiffness, self.params.suspension.rear_stiffness)
-                f = self._arb_force[axle] + (f - self._arb_force[axle]) / (1.0 + 2.0 * rate / k)
-            change = max(change, abs(f - self._arb_force[axle]))
-            self._arb_force[axle] = f
-            up, down = [f * zx, f * zy, f * zz], [-f * zx, -f * zy, -f * zz]
-            mbs.SetLoadParameter(a.arb_wheel_loads[left], "loadVector", down)
-            mbs.SetLoadParameter(a.arb_chassis_loads[left], "loadVector", up)
-            mbs.SetLoadParameter(a.arb_wheel_loads[right], "loadVector", up)
-            mbs.SetLoadParameter(a.arb_chassis_loads[right], "loadVector", down)
-        return change
 
     def _compute_outputs(self) -> PlantOutputs:
         a, sp, mbs = self._a, self.params.solver, self._mbs

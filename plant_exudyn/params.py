@@ -337,7 +337,11 @@ class Solver:
             reference in the prototype.
         integrator: see :class:`Integrator`.
         newmark_gamma: Newmark gamma (> 0.5 adds numerical damping); beta follows as
-            (gamma + 1/2)^2 / 4.
+            (gamma + 1/2)^2 / 4. At 0.6 and the 2 ms step the ISM with bars kept a 25 Hz
+            limit cycle in steady turns (yaw rate +-2 %, its mean 3.5 % low), gone at 0.65
+            and above, and at 0.5 ms; at 0.7 the steady turn equals the 0.5 ms one to 1e-4.
+            The numerical damping it adds to the roll mode is about (gamma - 1/2) omega h / 2
+            = 0.003.
         spectral_radius: generalized-alpha spectral radius at infinity.
         relative_tolerance: Newton relative tolerance.
         absolute_tolerance: Newton absolute tolerance on Exudyn's residual norm. Exudyn's
@@ -353,7 +357,7 @@ class Solver:
 
     step_size: float = 0.002
     integrator: Integrator = Integrator.NEWMARK
-    newmark_gamma: float = 0.6
+    newmark_gamma: float = 0.7
     spectral_radius: float = 0.6
     relative_tolerance: float = 1e-6
     absolute_tolerance: float = 1e-5

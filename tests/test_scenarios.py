@@ -115,6 +115,23 @@ def test_expectation_failures_say_the_value_and_the_time(tmp_path):
     assert suites["s.toml"].get("failures") == "3" and suites["bad.toml"].get("errors") == "1"
 
 
+def test_a_window_the_run_did_not_reach_fails(tmp_path):
+    """A run stopped early (a rollover) must not pass the checks of the windows it skipped."""
+    t = np.linspace(0, 4, 41)
+    data = {"time": t, "plant.LLT": 0.0 * t}
+    outcomes = evaluate(
+        [
+            {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 9.0, "end": 11.0},
+            {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.5, "start": 2.0, "end": 6.0},
+            {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 1.0, "end": 4.0},
+        ],
+        data,
+    )
+    assert [o.passed for o in outcomes] == [False, False, True]
+    assert "holds no sample, the run ended at t = 4.000 s" in outcomes[0].message
+    assert "the run ended at t = 4.000 s, inside the window (it ends at 6 s)" in outcomes[1].message
+
+
 def test_shipped_paper_scenarios_pass_atvsim_check(tmp_path):
     junit = tmp_path / "junit.xml"
     p = subprocess.run(
