@@ -3,6 +3,7 @@ run as a test suite with ``atvsim check`` (real plant and WSM FMUs)."""
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 from pathlib import Path
@@ -161,3 +162,42 @@ above = 100.0
         timeout=300,
     )
     assert p.returncode == 5 and "FAIL" in p.stdout and "final plant.speed" in p.stdout
+
+
+def _long_ride_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("long_ride", ROOT / "benchmarks" / "long_ride.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("long_ride", module)  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_ten_minute_ride_is_what_its_programme_writes():
+    """The committed ride scenario is generated (``benchmarks/long_ride.py --write-scenario``)
+    and stays a ride: 600 s, inside 0.2 g, over a programme of every kind of segment."""
+    ride = _long_ride_module()
+    p = ride.programme()
+    written = ride.SCENARIO.read_text(encoding="utf-8")
+    assert written == ride.scenario_text(p), "run: python benchmarks/long_ride.py --write-scenario"
+    doc = load_scenario(ride.SCENARIO)
+    assert doc["stop"] == 600.0 and p.peak_ay < 0.2 * 9.81
+    kinds = " ".join(s.what for s in p.segments)
+    for needle in ("straight at 1 m/s", "straight at 10 m/s", "circle", "slalom", "bank"):
+        assert needle in kinds, needle
+    assert {1, 2, 4, 6, 8, 10} <= {v for _, v in p.speed}
+    rates = [abs(b[1] - a[1]) / (b[0] - a[0]) for a, b in itertools.pairwise(p.tilt) if b[0] > a[0]]
+    assert max(rates) <= 0.5  # deg/s: a slow bank
+    spec = scenario_system(doc)
+    assert {"plant.speed_ref", "plant.steering", "plant.ground_tilt"} <= {i.target for i in spec.inputs}
+    from cosim.campaign import load_campaign, resolve_runs
+
+    campaign = load_campaign(ROOT / "scenarios" / "campaigns" / "ten_minute_ride.toml")
+    runs = resolve_runs(campaign, doc)
+    assert sorted((r.scenario["vehicle"]["morphology"], r.scenario["vehicle"]["pilot"]) for r in runs) == [
+        ("ISM", False),
+        ("ISM", True),
+        ("SISM", False),
+        ("SISM", True),
+    ]
