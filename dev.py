@@ -4,6 +4,7 @@
     python3 dev.py demo     # the main job: build the FMUs, run the Fig. 6-8 quad-bike scenario
     python3 dev.py test     # lint and run the test suite
     python3 dev.py bench    # run the benchmarks (installs the comparison masters)
+    python3 dev.py ride     # the ten-minute ride, four vehicles (CI runs it once): docs/performance.md
     python3 dev.py exchange # other masters (FMPy, libcosim, ecos) run our FMUs: docs/exchange.md
 
 The environment is ``.venv`` beside this file. It is created on first use and
@@ -56,8 +57,18 @@ def demo() -> int:
     ensure_env("test")
     atvsim = BIN / "atvsim"
     return _run(atvsim, "build-fmus") or _run(
-        atvsim, "run", "scenarios/paper/fig06_rollover_high_grip.toml", "-o", "out/fig06",
-        "--plot", "plant.LLT", "--plot", "plant.speed", "--plot", "plant.steering_angle")
+        atvsim,
+        "run",
+        "scenarios/paper/fig06_rollover_high_grip.toml",
+        "-o",
+        "out/fig06",
+        "--plot",
+        "plant.LLT",
+        "--plot",
+        "plant.speed",
+        "--plot",
+        "plant.steering_angle",
+    )
 
 
 def test(pytest_args: list[str]) -> int:
@@ -86,6 +97,11 @@ def bench(args: list[str]) -> int:
     return _run(PY, "benchmarks/bench_master.py", *args)
 
 
+def ride(args: list[str]) -> int:
+    ensure_env("test")
+    return _run(PY, "benchmarks/long_ride.py", *args)
+
+
 def exchange(args: list[str]) -> int:
     ensure_env("test,bench")
     ensure_libtbb()
@@ -93,7 +109,7 @@ def exchange(args: list[str]) -> int:
 
 
 def main() -> int:
-    if len(sys.argv) < 2 or sys.argv[1] not in ("demo", "test", "bench", "exchange"):
+    if len(sys.argv) < 2 or sys.argv[1] not in ("demo", "test", "bench", "ride", "exchange"):
         print(__doc__)
         return 2
     cmd, rest = sys.argv[1], sys.argv[2:]
@@ -101,6 +117,8 @@ def main() -> int:
         return demo()
     if cmd == "test":
         return test(rest)
+    if cmd == "ride":
+        return ride(rest)
     if cmd == "exchange":
         return exchange(rest)
     return bench(rest)
