@@ -290,7 +290,7 @@ def steady_state_circle(
 
     Quasi-static: 0.1 m/s^3 (0.01 g/s; the speed then rises by R a' / (2 v), below
     0.1 m/s^2 over the upper half) is two orders slower than the roll and yaw modes (time
-    constants below 0.2 s); halving it moved the paper ISM's lift a_y by 0.6 %. The test
+    constants below 0.2 s); halving it moved the paper ISM's lift a_y by 0.7 %. The test
     lasts about a_lift / ``ay_rate``: 50 s of simulated time to 0.5 g.
 
     Raises ``ValueError`` if ``radius`` or ``ay_rate`` is not positive.
