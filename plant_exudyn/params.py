@@ -395,14 +395,15 @@ def default_params(morphology: Morphology = Morphology.ISM) -> QuadBikeParams:
     The SISM gets its Table 1 wheel radii (0.254 m front, 0.230 m rear). For a comparison at
     equal design parameters, as in the paper's Fig. 16, replace ``geometry`` by the ISM's.
 
-    The SISM also gets a 0.5 ms internal step: its Newton iteration is erratic at coarser
-    steps. At 2 ms it failed in 10 of 26 closed-loop hazardous turns
-    (``scenarios/campaigns/hazard.toml``), in unremarkable states (LLT 0.5–0.6). At 1 ms a
-    steady circle (6 m/s, 8°) rolled over that is steady at 2, 0.5 and 0.25 ms. At 0.5 ms
-    every one of those runs completes, and that circle's LLT agrees with 0.25 ms to 2e-4.
+    Both run at the 2 ms internal step. The SISM ran at 0.5 ms while the Newmark gamma was
+    0.6: its Newton iteration was erratic at 2 ms (10 of 26 closed-loop hazardous turns
+    failed). At gamma 0.7 the 52 hazardous turns of ``scenarios/campaigns/hazard.toml``
+    (SISM, with and without pilot, open and closed loop) all complete at 2 ms, with the same
+    rollovers as at 0.5 ms and LLT peaks within 0.005; a steady circle (6 m/s, 8 deg) has
+    the same LLT at 2, 1 and 0.5 ms to 3e-4.
     """
     if morphology is Morphology.ISM:
         bars = Suspension(front_arb_rate=PAPER_ARB_RATE, rear_arb_rate=PAPER_ARB_RATE)
         return QuadBikeParams(morphology=morphology, suspension=bars)
     geometry = Geometry(wheel_radius_front=0.254, wheel_radius_rear=0.230)
-    return QuadBikeParams(morphology=morphology, geometry=geometry, solver=Solver(step_size=0.0005))
+    return QuadBikeParams(morphology=morphology, geometry=geometry)

@@ -76,8 +76,8 @@ def test_tilt_table_lifts_below_the_rigid_tipping_angle() -> None:
 
 # ------------------------------------------------------------ steady-state circle, step steer
 def _configuration(name: str) -> QuadBikeParams:
-    ism = default_params(Morphology.ISM)
-    bars = _bars(ism)
+    bars = default_params(Morphology.ISM)  # the paper's ISM: both bars
+    ism = _bare(bars)
     return {
         "bare ISM": ism,
         "paper ISM": bars,
@@ -125,7 +125,6 @@ def test_steady_circle_agrees_with_the_rigid_vehicle_and_its_geometry(name: str)
 
 _LIFT_XFAIL = {  # measured on the current plant, with the cause
     "paper ISM": "lift 0.528 g = 0.881 Ktt: the inner front lifts first (on the deck at tan 0.543)",
-    "paper ISM + pilot": "lift 0.456 g = 0.891 Ktt: the inner front lifts first (on the deck at tan 0.467)",
     "SISM": "lift 0.375 g = 0.733 Ktt: the rigid rear axle lifts the inner rear first (deck: tan 0.387)",
 }
 
