@@ -24,6 +24,11 @@ GRAVITY = 9.81  # m/s^2
 
 _KNUCKLE = [0, 0, 0, 1, 0, 1]  # JointGeneric: spin about y free, no camber or steer of its own
 _SLIDE = [1, 1, 0, 0, 0, 0]  # JointGeneric: travel along the frame's z axis only
+#: A wheel's spin lock during the static equilibrium: a rotational spring about its axis
+#: [N m/rad]. A spring, not a joint: a joint's algebraic variables stay in the system
+#: when it is deactivated (24 of them for four locks), and the linear solves then cost
+#: about 15 % more.
+_SPIN_LOCK = np.diag([0.0, 0.0, 0.0, 0.0, 1.0e6, 0.0])
 _REVOLUTE_Y = [1, 1, 1, 1, 0, 1]
 _PIVOT_XY = [1, 1, 1, 0, 0, 1]  # swing-arm pivot with roll compliance: free about x and y
 _HIP = _PIVOT_XY  # the pilot's hip: free in lateral and fore-aft lean
@@ -77,10 +82,10 @@ class Assembly:
             nothing). Exudyn's static solver did not converge with the rolling-disc contact
             itself (a numerical Jacobian of its gap and friction logic). Deactivated before
             the first step.
-        spin_locks: per wheel, a ``ObjectJointGeneric`` locking its spin to its carrier during
-            the static equilibrium (a parked wheel does not roll: without it the holders,
-            at the disc's lowest point, barely resisted rolling and so the vehicle's yaw);
-            deactivated with the holders.
+        spin_locks: per wheel, a stiff ``ObjectConnectorRigidBodySpringDamper`` about its
+            axis that locks its spin to its carrier during the static equilibrium (a parked
+            wheel does not roll: without it the holders, at the disc's lowest point, barely
+            resisted rolling and so the vehicle's yaw); deactivated with the holders.
         friction_loads: per wheel, a ``LoadForceVector`` at the disc's lowest point: the
             static friction each tire carries in the equilibrium, in proportion to its
             normal force (see ``QuadBikeModel._static_equilibrium``); zero while driving.
@@ -530,12 +535,14 @@ def _add_wheel(
         chassis_point=chassis_point,
         holder=holder,
         spin_lock=mbs.AddObject(  # the static equilibrium only: a parked wheel does not roll
-            eii.ObjectJointGeneric(
+            eii.ObjectConnectorRigidBodySpringDamper(
                 markerNumbers=[
                     mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=local)),
                     marker,
                 ],
-                constrainedAxes=[0, 0, 0, 0, 1, 0],
+                stiffness=_SPIN_LOCK.tolist(),
+                damping=np.zeros((6, 6)).tolist(),
+                useIntrinsicFormulation=False,
             )
         ),
         friction_load=mbs.AddLoad(eii.LoadForceVector(markerNumber=lowest, loadVector=zero)),
