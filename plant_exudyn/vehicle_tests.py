@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfiltfilt
+from scipy.signal import find_peaks
 
 from plant_exudyn.assembly import GRAVITY
 from plant_exudyn.model import QuadBikeModel, build_quad_bike
@@ -290,7 +290,7 @@ def steady_state_circle(
 
     Quasi-static: 0.1 m/s^3 (0.01 g/s; the speed then rises by R a' / (2 v), below
     0.1 m/s^2 over the upper half) is two orders slower than the roll and yaw modes (time
-    constants below 0.2 s); halving it moved the paper ISM's lift a_y by 0.7 %. The test
+    constants below 0.2 s); halving it moved the paper ISM's lift a_y by 0.6 %. The test
     lasts about a_lift / ``ay_rate``: 50 s of simulated time to 0.5 g.
 
     Raises ``ValueError`` if ``radius`` or ``ay_rate`` is not positive.
@@ -374,7 +374,6 @@ _LEAD = 0.5  # s recorded before the steering ramp
 _STEADY = 2.0  # s: the steady state is the mean over the last _STEADY s of the hold
 _SWEEP_RATE = math.radians(1.0)  # rad/s: the quasi-static steering sweep
 _MAX_RUNS = 4
-_LOW_PASS = butter(2, 10.0, fs=1.0 / H, output="sos")  # 10 Hz, for a_y and the yaw rate
 
 
 @dataclass(frozen=True)
@@ -383,13 +382,13 @@ class StepSteerResult:
 
     Time runs from the 50 % point of the steering ramp (ISO 7401's origin); the arrays start
     0.5 s before the ramp, one sample per communication step. a_y is
-    :func:`path_lateral_acceleration`, the yaw rate :func:`yaw_rate_vertical`, both
-    low-passed (zero-phase second-order Butterworth at 10 Hz): after the step the ISM's
-    yaw rate carries a lasting 25 Hz oscillation of about 3 % (at 2 ms internal step; the
-    LLT and the roll do not show it), which would otherwise set their peaks. LLT and roll
-    are as the plant gives them. Steady values are means over the last 2 s of the run,
-    peaks the maxima after the ramp's start. What needs a steady state is nan when the
-    vehicle rolled over.
+    :func:`path_lateral_acceleration`, the yaw rate :func:`yaw_rate_vertical`; all signals
+    are as the plant gives them. (With Newmark gamma 0.6 the yaw rate kept a 25 Hz limit
+    cycle of about 3 % after the step at the 2 ms internal step, and the procedure
+    low-passed a_y and the yaw rate at 10 Hz. At gamma 0.7 it is gone, and the filter
+    moved only the response times, by 2 ms, and the yaw rate's peak time, by 10 ms: it
+    was removed.) Steady values are means over the last 2 s of the run, peaks the maxima
+    after the ramp's start. What needs a steady state is nan when the vehicle rolled over.
 
     Attributes:
         speed: test speed, the reference of the plant's PI speed driver [m/s].
@@ -463,8 +462,8 @@ def step_steer(
     target (past a rollover or a 0.5 rad limit of the sweep: the line through its last
     second, extrapolated), and the sweep's slope d a_y / d steering. Step runs, each from
     the saved state, then correct the amplitude by Newton steps on that slope until the
-    steady a_y is within ``tolerance`` [1] of the target (at most 4 runs; one or two on
-    the plant of docs/plant.md). A run that rolls over ends the search: the result says so
+    steady a_y is within ``tolerance`` [1] of the target (at most 4 runs; one for each
+    configuration of docs/plant.md). A run that rolls over ends the search: the result says so
     (``rollover``), with nan for the values that need a steady state.
 
     Raises ``ValueError`` unless ``target_ay``, ``speed`` and ``ramp`` are positive and
@@ -538,19 +537,13 @@ def _step_run(
     _drive(model, k0, start + ramp + hold, command, log=log)
     t = np.array([o.time for o in log])
     signals = {
-        "lateral_acceleration": _low_pass([path_lateral_acceleration(o) for o in log]),
-        "yaw_rate": _low_pass([yaw_rate_vertical(o) for o in log]),
+        "lateral_acceleration": np.array([path_lateral_acceleration(o) for o in log]),
+        "yaw_rate": np.array([yaw_rate_vertical(o) for o in log]),
         "llt": np.array([o.llt for o in log]),
         "roll": np.array([o.roll for o in log]),
     }
     time = t - start - 0.5 * ramp
     return _step_result(time, [profile(x) for x in t], signals, speed, amplitude, ramp, log[-1].rollover)
-
-
-def _low_pass(x: list[float]) -> np.ndarray:
-    """``x`` (one sample per step) through the zero-phase 10 Hz low-pass; unfiltered if too
-    short for the filter's padding (a run that rolled over at once)."""
-    return sosfiltfilt(_LOW_PASS, x) if len(x) > 15 else np.array(x)
 
 
 def _step_result(

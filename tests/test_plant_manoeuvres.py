@@ -143,15 +143,15 @@ def _paper_ism_and_sism(arm_roll_stiffness: float = math.inf) -> tuple[QuadBikeP
 
 @pytest.mark.xfail(strict=True, reason="open (docs/plant.md): a rigid-axle SISM rolls less than the ISM")
 def test_sism_llt_exceeds_ism_at_equal_inputs() -> None:
-    """Paper Fig. 16: SISM's LLT above ISM's. Here 0.464 against 0.495 (ISM with its bars) at
-    5 m/s, 8 deg, and against 0.586 for the bare ISM."""
+    """Paper Fig. 16: SISM's LLT above ISM's. Here 0.461 against 0.483 (ISM with its bars) at
+    5 m/s, 8 deg, and against 0.540 for the bare ISM."""
     ism, sism = _paper_ism_and_sism()
     assert _steady(sism, 5.0, 8.0)["llt"] > _steady(ism, 5.0, 8.0)["llt"]
 
 
 def test_sism_arm_roll_compliance_raises_roll_and_llt() -> None:
     """A roll-compliant swing-arm pivot lets the chassis roll more and moves the CG out: the
-    mechanism the SISM would need to exceed the ISM (5 m/s, 6 deg; measured 0.346 -> 0.381)."""
+    mechanism the SISM would need to exceed the ISM (5 m/s, 6 deg; measured 0.344 -> 0.371)."""
     _, rigid = _paper_ism_and_sism()
     _, soft = _paper_ism_and_sism(arm_roll_stiffness=5000.0)
     a, b = _steady(rigid, 5.0, 6.0), _steady(soft, 5.0, 6.0)

@@ -36,7 +36,7 @@ def _job(job: tuple[str, str]) -> tuple[tuple[str, str], object]:
     kind, name = job
     p = configurations()[name]
     if kind == "tilt":
-        return job, tilt_table(p, start=0.35).ktt
+        return job, tilt_table(p).ktt
     if kind == "circle":
         return job, steady_state_circle(p)
     return job, step_steer(p, target_ay=float(kind) * GRAVITY)
