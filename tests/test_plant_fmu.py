@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
@@ -123,3 +125,26 @@ def test_rollover_requests_termination_and_the_master_stops_cleanly(plant_fmu, t
         1.0, abs=1e-3
     )  # lifted: Fn < 1 N
     assert (tmp_path / "results.parquet").is_file()
+
+
+@pytest.mark.parametrize(
+    ("morphology", "given", "expected"),
+    [
+        (0, {}, (8000.0, 8000.0)),  # the paper's ISM: both bars
+        (1, {}, (0.0, 0.0)),  # the SISM has none: it must not inherit the ISM's
+        (0, {"front_arb_rate": 0.0, "rear_arb_rate": 0.0}, (0.0, 0.0)),
+        (1, {"front_arb_rate": 5000.0}, (5000.0, 0.0)),
+    ],
+)
+def test_the_plant_fmu_gives_each_morphology_its_own_bars(morphology, given, expected):
+    from fmus.plant.atvsim_plant import atvsim_plant
+
+    slave = atvsim_plant(instance_name="bars", resources=str(Path(__file__).resolve().parents[1]))
+    slave.morphology = morphology
+    for name, value in given.items():
+        setattr(slave, name, value)
+    s = slave.params().suspension
+    assert (s.front_arb_rate, s.rear_arb_rate) == expected
+    slave.rear_arb_rate = -2.0
+    with pytest.raises(ValueError, match=r"rear_arb_rate = -2\.0 N/m: valid are >= 0, or -1"):
+        slave.params()

@@ -38,16 +38,26 @@ REAL_PARAMETERS = {
     "rear_stiffness": ("suspension.rear_stiffness", "N/m", "rear wheel rate"),
     "front_damping": ("suspension.front_damping", "N.s/m", "front strut damping"),
     "rear_damping": ("suspension.rear_damping", "N.s/m", "rear strut damping"),
-    "front_arb_rate": ("suspension.front_arb_rate", "N/m", "front anti-roll bar rate, 0: none"),
-    "rear_arb_rate": ("suspension.rear_arb_rate", "N/m", "rear anti-roll bar rate, 0: none"),
+    "front_arb_rate": (
+        "suspension.front_arb_rate",
+        "N/m",
+        "front anti-roll bar rate, 0: none, -1: the morphology's (ISM 8000, SISM none)",
+    ),
+    "rear_arb_rate": (
+        "suspension.rear_arb_rate",
+        "N/m",
+        "rear anti-roll bar rate, 0: none, -1: the morphology's (ISM 8000; the SISM has none)",
+    ),
     "max_drive_torque": ("drivetrain.max_drive_torque", "N.m", "drive torque limit"),
     "speed_kp": ("drivetrain.speed_kp", "N.s", "PI driver proportional gain"),
     "speed_ki": ("drivetrain.speed_ki", "N", "PI driver integral gain"),
     "internal_step": ("solver.step_size", "s", "Exudyn's internal step; 0: the morphology's"),
 }
 
-#: Parameters whose start value 0 means the morphology's own default (default_params).
-MORPHOLOGY_DEFAULT = frozenset({"internal_step"})
+#: Parameters whose start value (here) means the morphology's own default (default_params):
+#: the paper's ISM has two anti-roll bars, the SISM none, so a SISM that was not given a
+#: bar rate must not inherit the ISM's.
+MORPHOLOGY_DEFAULT = {"internal_step": 0.0, "front_arb_rate": -1.0, "rear_arb_rate": -1.0}
 
 
 def _get(obj, path: str):
@@ -152,7 +162,7 @@ class atvsim_plant(Fmi2Slave):
     def _register_parameters(self, defaults) -> None:
         fixed = {"causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed}
         for name, (path, _, _) in REAL_PARAMETERS.items():
-            setattr(self, name, 0.0 if name in MORPHOLOGY_DEFAULT else float(_get(defaults, path)))
+            setattr(self, name, MORPHOLOGY_DEFAULT.get(name, float(_get(defaults, path))))
             self.register_variable(Real(name, **fixed))
         for name in ("patch_x_min", "patch_x_max", "patch_mu"):
             self.register_variable(Real(name, **fixed))
@@ -174,8 +184,12 @@ class atvsim_plant(Fmi2Slave):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ValueError(f"parameter {name} = {value} is not finite")
-            if name in MORPHOLOGY_DEFAULT and value == 0.0:
+            if name in MORPHOLOGY_DEFAULT and value == MORPHOLOGY_DEFAULT[name]:
                 continue  # the morphology's own default (default_params)
+            if name.endswith("_arb_rate") and value < 0.0:
+                raise ValueError(
+                    f"parameter {name} = {value} N/m: valid are >= 0, or -1 for the morphology's"
+                )
             p = _set(p, path, value)
         p = _set(p, "drivetrain.drive", Drive.RWD if self.drive == 2 else Drive.AWD)
         p = _set(p, "pilot.enabled", bool(self.pilot))
