@@ -142,7 +142,7 @@ class Suspension:
         front_damping / rear_damping: damping at the wheel, vertical [N s/m] **[std]**:
             a ride damping ratio c / (2 sqrt(k m)) of 0.70 on those corners, the top of the
             usual 0.25-0.7 band of low-speed damping (comfort tunings near its bottom, body
-            control near its top). It gives the roll mode a damping ratio near 0.4 without
+            control near its top). It gives the roll mode a damping ratio of 0.47 without
             anti-roll bars (docs/plant.md, step steer).
         strut_length: distance from the wheel centre up to the strut top on the chassis,
             along the travel [m]; only the line of action matters **[est]**.
