@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -77,14 +78,32 @@ def source_hash(name: str) -> str:
     return h.hexdigest()[:16]
 
 
+def is_complete(fmu: Path) -> bool:
+    """Whether ``fmu`` is a readable FMU archive with a model description and a binary.
+
+    A cached FMU is trusted only then: once a plant FMU without its ``binaries/`` got into
+    the cache (how is not known), and every later run on those sources failed with "no
+    binary for this platform" until the folder was deleted by hand.
+    """
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            names = archive.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return "modelDescription.xml" in names and any(
+        n.startswith("binaries/") and not n.endswith("/") for n in names
+    )
+
+
 def standard_fmu(name: str) -> Path:
-    """The path of atvsim's FMU ``name`` (one of STANDARD), built if needed."""
+    """The path of atvsim's FMU ``name`` (one of STANDARD), built if needed, and rebuilt if
+    the cached one is not :func:`is_complete`."""
     if name not in STANDARD:
         raise KeyError(f"no standard FMU '{name}'; valid: {', '.join(STANDARD)}")
     folder = cache_dir() / f"{name}-{source_hash(name)}"
     identifier = IDENTIFIERS[name]
     fmu = folder / f"{identifier}.fmu"
-    if not fmu.is_file():
+    if not (fmu.is_file() and is_complete(fmu)):
         folder.mkdir(parents=True, exist_ok=True)
         built = _builder(name)(folder)
         assert built == fmu, (built, fmu)
