@@ -436,7 +436,13 @@ def _learnt_parameters(doc: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     path = _learnt_file(doc)
     if path is None:
         return {"wsm": {}, "controller": {}}
-    params = load_params(path)
+    try:
+        params = load_params(path)
+    except ValueError as err:  # a broken learnt file is invalid input, not an internal error
+        raise SystemFileError(
+            f"{err} (the learnt parameters of the scenario's vehicle: rerun "
+            "`python -m fmus.wsm.learn --all`, or remove the file to use the FMUs' defaults)"
+        ) from err
     return {"wsm": wsm_starts(params), "controller": controller_starts(LimiterParams(indicator=params))}
 
 

@@ -218,3 +218,20 @@ def test_the_ten_minute_ride_is_what_its_programme_writes():
         ("SISM", False),
         ("SISM", True),
     ]
+
+
+def test_a_broken_learnt_parameter_file_is_invalid_input_exit_3(tmp_path, monkeypatch, capsys):
+    """A learnt-parameter file that does not parse is the user's input, named with what to
+    do, not an internal error (exit 3, not 1)."""
+    import fmus.wsm.learn as learn
+    from cosim.cli import main
+
+    monkeypatch.setattr(learn, "VEHICLE_DIR", tmp_path)
+    (tmp_path / "ISM_nopilot.json").write_text('{"format": "atvsim-wsm-parameters", "vehicle": {}}')
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('system = "plant+wsm"\nstop = 0.1\n[vehicle]\nmorphology = "ISM"\n')
+    with pytest.raises(SystemFileError, match=r"ISM_nopilot\.json: not a valid WSM parameter file"):
+        scenario_system(load_scenario(scenario))
+    assert main(["validate", str(scenario)]) == 3
+    err = capsys.readouterr().err
+    assert "ISM_nopilot.json" in err and "fmus.wsm.learn --all" in err
