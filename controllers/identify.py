@@ -147,19 +147,6 @@ def identify_nsm(
     return Fit(p, rms, bool(sol.success and dyn.success), f"{sol.message}; {dyn.message}")
 
 
-def wsm_simulate(rec: PlantRecord, p: wsm.WsmParams, substeps: int = 5) -> tuple[np.ndarray, np.ndarray]:
-    """(LLT, yaw rate) of the full WSM driven by the record's v and δ."""
-    x = np.zeros(4)
-    llt, yaw = np.empty(len(rec.v)), np.empty(len(rec.v))
-    v_dot = np.gradient(rec.v, rec.dt)
-    for k in range(len(rec.v)):
-        u = np.array([rec.v[k], v_dot[k], rec.delta[k]])
-        if k > 0:
-            x = wsm.rk4_step(0.0, x, u, rec.dt, p, substeps)
-        llt[k], yaw[k] = wsm.outputs(0.0, x, u, p)["LLT"], x[1]
-    return llt, yaw
-
-
 def fit_class(
     points: list[SteadyPoint],
     vehicle: wsm.WsmParams,

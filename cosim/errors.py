@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import IntEnum
 
 
 class AtvsimError(Exception):
@@ -57,7 +58,20 @@ class InvalidSystemError(AtvsimError):
         super().__init__(f"{head}: {len(self.problems)} problem(s)\n{body}")
 
 
-FMI_STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+class Status(IntEnum):
+    """An FMI function's status (fmi2Status / fmi3Status share the values)."""
+
+    OK = 0
+    WARNING = 1
+    DISCARD = 2
+    ERROR = 3
+    FATAL = 4
+    PENDING = 5
+
+    @property
+    def label(self) -> str:
+        """The name the FMI standard prints: OK, Warning, Discard, Error, Fatal, Pending."""
+        return "OK" if self is Status.OK else self.name.capitalize()
 
 
 class FmuCallError(AtvsimError):
@@ -87,7 +101,8 @@ class FmuCallError(AtvsimError):
         self.status = status
         self.time = time
         self.log = list(log)
-        status_text = "" if status is None else f" with status {FMI_STATUS_NAMES.get(status, status)}"
+        label = Status(status).label if status in Status._value2member_map_ else status
+        status_text = "" if status is None else f" with status {label}"
         at = "" if time is None else f" at t = {time:.9g} s"
         msg = f"component '{component}': {function} failed{status_text}{at}"
         if detail:

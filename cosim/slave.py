@@ -32,18 +32,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
 from fmpy.fmi3 import FMU3Slave
 
-from .errors import FmuCallError
+from .errors import FmuCallError, Status
 from .fmu import FmuPackage, Variable
 
 LogListener = Callable[[str, int, str, str], None]  # (component, status, category, message)
-
-
-class Status(IntEnum):
-    OK = 0
-    WARNING = 1
-    DISCARD = 2
-    ERROR = 3
-    FATAL = 4
 
 
 class StepResult(IntEnum):

@@ -39,7 +39,7 @@ import socket
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -372,11 +372,3 @@ def _collect(fut: Any, rid: str, attempts: int, may_retry: bool, name: str) -> R
         return out
     finally:
         fut.release()
-
-
-def summary_rows(summary: CampaignSummary) -> Mapping[str, Any]:
-    """The summary as a flat dict (for JSON reports and benchmarks)."""
-    d = dataclasses.asdict(summary)
-    d["outdir"] = str(summary.outdir)
-    d["runs_per_hour"] = summary.runs_per_hour
-    return d
