@@ -5,13 +5,16 @@ crosses 0.8 at t1; the instantaneous WSM LLT tracks it (RMS <= 0.05 up to t1); t
 predicted LLT (H = 2 s) raises the alarm at least 1.5 s before t1 (the paper's 2.0 s is a
 strict xfail: measured 1.86 s); and the slippery class
 is selected within 1 s of the plant beginning to slide (before that the yaw rate cannot
-tell the grounds apart). Writes the Fig. 15-like plot to docs/img/fig15_indicator.png.
+tell the grounds apart). Draws the Fig. 15-like plot into the test's temporary folder, or
+into docs/img/fig15_indicator.png with ``ATVSIM_DOCS_PLOTS=1`` (a test run leaves the
+repository as it was).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -70,7 +73,7 @@ def fig14_metrics(built, tmp_path_factory):
             ("wsm.llt", "k:", "WSM, H = 0 s"),
             ("wsm.llt_predicted", "r-.", "WSM, H = 2 s"),
         ],
-        ROOT / "docs" / "img" / "fig15_indicator.png",
+        (ROOT / "docs" / "img" if os.environ.get("ATVSIM_DOCS_PLOTS") else tmp_path) / "fig15_indicator.png",
         title="Fig. 15: rollover-risk indicator",
         ylabel="LLT",
         hlines=[(0.8, "threshold 0.8")],
