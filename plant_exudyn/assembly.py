@@ -472,11 +472,11 @@ def _add_wheel(
     independent = wheel.front or p.morphology is Morphology.ISM
     carrier = f.chassis_body if independent else f.arm_body
     carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
-    local = (pos - carrier_cg).tolist()
+    local = pos - carrier_cg
     # the knuckle: spin about y free, steered by turning this marker's frame about z
     knuckle = mbs.AddObject(
         eii.ObjectJointGeneric(
-            markerNumbers=[_joint_frame(mbs, carrier, pos - carrier_cg), marker],
+            markerNumbers=[_joint_frame(mbs, carrier, local), marker],
             constrainedAxes=_KNUCKLE if independent else _REVOLUTE_Y,
         )
     )
@@ -490,7 +490,7 @@ def _add_wheel(
         frame = np.eye(4)  # the slide's frame on the carrier: at the wheel centre, z along the travel
         frame[1:3, 1:3] = [[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]]
         frame[:3, 3] = local
-        slide_frame = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=local))
+        slide_frame = _joint_frame(mbs, carrier, local)
         mbs.SetMarkerParameter(slide_frame, "localHT", frame)
         mbs.AddObject(eii.ObjectJointGeneric(markerNumbers=[slide_frame, marker], constrainedAxes=_SLIDE))
         k, d = (s.front_stiffness, s.front_damping) if wheel.front else (s.rear_stiffness, s.rear_damping)
@@ -536,10 +536,7 @@ def _add_wheel(
         holder=holder,
         spin_lock=mbs.AddObject(  # the static equilibrium only: a parked wheel does not roll
             eii.ObjectConnectorRigidBodySpringDamper(
-                markerNumbers=[
-                    mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=carrier, localPosition=local)),
-                    marker,
-                ],
+                markerNumbers=[_joint_frame(mbs, carrier, local), marker],
                 stiffness=_SPIN_LOCK.tolist(),
                 damping=np.zeros((6, 6)).tolist(),
                 useIntrinsicFormulation=False,
@@ -550,7 +547,7 @@ def _add_wheel(
 
 
 def _add_bars(
-    f: _Frame, p: QuadBikeParams, layout: tuple[WheelLayout, ...], wheels: list[_WheelItems]
+    f: _Frame, p: QuadBikeParams, bodies: _Bodies, layout: tuple[WheelLayout, ...], wheels: list[_WheelItems]
 ) -> list[int]:
     """The anti-roll bars, implicit: per axle a heave slider that travels along the chassis
     z axis (a prismatic joint at the axle centre), tied to each wheel centre by a spring of
@@ -561,10 +558,7 @@ def _add_bars(
     Implicit, unlike a bar force computed from the travels at the start of each step: the
     static solver takes the bars in one solve, and no Python runs per internal step.
     """
-    mbs, bodies = f.mbs, []
-    chassis_cg = np.array(
-        mbs.GetNode(mbs.GetObject(f.chassis_body)["nodeNumber"])["referenceCoordinates"][:3]
-    )
+    mbs, sliders, chassis_cg = f.mbs, [], bodies.chassis.position
     for (axle, rate), centre in zip(_bars(p), _bar_positions(p), strict=True):
         left, right = 2 * axle, 2 * axle + 1
         centre = np.array([centre[0], 0.0, 0.5 * (layout[left].position[2] + layout[right].position[2])])
@@ -591,8 +585,8 @@ def _add_bars(
                     useIntrinsicFormulation=False,
                 )
             )
-        bodies.append(body)
-    return bodies
+        sliders.append(body)
+    return sliders
 
 
 def center_coupling_damping(p: QuadBikeParams, knuckles: tuple[float, float]) -> np.ndarray:
@@ -654,7 +648,7 @@ def assemble(p: QuadBikeParams) -> Assembly:
         _add_wheel(frame, p, bodies, wheel, holder_axes(i, bank, bool(p.ground.bumps)))
         for i, wheel in enumerate(layout)
     ]
-    bars = _add_bars(frame, p, layout, wheels)
+    bars = _add_bars(frame, p, bodies, layout, wheels)
     coupling = _add_center_coupling(frame, p, wheels)
     torso_connector, torso_node = -1, -1
     if p.pilot.enabled:

@@ -27,13 +27,14 @@ class SwingKinematics:
     """The front-view motion of one wheel at its static ride height.
 
     Attributes:
-        instant_centre: (y, z) of the IC [m]; ``None`` for parallel arms (the IC at infinity).
+        instant_centre: (y, z) of the IC [m]; ``None`` when the lower arm is perpendicular
+            to the strut (the IC at infinity along the arm).
         roll_centre_height: height of the roll centre above ground [m] (on the centre line,
             for a symmetric left and right suspension).
         travel_angle: angle of the wheel's travel from the vertical [rad], > 0 when the
             wheel moves outward as it rises (the track widens in bump).
         swing_arm_length: lateral distance from the contact point to the IC [m]
-            (``inf`` for parallel arms).
+            (``inf`` with the IC at infinity).
     """
 
     instant_centre: tuple[float, float] | None
@@ -74,16 +75,18 @@ def swing_kinematics(strut: StrutGeometry, half_track: float) -> SwingKinematics
     )
     normal_end = (top[0] + axis[1], top[1] - axis[0])  # the perpendicular to the strut at the top
     ic = _intersection(strut.arm_inner, strut.arm_outer, top, normal_end)
-    if ic is None:  # the arm is perpendicular to the strut: the wheel moves along the strut
+    if ic is None:  # the arm is perpendicular to the strut: the IC is at infinity along the arm
         dy, dz = strut.arm_outer[0] - strut.arm_inner[0], strut.arm_outer[1] - strut.arm_inner[1]
         if abs(dy) < 1e-9:
             raise ValueError("strut geometry: a vertical lower arm does not guide the wheel vertically")
-        ty, tz = (-dz, dy) if dy > 0.0 else (dz, -dy)
-        return SwingKinematics(None, -dz / dy * half_track + 0.0, math.atan2(ty, tz) + 0.0, math.inf)
-    ry, rz = ic[0] - half_track, ic[1]  # contact point to IC
-    if math.hypot(ry, rz) < 1e-6:
-        raise ValueError(f"A-arms: the instant centre {ic} lies on the contact point")
-    rc = rz * (0.0 - half_track) / ry if abs(ry) > 1e-12 else math.inf
-    # the contact point moves perpendicular to (ry, rz); upward branch: (rz, -ry) or its opposite
-    ty, tz = (rz, -ry) if ry < 0.0 else (-rz, ry)
-    return SwingKinematics(ic, rc, math.atan2(ty, tz), abs(ry))
+        swing = math.inf
+    else:  # the line from the contact point to the IC
+        dy, dz = ic[0] - half_track, ic[1]
+        if math.hypot(dy, dz) < 1e-6:
+            raise ValueError(f"strut geometry: the instant centre {ic} lies on the contact point")
+        swing = abs(dy)
+    # the roll centre: that line through the contact point, at the centre line y = 0
+    rc = dz * (0.0 - half_track) / dy + 0.0 if abs(dy) > 1e-12 else math.inf
+    # the contact point moves perpendicular to that line: its upward normal
+    ty, tz = (dz, -dy) if dy < 0.0 else (-dz, dy)
+    return SwingKinematics(ic, rc, math.atan2(ty, tz) + 0.0, swing)

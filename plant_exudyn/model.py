@@ -49,7 +49,7 @@ _OUT = exu.OutputVariableType
 _BANK_STEP = 0.05  # rad: continuation step of the static equilibrium on a bank
 _FIXED_POINT_ITERATIONS = 30  # static equilibrium: friction loads, lifted wheels, contact planes
 _FORCE_TOLERANCE = 0.1  # N: a friction or holder force this close to the last (or to 0) is converged
-_HOLDER_MOVE_TOLERANCE = 1e-6  # m: a holder's ground height this close to the last is converged
+_HOLDER_MOVE_TOLERANCE = 1e-6  # m: a holder's ends this close to where they were are converged
 _LIFTED_STIFFNESS = 1.0  # N/m: a released holder, only to keep the static Jacobian regular
 _SLIP_STATE = 1e-9  # m/s: the contacts' initial slip state (any non-zero slip in the zone)
 
@@ -340,15 +340,15 @@ class QuadBikeModel:
 
         Exudyn's static solver, started from the flat-ground layout of the assembly, with
         the holders standing in for the tires (see :class:`~plant_exudyn.assembly.Assembly`).
-        The bank is reached by continuation in steps of at most ``_BANK_STEP``; the explicit
-        friction loads (:meth:`_share_friction`), the lifted
-        wheels and the holders' ground heights under bumps are updated by fixed-point
-        iteration (:meth:`_settle`). Then the tires take over (:meth:`_hand_over_to_tires`).
+        The bank is reached by continuation in steps of at most ``_BANK_STEP``; the friction
+        loads (:meth:`_share_friction`), the lifted wheels and the holders' places
+        (:meth:`_place_holders`) are updated by fixed-point iteration (:meth:`_settle`).
+        Then the tires take over (:meth:`_hand_over_to_tires`).
 
         Raises :class:`PlantEquilibriumError` when no equilibrium is found (the vehicle
         cannot stand on this ground, e.g. a bank past its tipping angle).
         """
-        mbs, a, bank = self._mbs, self._a, self.params.ground.bank_angle
+        mbs, a, bank, settings = self._mbs, self._a, self.params.ground.bank_angle, static_settings()
         for contact in a.contacts:
             mbs.SetObjectParameter(contact, "activeConnector", False)
         steps = max(1, math.ceil(abs(bank) / _BANK_STEP))
@@ -359,20 +359,19 @@ class QuadBikeModel:
                 for load in a.friction_loads:
                     old = mbs.GetLoadParameter(load, "loadVector")
                     mbs.SetLoadParameter(load, "loadVector", [old[0] * scale, old[1] * scale, 0.0])
-            self._settle(bank * k / steps, bank)
+            self._settle(settings, bank * k / steps, bank)
         if side_lifted(tuple(i in self._lifted for i in range(4))):
             raise PlantEquilibriumError(bank, "both wheels of one side lift: the vehicle tips over")
         self._hand_over_to_tires()
 
-    def _settle(self, bank: float, target: float) -> None:
-        """Static solves and fixed-point updates at one bank [rad] of the continuation
-        towards ``target`` [rad], until the friction and holder forces and the holders'
-        heights have settled (or the iterations end)."""
-        mbs, settings = self._mbs, static_settings()
+    def _settle(self, settings: exu.SimulationSettings, bank: float, target: float) -> None:
+        """Static solves (with ``settings``) and fixed-point updates at one bank [rad] of the
+        continuation towards ``target`` [rad], until the friction and holder forces and the
+        holders' places have settled (or the iterations end)."""
+        mbs = self._mbs
         towards = "" if bank == target else f" (on the way to the ground's bank of {target:.4g} rad)"
         for _ in range(_FIXED_POINT_ITERATIONS):
-            moved = self._move_holders() if self.params.ground.bumps else 0.0
-            moved = max(moved, self._place_holders())
+            moved = self._place_holders()
             try:
                 ok = exu.SolveStatic(mbs, settings, updateInitialValues=True)
             except (RuntimeError, ValueError) as err:
@@ -480,32 +479,25 @@ class QuadBikeModel:
             self._move_contact_planes(mbs)
 
     def _place_holders(self) -> float:
-        """Put each holder's wheel end at its disc's contact point: the rim point nearest the
-        ground plane under the wheel (the disc's bottom point only while the wheel has no
-        camber; its spin is locked, so it cannot roll there). Returns the largest move [m]."""
+        """Put each holder at its disc's contact: the ground end at the profile's height under
+        the wheel centre (on bumps), the wheel end at the rim point nearest the ground plane
+        there (the disc's bottom point only while the wheel has no camber; its spin is
+        locked, so it cannot roll there). Returns the largest move of either end [m]."""
         mbs, bumps, moved = self._mbs, self.params.ground.bumps, 0.0
         for holder, node, wheel in zip(self._a.holders, self._a.wheel_nodes, self._a.layout, strict=True):
             centre = mbs.GetNodeOutput(node, _OUT.Position)
+            height, slope = bump_height(bumps, centre[0], centre[1]) if bumps else (0.0, 0.0)
+            if bumps:
+                offset = mbs.GetObjectParameter(holder, "offset")
+                moved = max(moved, abs(height - offset[2]))
+                mbs.SetObjectParameter(holder, "offset", [offset[0], offset[1], height])
             rot = np.array(mbs.GetNodeOutput(node, _OUT.RotationMatrix)).reshape(3, 3)
-            slope = bump_height(bumps, centre[0], centre[1])[1] if bumps else 0.0
             normal = np.array([-slope, 0.0, 1.0]) / math.hypot(slope, 1.0)
             down = normal - float(normal @ rot[:, 1]) * rot[:, 1]
             local = rot.T @ (-wheel.radius * down / np.linalg.norm(down))
             marker = mbs.GetObject(holder)["markerNumbers"][1]
             moved = max(moved, float(np.max(np.abs(local - mbs.GetMarkerParameter(marker, "localPosition")))))
             mbs.SetMarkerParameter(marker, "localPosition", local.tolist())
-        return moved
-
-    def _move_holders(self) -> float:
-        """Set each holder's ground point to the bump height under its wheel; returns the
-        largest change of height [m]."""
-        moved = 0.0
-        for holder, node in zip(self._a.holders, self._a.wheel_nodes, strict=True):
-            x, y, _ = self._mbs.GetNodeOutput(node, _OUT.Position).tolist()
-            h, _ = bump_height(self.params.ground.bumps, x, y)
-            offset = self._mbs.GetObjectParameter(holder, "offset")
-            moved = max(moved, abs(h - offset[2]))
-            self._mbs.SetObjectParameter(holder, "offset", [offset[0], offset[1], h])
         return moved
 
     def _set_gravity(self, bank: float) -> None:

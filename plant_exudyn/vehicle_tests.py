@@ -68,26 +68,18 @@ def tilt_table(
 
     Raises ``ValueError`` if the vehicle has not lifted by 60 degrees.
     """
-    p = replace(params, ground=replace(params.ground, bank_angle=start), tire=replace(params.tire, mu=mu))
-    model = build_quad_bike(p)
-    model.initialize()
+    model = _start(replace(params, ground=replace(params.ground, bank_angle=start)), mu)
     kst = model.static_stability_factor
-    tans, llts, first = [], [], math.nan
-    k = 0
-    while start + rate * k * H < math.radians(60.0):
-        t = k * H
-        model.set_inputs(PlantInputs(ground_tilt=rate * t))
-        o = model.step(t, H)
-        k += 1
-        tan = math.tan(start + rate * k * H)
-        tans.append(tan)
-        llts.append(o.llt)
-        if math.isnan(first) and any(o.wheel_lifted):
-            first = tan
-        if o.rollover:
-            model.close()
-            return TiltTableResult(tan, kst, first, tuple(tans), tuple(llts))
+    log: list[PlantOutputs] = []
+    _drive(
+        model, 0, (math.radians(60.0) - start) / rate, lambda t, o: PlantInputs(ground_tilt=rate * t), log=log
+    )
     model.close()
+    tans = tuple(math.tan(start + rate * o.time) for o in log)
+    llts = tuple(o.llt for o in log)
+    first = next((tan for tan, o in zip(tans, log, strict=True) if any(o.wheel_lifted)), math.nan)
+    if log[-1].rollover:
+        return TiltTableResult(tans[-1], kst, first, tans, llts)
     raise ValueError(f"no lift-off up to 60 degrees (LLT {llts[-1]:.3f})")
 
 

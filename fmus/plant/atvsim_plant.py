@@ -134,10 +134,9 @@ class atvsim_plant(Fmi2Slave):
         self.patch_x_max = 0.0
         self.patch_mu = 1.0
         self._register_parameters(defaults)
-        self.steering = self.speed_ref = self.drive_torque = self.brake = 0.0
-        self.lean_lateral = self.lean_fore_aft = self.ground_tilt = 0.0
         self.speed_control = True
         for name in _INPUTS:
+            setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.input))
         self.register_variable(
             Boolean("speed_control", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete)
