@@ -10,7 +10,7 @@ grid over speed x steering chosen so that no run rolls over (every run simulates
 full stop time, so runs cost about the same). Measured, each on a fresh campaign
 directory:
 
-1. **direct**: each resolved scenario through ``cosim.scenario.run_scenario`` in this
+1. **direct**: each resolved scenario through ``atvsim.scenario.run_scenario`` in this
    process, one after the other (after one untimed warm-up run): the baseline.
 2. **campaign, 1 worker** and **2 workers**: ``run_campaign`` on an embedded
    ``LocalCluster``. *busy* time = wall time minus the cluster start-up; *throughput*
@@ -42,8 +42,8 @@ from pathlib import Path
 import dask
 import distributed
 
-from cosim.campaign import load_campaign, resolve_runs, run_campaign
-from cosim.scenario import load_scenario, run_scenario
+from atvsim.campaign import load_campaign, resolve_runs, run_campaign
+from atvsim.scenario import read_document, run_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = ROOT / "scenarios" / "paper" / "fig16_morphology.toml"
@@ -67,7 +67,7 @@ def write_campaign(folder: Path, runs: int, stop: float) -> Path:
 
 def direct(campaign: Path) -> dict:
     """Wall and CPU time [s] of every run done directly, one after the other; statuses."""
-    runs = resolve_runs(load_campaign(campaign), load_scenario(BASE))
+    runs = resolve_runs(load_campaign(campaign), read_document(BASE))
     run_scenario(runs[0].scenario)  # warm-up: FMU extraction, imports
     t0, c0 = time.perf_counter(), time.process_time()
     statuses = [str(run_scenario(r.scenario).status) for r in runs]

@@ -88,9 +88,9 @@ def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float, use_kernel:
         RecordSpec,
         SimulationSpec,
         SystemSpec,
-        kernel,
         validate_system,
     )
+    from cosim.execution import make_algorithm
 
     n = len(fmu_paths)
     spec = SystemSpec(
@@ -99,14 +99,9 @@ def run_atvsim(fmu_paths: Sequence[Path], n_steps: int, step: float, use_kernel:
         simulation=SimulationSpec(step=step, stop=n_steps * step),
         record=RecordSpec(variables=(f"b{n - 1}.{Y}",), interval=n_steps * step),
     )
-    library = kernel.library
-    if not use_kernel:
-        kernel.library = lambda: None
-    try:
-        execution = Execution(validate_system(spec))
-        execution.initialize()
-    finally:
-        kernel.library = library
+    resolved = validate_system(spec)
+    execution = Execution(resolved, algorithm=make_algorithm(resolved, use_kernel=use_kernel))
+    execution.initialize()
     try:
 
         def loop() -> None:

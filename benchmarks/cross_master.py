@@ -194,7 +194,7 @@ MASTERS: dict[str, Callable[[Case], np.ndarray]] = {
 
 
 def cases(build: Path) -> list[Case]:
-    from cosim.scenario import load_scenario, scenario_system
+    from atvsim.scenario import load_scenario, scenario_system
     from fmus.controller.build import build_controller_fmu
     from fmus.plant import build_plant_fmu
     from fmus.wsm.build import build_wsm_fmu

@@ -15,7 +15,7 @@ expectations (speed bands over every steady segment) follow the tables. The four
 ``scenarios/campaigns/ten_minute_ride.toml`` over that scenario; ``atvsim campaign run``
 runs the same four.
 
-Each vehicle runs through ``cosim.scenario.run_scenario`` (the plant FMU in the master,
+Each vehicle runs through ``atvsim.scenario.run_scenario`` (the plant FMU in the master,
 as ``atvsim run`` does), in its own process, ``--jobs`` at a time (the SISM first: its
 0.5 ms internal step makes it the slowest). Reported per vehicle: whether the run
 reached 600 s, wall and CPU time, real-time factor (simulated s per wall s), rollover,
@@ -320,11 +320,11 @@ def vehicle_name(doc: dict[str, Any]) -> str:
 
 def vehicles() -> list[dict[str, Any]]:
     """The four resolved scenarios of the ride's campaign, the slowest (SISM) first."""
-    from cosim.campaign import load_campaign, resolve_runs
-    from cosim.scenario import load_scenario
+    from atvsim.campaign import load_campaign, resolve_runs
+    from atvsim.scenario import read_document
 
     spec = load_campaign(CAMPAIGN)
-    docs = [run.scenario for run in resolve_runs(spec, load_scenario(spec.base))]
+    docs = [run.scenario for run in resolve_runs(spec, read_document(spec.base))]
     return sorted(docs, key=lambda d: (d["vehicle"]["morphology"] != "SISM", not d["vehicle"]["pilot"]))
 
 
@@ -332,16 +332,17 @@ def ride(doc: dict[str, Any], outdir: Path | None) -> RideResult:
     """Run one vehicle's ride through the master (in this process) and summarise it."""
     import numpy as np
 
+    from atvsim.expectations import evaluate
+    from atvsim.scenario import parse_scenario, run_scenario
     from cosim.errors import AtvsimError
-    from cosim.expectations import evaluate
     from cosim.observers import EventKind
-    from cosim.scenario import run_scenario
 
     name = vehicle_name(doc)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     error = ""
     try:
-        result = run_scenario(doc, outdir / name.replace("+", "_") if outdir else None)
+        scenario = parse_scenario(doc)
+        result = run_scenario(scenario, outdir / name.replace("+", "_") if outdir else None)
     except AtvsimError as err:
         result = getattr(err, "result", None)
         error = str(err)
@@ -351,7 +352,7 @@ def ride(doc: dict[str, Any], outdir: Path | None) -> RideResult:
     data = result.data
     llt = np.abs(np.asarray(data.get("plant.LLT", [0.0]), dtype=float))
     i = int(np.argmax(llt))
-    failed = tuple(f"{o.name}: {o.message}" for o in evaluate(doc.get("expect", []), data) if not o.passed)
+    failed = tuple(f"{o.name}: {o.message}" for o in evaluate(scenario.expect, data) if not o.passed)
     return RideResult(
         vehicle=name,
         completed=result.status.value == "completed" and abs(result.end_time - float(doc["stop"])) < 1e-6,

@@ -11,7 +11,7 @@ a trajectory restarted from the measured speed every sample: v_cmd = (1 − λ) 
 
 1. ``identify_longitudinal``: the vehicle's longitudinal response to wheel torque,
    m_eff v̇ = T / r − c v, identified by least squares from a torque-step record of the
-   plant FMU (``fmus/controller/design.py`` makes the record).
+   plant FMU (``atvsim/design.py`` makes the record).
 2. ``inner_loop``: the PI driver C(s) = k_p + k_i/s on P(s) = (1/r)/(m_eff s + c); its
    margins, and the closed loop T_in(s).
 3. ``outer_loop``: T_in discretised for the limiter's sample time Ts (zero-order hold,

@@ -10,7 +10,7 @@
    yaw rate give the class's cornering stiffness C and slip threshold S (``fit_class``).
 
 Pure functions on recorded arrays: the plant runs that produce the records are made by
-``fmus/wsm/learn.py``. ``scipy.optimize.least_squares`` does the fitting (a trust-region
+``atvsim/learn.py``. ``scipy.optimize.least_squares`` does the fitting (a trust-region
 Gauss-Newton: the paper's Newton-Raphson identification with bounds).
 """
 

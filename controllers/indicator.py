@@ -287,10 +287,7 @@ def step(
     return new_state, outputs
 
 
-DEFAULT_PARAMETERS = Path(__file__).resolve().parents[1] / "fmus" / "wsm" / "wsm_parameters.json"
-
-
-def load_params(path: Path | str = DEFAULT_PARAMETERS) -> IndicatorParams:
+def load_params(path: Path | str) -> IndicatorParams:
     """Read an ``atvsim-wsm-parameters`` file (vehicle, ground classes, indicator settings).
 
     Raises ValueError naming the file and every problem of its content.

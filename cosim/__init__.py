@@ -1,8 +1,9 @@
 """atvsim's co-simulation master, built on FMPy's low-level FMU classes.
 
-The parts follow libcosim: a :class:`~cosim.slave.Slave` is one FMU instance; the
-:class:`~cosim.algorithm.FixedStepAlgorithm` moves values along connections and steps
-the slaves; observers (:mod:`cosim.observers`) only read; manipulators
+The parts follow libcosim: a :class:`~cosim.slave.Slave` is one FMU instance; an
+:class:`~cosim.algorithm.Algorithm` moves values along connections and steps the slaves
+(Jacobi, Gauss-Seidel, or either in C: ``cosim.execution.make_algorithm`` chooses and
+logs why); observers (:mod:`cosim.observers`) only read; manipulators
 (:mod:`cosim.manipulators`) only write inputs; the :class:`~cosim.execution.Execution`
 owns them all.
 

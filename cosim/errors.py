@@ -1,7 +1,7 @@
 """The one exception hierarchy of atvsim.
 
 Every error the master raises derives from :class:`AtvsimError`. The CLI maps each class
-onto an exit code (see ``cosim.cli``), so a caller can tell a bad file from a failing FMU
+onto an exit code (see ``atvsim.cli``), so a caller can tell a bad file from a failing FMU
 without parsing messages.
 
 - :class:`SystemFileError`: a system or scenario file that cannot be read or parsed.
@@ -18,9 +18,13 @@ without parsing messages.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from enum import IntEnum
+from enum import Enum, IntEnum
+from typing import Any, TypeVar
+
+E = TypeVar("E", bound=Enum)
 
 
 class AtvsimError(Exception):
@@ -56,6 +60,115 @@ class InvalidSystemError(AtvsimError):
         head = f"invalid system{f' {source}' if source else ''}"
         body = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{head}: {len(self.problems)} problem(s)\n{body}")
+
+
+class Problems:
+    """The one problem collector of every loader (system files, scenarios, campaigns, SSP).
+
+    A loader reads its whole document, adds a :class:`Problem` per mistake and raises once
+    at the end (:meth:`raise_if_any`), so the user sees every problem with its file and
+    key. ``key`` arguments are dotted paths (``"vehicle.morphology"``); the helpers check
+    one entry ``k`` of a ``table`` found at ``key`` and return its value, or the default
+    when it is missing or wrong.
+    """
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.found: list[Problem] = []
+
+    def __len__(self) -> int:
+        return len(self.found)
+
+    @staticmethod
+    def join(key: str, k: str | int) -> str:
+        return f"{key}[{k}]" if isinstance(k, int) else f"{key}.{k}" if key else k
+
+    def add(self, key: str, what: str) -> None:
+        """One problem at ``key`` (the file itself when ``key`` is empty)."""
+        self.found.append(Problem(f"{self.source}: {key}" if key else self.source, what))
+
+    def extend(self, problems: Iterable[Problem]) -> None:
+        self.found.extend(problems)
+
+    def raise_if_any(self) -> None:
+        """Raise one :class:`InvalidSystemError` with every problem found, if any."""
+        if self.found:
+            raise InvalidSystemError(self.found, self.source)
+
+    def keys(self, table: Mapping[str, Any], allowed: Iterable[str], key: str = "") -> None:
+        allowed = set(allowed)
+        valid = ", ".join(sorted(k for k in allowed if not k.startswith("__")))
+        for k in table:
+            if k not in allowed:
+                self.add(self.join(key, k), f"unknown key; valid keys: {valid}")
+
+    def table(self, doc: Mapping[str, Any], k: str, key: str = "", what: str = "a table") -> dict:
+        """``doc[k]`` if it is a table, else {} (a problem if it is there but not a table)."""
+        value = doc.get(k, {})
+        if not isinstance(value, dict):
+            self.add(self.join(key, k), f"must be {what}")
+            return {}
+        return value
+
+    def number(
+        self,
+        table: Mapping[str, Any],
+        k: str,
+        key: str = "",
+        default: float | None = None,
+        *,
+        lo: float = -math.inf,
+        hi: float = math.inf,
+        positive: bool = False,
+        required: bool = False,
+    ) -> float | None:
+        """A finite number in [lo, hi] (> 0 if ``positive``), as float."""
+        if k not in table:
+            if required:
+                self.add(self.join(key, k), "missing; it is required (a number)")
+            return default
+        v = table[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
+            rng = f" in [{lo:g}, {hi:g}]" if math.isfinite(lo) or math.isfinite(hi) else ""
+            self.add(self.join(key, k), f"must be a finite number{rng}, got {v!r}")
+            return default
+        if positive and v <= 0:
+            self.add(self.join(key, k), f"must be > 0, got {v!r}")
+            return default
+        return float(v)
+
+    def choice(
+        self, table: Mapping[str, Any], k: str, key: str, valid: Sequence[Any], default: Any = None
+    ) -> Any:
+        """One of ``valid``."""
+        if k not in table:
+            return default
+        if table[k] not in valid or isinstance(table[k], bool) is not isinstance(valid[0], bool):
+            self.add(
+                self.join(key, k), f"{table[k]!r} is not valid; valid values: {', '.join(map(repr, valid))}"
+            )
+            return default
+        return table[k]
+
+    def enum(self, table: Mapping[str, Any], k: str, key: str, cls: type[E], default: E) -> E:
+        """A member of the enum ``cls``, by value."""
+        value = table.get(k, default.value)
+        try:
+            return cls(value)
+        except ValueError:
+            valid = ", ".join(repr(m.value) for m in cls)
+            self.add(self.join(key, k), f"{value!r} is not valid; valid values: {valid}")
+            return default
+
+    def strings(self, table: Mapping[str, Any], k: str, key: str, default: tuple[str, ...] = ()) -> tuple:
+        """A list of strings (one string is a list of one)."""
+        value = table.get(k, default)
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            self.add(self.join(key, k), "must be a list of strings")
+            return default
+        return tuple(value)
 
 
 class Status(IntEnum):

@@ -2,7 +2,8 @@
 
 Call order::
 
-    ex = Execution(resolved, outdir)      # validated system (cosim.validation)
+    ex = Execution(resolved, outdir)      # validated system (cosim.validation);
+                                          # algorithm=... to choose it (make_algorithm)
     result = ex.run()                     # initialize, step to the end, close
 
 or, stepping by hand: ``ex.initialize()``, ``ex.step()`` while ``not ex.done``,
@@ -25,16 +26,49 @@ from typing import Any
 
 import numpy as np
 
-from .algorithm import FixedStepAlgorithm
-from .errors import AtvsimError, FmuCallError, StepFailedError
+from . import kernel
+from .algorithm import Algorithm, Coupling, python_algorithm
+from .errors import AtvsimError, FmuCallError, Status, StepFailedError
+from .fmu import FmuPackage
 from .manipulators import Manipulator, ProfileDriver
-from .me import MESlave
+from .me import ME2Slave, ME3Slave
 from .observers import EventKind, EventLog, Observer, Progress, Recorder, atomic_write
-from .slave import Slave, Status
+from .slave import Fmi2Slave, Fmi3Slave, LogListener, Slave
+from .system import Algorithm as Scheme
 from .system import SystemSpec, load_system, split_ref
 from .validation import ResolvedSystem, validate_system
 
 log = logging.getLogger("atvsim")
+
+
+def make_slave(name: str, package: FmuPackage, on_log: LogListener | None = None) -> Slave:
+    """The slave of an FMU: per FMI version, co-simulation or model exchange."""
+    if package.model_exchange:
+        return (ME2Slave if package.fmi_major == 2 else ME3Slave)(name, package, on_log)
+    return (Fmi2Slave if package.fmi_major == 2 else Fmi3Slave)(name, package, on_log)
+
+
+def make_algorithm(resolved: ResolvedSystem, use_kernel: bool = True) -> Algorithm:
+    """The algorithm of a validated system: the C kernel's fixed step where it applies and
+    is available, else the Python one; logs which and why (``atvsim --debug`` shows it)."""
+    sim = resolved.spec.simulation
+    gauss_seidel = sim.algorithm == Scheme.GAUSS_SEIDEL
+    misfit = kernel.unsupported(resolved.packages, resolved.spec.connections, sim.extrapolation)
+    if not use_kernel:
+        why = "the caller asked for the Python algorithm"
+    elif misfit is not None:
+        why = misfit
+    elif kernel.library() is None:  # which logs a warning once when it cannot be built
+        why = kernel.unavailable_reason()
+    else:
+        why = None
+    if why is None:
+        algorithm: Algorithm = kernel.KernelFixedStep(gauss_seidel)
+        log.debug("algorithm: %s (FMI 2.0 co-simulation, Real connections)", algorithm.description)
+    else:
+        algorithm = python_algorithm(gauss_seidel)
+        log.debug("algorithm: %s, because %s", algorithm.description, why)
+    return algorithm
 
 
 class RunStatus(StrEnum):
@@ -95,8 +129,10 @@ class Execution:
         outdir: Path | str | None = None,
         progress: bool = False,
         extra_observers: list[Observer] | None = None,
+        algorithm: Algorithm | None = None,
     ) -> None:
         self.resolved = resolved
+        self.algorithm: Algorithm = algorithm if algorithm is not None else make_algorithm(resolved)
         self.spec: SystemSpec = resolved.spec
         sim = self.spec.simulation
         self.t0, self.h, self.n_steps = sim.start, sim.step, resolved.n_steps
@@ -141,9 +177,7 @@ class Execution:
         """Instantiate every slave, set start values, initialize, start the observers."""
         sim = self.spec.simulation
         for comp in self.spec.components:
-            package = self.resolved.packages[comp.name]
-            cls = MESlave if package.model_exchange else Slave
-            slave = cls(comp.name, package, on_log=self._on_log)
+            slave = make_slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
             self.slaves[comp.name] = slave
             slave.instantiate()
             slave.setup(self.t0, sim.stop)
@@ -151,15 +185,15 @@ class Execution:
             if values:
                 slave.accessor(list(values)).set(list(values.values()))
             slave.enter_initialization()
-        self.algorithm = FixedStepAlgorithm(
-            self.slaves,
-            self.resolved.factors,
-            self.resolved.order,
-            self.spec.connections,
-            self.t0,
-            self.h,
-            sim.algorithm,
-            sim.extrapolation,
+        self.algorithm.setup(
+            Coupling(
+                slaves=[self.slaves[n] for n in self.resolved.order],
+                factors=self.resolved.factors,
+                connections=self.spec.connections,
+                t0=self.t0,
+                h=self.h,
+                extrapolation=sim.extrapolation,
+            )
         )
         for m in self.manipulators:
             m.start(self)
@@ -260,6 +294,7 @@ class Execution:
             "reason": result.reason,
             "end_time": result.end_time,
             "steps": result.steps,
+            "algorithm": self.algorithm.description,
             "wall_time_s": result.wall_time,
             "rows": len(self.recorder.rows),
             "files": {k: p.name for k, p in result.files.items()},

@@ -1,6 +1,6 @@
 """Model-exchange FMUs as co-simulation components: our own solver wrapper.
 
-:class:`MESlave` is a :class:`~cosim.slave.Slave` whose ``do_step`` integrates the FMU's
+:class:`ModelExchange` turns a slave into one whose ``do_step`` integrates the FMU's
 continuous states from ``t`` to ``t + h`` with SUNDIALS CVODE (the solver FMPy ships,
 ``fmpy.sundials.CVodeSolver``, BDF with root finding on the event indicators) and handles
 the FMU's events inside the step: state events (roots of the event indicators), time
@@ -30,7 +30,7 @@ from typing import Any
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 
-from .slave import Slave, StepResult
+from .slave import Fmi2Slave, Fmi3Slave, StepResult
 
 RELATIVE_TOLERANCE = 1e-5
 
@@ -45,19 +45,22 @@ class _HeldInputs:
         return float("inf")
 
 
-class MESlave(Slave):
-    """A model-exchange FMU stepped as a co-simulation component. Instantiation is
-    :class:`Slave`'s: FMPy's FMU2Model/FMU3Model take the same arguments."""
+class ModelExchange:
+    """A model-exchange FMU stepped as a co-simulation component (mixed into the slave of
+    its FMI version: instantiation and variable access are that slave's, as FMPy's
+    FMU2Model/FMU3Model take the same arguments as FMU2Slave/FMU3Slave).
 
-    FMI3_INSTANTIATE = "fmi3InstantiateModelExchange"
+    ``EVENT_UPDATE`` names the FMI function and FMPy method of the event iteration,
+    ``DERIVATIVES`` FMPy's method for the state derivatives.
+    """
 
-    def _fmpy_class(self) -> type:
-        return FMU2Model if self.fmi2 else FMU3Model
+    EVENT_UPDATE: tuple[str, str]
+    DERIVATIVES: str
 
     def _event_iteration(self) -> bool:
         """Iterate the FMU's discrete states; returns True when the FMU requests termination."""
-        name = "fmi2NewDiscreteStates" if self.fmi2 else "fmi3UpdateDiscreteStates"
-        update = self.fmu.newDiscreteStates if self.fmi2 else self.fmu.updateDiscreteStates
+        name, method = self.EVENT_UPDATE
+        update = getattr(self.fmu, method)
         needed, terminate, changed = True, False, False
         while needed and not terminate:
             needed, terminate, nominals, values, defined, next_time = self._call(name, update)
@@ -86,7 +89,7 @@ class MESlave(Slave):
             nz=md.numberOfEventIndicators,
             get_x=fmu.getContinuousStates,
             set_x=fmu.setContinuousStates,
-            get_dx=fmu.getDerivatives if self.fmi2 else fmu.getContinuousStateDerivatives,
+            get_dx=getattr(fmu, self.DERIVATIVES),
             get_z=fmu.getEventIndicators,
             get_nominals=fmu.getNominalsOfContinuousStates,
             set_time=fmu.setTime,
@@ -134,4 +137,21 @@ class MESlave(Slave):
         return StepResult.OK
 
     def get_state(self) -> Any:
-        raise self._error("GetFMUstate", None, "rollback of a model-exchange component is not supported")
+        raise self.error("GetFMUstate", None, "rollback of a model-exchange component is not supported")
+
+
+class ME2Slave(ModelExchange, Fmi2Slave):
+    """An FMI 2.0 model-exchange FMU as a co-simulation component."""
+
+    FMPY_CLASS = FMU2Model
+    EVENT_UPDATE = ("fmi2NewDiscreteStates", "newDiscreteStates")
+    DERIVATIVES = "getDerivatives"
+
+
+class ME3Slave(ModelExchange, Fmi3Slave):
+    """An FMI 3.0 model-exchange FMU as a co-simulation component."""
+
+    FMPY_CLASS = FMU3Model
+    INSTANTIATE = "fmi3InstantiateModelExchange"
+    EVENT_UPDATE = ("fmi3UpdateDiscreteStates", "updateDiscreteStates")
+    DERIVATIVES = "getContinuousStateDerivatives"

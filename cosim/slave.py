@@ -1,8 +1,12 @@
 """A slave: one FMU instance behind a small protocol (libcosim's ``slave.hpp``).
 
+:class:`Slave` is the protocol the algorithms and the execution use. Each FMI version
+has its implementation (:class:`Fmi2Slave`, :class:`Fmi3Slave`), and model exchange has
+its own (``cosim.me``); ``cosim.execution.make_slave`` picks one for an FMU.
+
 Call order::
 
-    1. s = Slave(name, package)         # loads the shared library
+    1. s = Fmi2Slave(name, package)     # loads the shared library
     2. s.instantiate()
     3. s.setup(t0, t_stop)
     4. s.accessor(names).set(values)    # parameters and start values
@@ -25,7 +29,7 @@ import ctypes
 from collections import deque
 from collections.abc import Callable, Sequence
 from enum import IntEnum
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Terminated
@@ -52,7 +56,7 @@ class _Group:
 
     def __init__(
         self,
-        fns: tuple,
+        fns: tuple[Callable, Callable],
         ctype: Any,
         vrs: list[int],
         positions: list[int],
@@ -76,44 +80,40 @@ class Accessor:
     Preconditions: ``set(values)`` takes ``len(values) == len(names)``.
     """
 
-    def __init__(self, slave: Slave, variables: Sequence[Variable]) -> None:
+    def __init__(self, slave: FmuSlave, variables: Sequence[Variable]) -> None:
         self.slave = slave
         self.names = [v.name for v in variables]
-        self.groups = slave._groups(variables)
+        self.groups = slave.groups(variables)
         self._plain = len(self.groups) == 1 and self.groups[0].positions == list(range(len(variables)))
         self._out: list[Any] = [None] * len(variables)
-        if self._plain and slave.fmi2 and self.groups[0].convert_out is None:
+        if self._plain and self.groups[0].convert_out is None:
             self.get, self.set = self._fast_plain(self.groups[0])  # type: ignore[method-assign]
 
     def _fast_plain(self, g: _Group) -> tuple[Callable[[], list], Callable[[Sequence], None]]:
-        """Closures for the hot path: one FMI 2.0 type, in order, no conversion."""
+        """Closures for the hot path: one FMI type, in order, no conversion."""
         getter, setter, handle, vrs, n, values = g.getter, g.setter, self.slave.handle, g.vrs, g.n, g.values
         slave, get_name, set_name = self.slave, g.name.replace("X", "Get"), g.name.replace("X", "Set")
 
         def get() -> list:
             status = getter(handle, vrs, n, values)
             if status:
-                slave._status(status, get_name)
+                slave.check(status, get_name)
             return values[:]
 
         def set_(new: Sequence) -> None:
             values[:] = new
             status = setter(handle, vrs, n, values)
             if status:
-                slave._status(status, set_name)
+                slave.check(status, set_name)
 
         return get, set_
 
     def get(self) -> list[Any]:
         slave = self.slave
         for g in self.groups:
-            status = (
-                g.getter(slave.handle, g.vrs, g.n, g.values)
-                if slave.fmi2
-                else g.getter(slave.handle, g.vrs, g.n, g.values, g.n)
-            )
+            status = g.getter(slave.handle, g.vrs, g.n, g.values)
             if status:
-                slave._status(status, g.name.replace("X", "Get"))
+                slave.check(status, g.name.replace("X", "Get"))
         if self._plain and self.groups[0].convert_out is None:
             return self.groups[0].values[:]
         out = self._out
@@ -132,13 +132,9 @@ class Accessor:
                 conv = g.convert_in
                 for j, pos in enumerate(g.positions):
                     g.values[j] = values[pos] if conv is None else conv(values[pos])
-            status = (
-                g.setter(slave.handle, g.vrs, g.n, g.values)
-                if slave.fmi2
-                else g.setter(slave.handle, g.vrs, g.n, g.values, g.n)
-            )
+            status = g.setter(slave.handle, g.vrs, g.n, g.values)
             if status:
-                slave._status(status, g.name.replace("X", "Set"))
+                slave.check(status, g.name.replace("X", "Set"))
 
 
 def _encode(s: Any) -> bytes:
@@ -172,18 +168,64 @@ _FMI3_TYPES = {  # FMI type -> (function suffix, ctype, out, in)
 }
 
 
-class Slave:
-    """One FMU instance; see the module docstring for the call order.
+class Slave(Protocol):
+    """One FMU instance, as the algorithms and the execution see it.
+
+    Call order: see the module docstring. Preconditions: ``accessor`` names variables of
+    the FMU; ``do_step(t, h)`` takes the time [s] of the master's step counter and a step
+    ``h`` > 0 [s]; ``get_state``/``set_state`` need ``canGetAndSetFMUstate``.
 
     Attributes:
         name: the component's instance name.
         package: the opened FMU.
         log: the FMU's most recent log lines, ``"[STATUS] category: message"``.
         time: the simulation time [s] of the last call, for error messages.
+        fatal: True once a call returned Fatal; nothing more is called on the instance.
+    """
+
+    name: str
+    package: FmuPackage
+    log: deque[str]
+    time: float | None
+    fatal: bool
+
+    def instantiate(self) -> None: ...
+    def setup(self, start_time: float, stop_time: float | None) -> None: ...
+    def enter_initialization(self) -> None: ...
+    def exit_initialization(self) -> None: ...
+    def accessor(self, names: Sequence[str]) -> Accessor: ...
+    def do_step(self, t: float, h: float) -> StepResult: ...
+
+    def check(self, status: int, function: str) -> None:
+        """Handle a non-OK ``status`` returned by ``function``: log a Warning, raise worse."""
+        ...
+
+    def error(self, function: str, status: int | None, detail: str = "") -> FmuCallError:
+        """The error of a failed call (marks the slave fatal on Fatal)."""
+        ...
+
+    def terminate_requested(self) -> bool:
+        """After a step returned Discard: whether the FMU asked to end the simulation."""
+        ...
+
+    def get_state(self) -> Any: ...
+    def set_state(self, state: Any) -> None: ...
+    def terminate(self) -> None: ...
+    def free(self) -> None: ...
+
+
+class FmuSlave:
+    """What every FMI version shares: loading, logging, errors, accessors, states.
+
+    A subclass gives the FMPy class (``FMPY_CLASS``), the function prefix and the
+    variable types of its version, and the calls whose signatures differ.
     """
 
     LOG_LINES = 200
-    FMI3_INSTANTIATE = "fmi3InstantiateCoSimulation"  #: the FMI 3.0 function, for messages
+    FMPY_CLASS: ClassVar[type]
+    PREFIX: ClassVar[str]  #: "fmi2" or "fmi3"
+    #: type key -> (function suffix, ctype, out-conversion, in-conversion)
+    TYPES: ClassVar[dict[str, tuple[str, Any, Callable | None, Callable | None]]]
 
     def __init__(self, name: str, package: FmuPackage, on_log: LogListener | None = None) -> None:
         self.name = name
@@ -192,10 +234,8 @@ class Slave:
         self.log: deque[str] = deque(maxlen=self.LOG_LINES)
         self.time: float | None = None
         md = package.model_description
-        self.fmi2 = package.fmi_major == 2
-        cls = self._fmpy_class()
         try:
-            self.fmu = cls(
+            self.fmu = self.FMPY_CLASS(
                 guid=md.guid,
                 unzipDirectory=str(package.unzip_dir),
                 modelIdentifier=package.model_identifier,
@@ -204,15 +244,14 @@ class Slave:
         except Exception as err:
             raise FmuCallError(name, "load shared library", None, None, detail=str(err)) from err
         self.handle: Any = None
-        self._fns = self.fmu._functions
-        self._fmi2_do_step = self._fns.get("fmi2DoStep")
         self._instantiated = False
         #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
         #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
         self.fatal = False
 
-    def _fmpy_class(self) -> type:
-        return FMU2Slave if self.fmi2 else FMU3Slave
+    def function(self, name: str) -> Any:
+        """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers."""
+        return self.fmu._functions[name]
 
     # ------------------------------------------------------------------ logging
     def _logger(self, status: int, category: str, message: str) -> None:
@@ -221,21 +260,15 @@ class Slave:
         if self.on_log is not None:
             self.on_log(self.name, status, category, message)
 
-    def _fmi2_logger(self, env, instance, status, category, message) -> None:
-        self._logger(status, _decode(category), _decode(message))
-
-    def _fmi3_logger(self, env, status, category, message) -> None:
-        self._logger(status, _decode(category), _decode(message))
-
     # ------------------------------------------------------------------ calls
-    def _status(self, status: int, function: str) -> None:
+    def check(self, status: int, function: str) -> None:
         """Handle a non-OK status of ``function``; raise for Discard and worse."""
         if status == Status.WARNING:
             self._logger(Status.WARNING, "atvsim", f"{function} returned Warning")
             return
-        raise self._error(function, status)
+        raise self.error(function, status)
 
-    def _error(self, function: str, status: int | None, detail: str = "") -> FmuCallError:
+    def error(self, function: str, status: int | None, detail: str = "") -> FmuCallError:
         if status == Status.FATAL:
             self.fatal = True
         return FmuCallError(self.name, function, status, self.time, self.log, detail=detail)
@@ -244,102 +277,51 @@ class Slave:
         try:
             return call()
         except FMICallException as err:
-            raise self._error(function, err.status) from err
+            raise self.error(function, err.status) from err
         except FmuCallError:
             raise
         except Exception as err:
             raise FmuCallError(self.name, function, None, self.time, self.log, detail=str(err)) from err
 
-    def instantiate(self) -> None:
-        """Create the FMU instance, with logging routed to :attr:`log`."""
-        if self.fmi2:
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(self._fmi2_logger)
-            callbacks.allocateMemory = _fmi2_default_callbacks.allocateMemory
-            callbacks.freeMemory = _fmi2_default_callbacks.freeMemory
-            self._callbacks = callbacks
-            self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=callbacks, loggingOn=True))
-        else:
-            self._call(
-                self.FMI3_INSTANTIATE,
-                lambda: self.fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger),
-            )
-        self.handle = self.fmu.component
-        self._instantiated = True
-
     def setup(self, start_time: float, stop_time: float | None) -> None:
-        """Declare the experiment (FMI 2.0 fmi2SetupExperiment; FMI 3.0 takes it later)."""
+        """Declare the experiment: start and stop time [s]."""
         self.time = start_time
         self._experiment = (start_time, stop_time)
-        if self.fmi2:
-            self._call(
-                "fmi2SetupExperiment",
-                lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time),
-            )
-
-    def enter_initialization(self) -> None:
-        """Enter initialization mode; start values are set before, inputs during."""
-        if self.fmi2:
-            self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
-        else:
-            start_time, stop_time = self._experiment
-            self._call(
-                "fmi3EnterInitializationMode",
-                lambda: self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time),
-            )
 
     def exit_initialization(self) -> None:
-        name = "fmi2ExitInitializationMode" if self.fmi2 else "fmi3ExitInitializationMode"
-        self._call(name, self.fmu.exitInitializationMode)
+        self._call(f"{self.PREFIX}ExitInitializationMode", self.fmu.exitInitializationMode)
 
     def accessor(self, names: Sequence[str]) -> Accessor:
         """Make an accessor for ``names`` (variables of this FMU, in this order)."""
         return Accessor(self, [self.package.variables[n] for n in names])
 
-    def _groups(self, variables: Sequence[Variable]) -> list[_Group]:
+    def _type_key(self, variable: Variable) -> str:
+        raise NotImplementedError
+
+    def _raw(self, function: Any) -> Callable:
+        """A getter or setter called as ``f(handle, vrs, n, values)``."""
+        return function
+
+    def groups(self, variables: Sequence[Variable]) -> list[_Group]:
+        """The variables split by FMI type, each with its raw get and set function."""
         table: dict[str, list[tuple[int, int]]] = {}
         for pos, v in enumerate(variables):
-            key = v.kind if self.fmi2 else v.type
-            table.setdefault(key, []).append((v.value_reference, pos))
+            table.setdefault(self._type_key(v), []).append((v.value_reference, pos))
         groups = []
-        prefix = "fmi2" if self.fmi2 else "fmi3"
         for key, items in table.items():
-            suffix, ctype, out, conv_in = (_FMI2_TYPES if self.fmi2 else _FMI3_TYPES)[key]
-            fns = (self._fns[f"{prefix}Get{suffix}"], self._fns[f"{prefix}Set{suffix}"])
+            suffix, ctype, out, conv_in = self.TYPES[key]
+            fns = (
+                self._raw(self.function(f"{self.PREFIX}Get{suffix}")),
+                self._raw(self.function(f"{self.PREFIX}Set{suffix}")),
+            )
+            name = f"{self.PREFIX}X{suffix}"
             groups.append(
-                _Group(
-                    fns,
-                    ctype,
-                    [vr for vr, _ in items],
-                    [p for _, p in items],
-                    out,
-                    conv_in,
-                    f"{prefix}X{suffix}",
-                )
+                _Group(fns, ctype, [vr for vr, _ in items], [p for _, p in items], out, conv_in, name)
             )
         return groups
 
-    def do_step(self, t: float, h: float) -> StepResult:
-        """Step from ``t`` to ``t + h`` [s]. Raises FmuCallError on Error/Fatal."""
-        self.time = t
-        if self.fmi2:
-            status = self._fmi2_do_step(self.handle, t, h, 1)
-            if status == Status.OK:
-                return StepResult.OK
-            if status == Status.WARNING:
-                self._status(status, "fmi2DoStep")
-                return StepResult.OK
-            if status == Status.DISCARD and self._terminated():
-                return StepResult.TERMINATE
-            detail = "Discard without a termination request" if status == Status.DISCARD else ""
-            raise self._error("fmi2DoStep", status, detail)
-        _event, terminate, _early, _last = self._call("fmi3DoStep", lambda: self.fmu.doStep(t, h))
-        return StepResult.TERMINATE if terminate else StepResult.OK
-
-    def _terminated(self) -> bool:
-        value = ctypes.c_int32(0)
-        status = self._fns["fmi2GetBooleanStatus"](self.handle, fmi2Terminated, ctypes.byref(value))
-        return status == Status.OK and bool(value.value)
+    def terminate_requested(self) -> bool:
+        return False
 
     def get_state(self) -> Any:
         """Save the FMU's state (requires canGetAndSetFMUstate)."""
@@ -353,7 +335,7 @@ class Slave:
 
     def _require_state(self, function: str) -> None:
         if not self.package.interface.canGetAndSetFMUstate:
-            raise self._error(function, None, "the FMU does not declare canGetAndSetFMUstate")
+            raise self.error(function, None, "the FMU does not declare canGetAndSetFMUstate")
 
     def terminate(self) -> None:
         if self._instantiated and not self.fatal:
@@ -371,3 +353,104 @@ class Slave:
                 self.fmu.freeInstance()
             except Exception as err:  # the instance is gone either way; keep the cause in the log
                 self.log.append(f"[ERROR] atvsim: freeInstance failed: {err}")
+
+
+class Fmi2Slave(FmuSlave):
+    """An FMI 2.0 co-simulation FMU."""
+
+    FMPY_CLASS = FMU2Slave
+    PREFIX = "fmi2"
+    TYPES = _FMI2_TYPES
+
+    def __init__(self, name: str, package: FmuPackage, on_log: LogListener | None = None) -> None:
+        super().__init__(name, package, on_log)
+        self._do_step = self.fmu._functions.get("fmi2DoStep")
+
+    def _type_key(self, variable: Variable) -> str:
+        return variable.kind
+
+    def _fmi2_logger(self, env, instance, status, category, message) -> None:
+        self._logger(status, _decode(category), _decode(message))
+
+    def instantiate(self) -> None:
+        """Create the FMU instance, with logging routed to :attr:`log`."""
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._fmi2_logger)
+        callbacks.allocateMemory = _fmi2_default_callbacks.allocateMemory
+        callbacks.freeMemory = _fmi2_default_callbacks.freeMemory
+        self._callbacks = callbacks
+        self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=callbacks, loggingOn=True))
+        self.handle = self.fmu.component
+        self._instantiated = True
+
+    def setup(self, start_time: float, stop_time: float | None) -> None:
+        """Declare the experiment (fmi2SetupExperiment)."""
+        super().setup(start_time, stop_time)
+        self._call(
+            "fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+        )
+
+    def enter_initialization(self) -> None:
+        """Enter initialization mode; start values are set before, inputs during."""
+        self._call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+
+    def do_step(self, t: float, h: float) -> StepResult:
+        """Step from ``t`` to ``t + h`` [s]. Raises FmuCallError on Error/Fatal."""
+        self.time = t
+        status = self._do_step(self.handle, t, h, 1)
+        if status == Status.OK:
+            return StepResult.OK
+        if status == Status.WARNING:
+            self.check(status, "fmi2DoStep")
+            return StepResult.OK
+        if status == Status.DISCARD and self.terminate_requested():
+            return StepResult.TERMINATE
+        detail = "Discard without a termination request" if status == Status.DISCARD else ""
+        raise self.error("fmi2DoStep", status, detail)
+
+    def terminate_requested(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated), asked after a Discard."""
+        value = ctypes.c_int32(0)
+        status = self.function("fmi2GetBooleanStatus")(self.handle, fmi2Terminated, ctypes.byref(value))
+        return status == Status.OK and bool(value.value)
+
+
+class Fmi3Slave(FmuSlave):
+    """An FMI 3.0 co-simulation FMU."""
+
+    FMPY_CLASS = FMU3Slave
+    PREFIX = "fmi3"
+    TYPES = _FMI3_TYPES
+    INSTANTIATE = "fmi3InstantiateCoSimulation"  #: the FMI 3.0 function, for messages
+
+    def _type_key(self, variable: Variable) -> str:
+        return variable.type
+
+    def _raw(self, function: Any) -> Callable:
+        # FMI 3.0 getters and setters also take nValues (arrays); for scalars it is n
+        return lambda handle, vrs, n, values: function(handle, vrs, n, values, n)
+
+    def _fmi3_logger(self, env, status, category, message) -> None:
+        self._logger(status, _decode(category), _decode(message))
+
+    def instantiate(self) -> None:
+        """Create the FMU instance, with logging routed to :attr:`log`."""
+        self._call(
+            self.INSTANTIATE, lambda: self.fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger)
+        )
+        self.handle = self.fmu.component
+        self._instantiated = True
+
+    def enter_initialization(self) -> None:
+        """Enter initialization mode with the experiment of :meth:`setup`."""
+        start_time, stop_time = self._experiment
+        self._call(
+            "fmi3EnterInitializationMode",
+            lambda: self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time),
+        )
+
+    def do_step(self, t: float, h: float) -> StepResult:
+        """Step from ``t`` to ``t + h`` [s]; the FMU's terminateSimulation flag ends the run."""
+        self.time = t
+        _event, terminate, _early, _last = self._call("fmi3DoStep", lambda: self.fmu.doStep(t, h))
+        return StepResult.TERMINATE if terminate else StepResult.OK

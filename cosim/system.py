@@ -21,15 +21,14 @@ FMUs themselves is :func:`cosim.validation.validate_system`.
 from __future__ import annotations
 
 import itertools
-import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from enum import Enum, StrEnum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from .errors import InvalidSystemError, Problem, SystemFileError
+from .errors import Problems, SystemFileError
 
 StartValue = float | int | bool | str
 
@@ -188,104 +187,55 @@ _INPUT_KEYS = {"target", "times", "values", "interpolation"}
 _RECORD_KEYS = {"variables", "interval"}
 
 
-class _Reader:
-    """Collects problems while reading a TOML document into records."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self.problems: list[Problem] = []
-
-    def problem(self, key: str, what: str) -> None:
-        self.problems.append(Problem(f"{self.source}: {key}", what))
-
-    def keys(self, table: Mapping[str, Any], allowed: set[str], key: str) -> None:
-        for k in table:
-            if k not in allowed:
-                self.problem(
-                    f"{key}.{k}" if key else k, f"unknown key; valid keys: {', '.join(sorted(allowed))}"
-                )
-
-    def number(
-        self, table: Mapping[str, Any], k: str, key: str, default: Any = None, positive: bool = False
-    ) -> Any:
-        value = table.get(k, default)
-        if value is None:
-            if default is None and k in table:
-                self.problem(f"{key}.{k}", "must be a number")
-            return default
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            self.problem(f"{key}.{k}", f"must be a finite number, got {value!r}")
-            return default
-        if positive and value <= 0:
-            self.problem(f"{key}.{k}", f"must be > 0, got {value!r}")
-            return default
-        return float(value)
-
-    def enum(self, table: Mapping[str, Any], k: str, key: str, cls: type[Enum], default: Enum) -> Any:
-        value = table.get(k, default.value)
-        try:
-            return cls(value)
-        except ValueError:
-            valid = ", ".join(repr(m.value) for m in cls)
-            self.problem(f"{key}.{k}", f"{value!r} is not valid; valid values: {valid}")
-            return default
-
-    def strings(self, table: Mapping[str, Any], k: str, key: str, default: tuple[str, ...]) -> tuple:
-        value = table.get(k, default)
-        if isinstance(value, str):
-            value = [value]
-        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
-            self.problem(f"{key}.{k}", "must be a list of strings")
-            return default
-        return tuple(value)
+_DEFAULT = SimulationSpec(step=1.0, stop=0.0)  #: the defaults of the optional keys, from the record
 
 
-def _read_simulation(r: _Reader, doc: Mapping[str, Any]) -> SimulationSpec:
+def _read_simulation(r: Problems, doc: Mapping[str, Any]) -> SimulationSpec:
     sim = doc.get("simulation")
     if not isinstance(sim, dict):
-        r.problem("simulation", "missing table [simulation] with at least 'step' and 'stop'")
-        return SimulationSpec(step=1.0, stop=0.0)
+        r.add("simulation", "missing table [simulation] with at least 'step' and 'stop'")
+        return _DEFAULT
     r.keys(sim, _SIM_KEYS, "simulation")
     step = r.number(sim, "step", "simulation", positive=True)
     stop = r.number(sim, "stop", "simulation")
     for k, v in (("step", step), ("stop", stop)):
         if v is None and k not in sim:
-            r.problem(f"simulation.{k}", "missing; it is required (a number of seconds)")
+            r.add(f"simulation.{k}", "missing; it is required (a number of seconds)")
     return SimulationSpec(
         step=step or 1.0,
         stop=stop if stop is not None else 0.0,
-        start=r.number(sim, "start", "simulation", default=0.0),
-        algorithm=r.enum(sim, "algorithm", "simulation", Algorithm, Algorithm.JACOBI),
-        extrapolation=r.enum(sim, "extrapolation", "simulation", Extrapolation, Extrapolation.HOLD),
-        stop_when=r.strings(sim, "stop_when", "simulation", ()),
+        start=r.number(sim, "start", "simulation", default=_DEFAULT.start),
+        algorithm=r.enum(sim, "algorithm", "simulation", Algorithm, _DEFAULT.algorithm),
+        extrapolation=r.enum(sim, "extrapolation", "simulation", Extrapolation, _DEFAULT.extrapolation),
+        stop_when=r.strings(sim, "stop_when", "simulation", _DEFAULT.stop_when),
     )
 
 
-def _read_values(r: _Reader, table: Any, key: str) -> dict[str, StartValue]:
+def _read_values(r: Problems, table: Any, key: str) -> dict[str, StartValue]:
     if table is None:
         return {}
     if not isinstance(table, dict):
-        r.problem(key, "must be a table of variable = value")
+        r.add(key, "must be a table of variable = value")
         return {}
     out = {}
     for name, value in table.items():
         if isinstance(value, bool | int | float | str):
             out[name] = value
         else:
-            r.problem(f"{key}.{name}", f"must be a number, boolean or string, got {value!r}")
+            r.add(f"{key}.{name}", f"must be a number, boolean or string, got {value!r}")
     return out
 
 
-def _read_components(r: _Reader, doc: Mapping[str, Any], base: Path) -> list[ComponentSpec]:
+def _read_components(r: Problems, doc: Mapping[str, Any], base: Path) -> list[ComponentSpec]:
     comps = doc.get("components")
     if not isinstance(comps, dict) or not comps:
-        r.problem("components", "missing: declare each FMU instance as [components.NAME] with 'fmu'")
+        r.add("components", "missing: declare each FMU instance as [components.NAME] with 'fmu'")
         return []
     result = []
     for name, table in comps.items():
         key = f"components.{name}"
         if not isinstance(table, dict):
-            r.problem(key, "must be a table with at least 'fmu'")
+            r.add(key, "must be a table with at least 'fmu'")
             continue
         r.keys(table, _COMP_KEYS, key)
         parameters = _read_values(r, table.get("parameters"), f"{key}.parameters")
@@ -293,27 +243,27 @@ def _read_components(r: _Reader, doc: Mapping[str, Any], base: Path) -> list[Com
         step = r.number(table, "step", key, positive=True)
         fmu = table.get("fmu")
         if not isinstance(fmu, str):
-            r.problem(f"{key}.fmu", "missing: the path of the .fmu file, relative to this file")
+            r.add(f"{key}.fmu", "missing: the path of the .fmu file, relative to this file")
             continue
         path = (base / fmu) if not Path(fmu).is_absolute() else Path(fmu)
         result.append(ComponentSpec(name, path, parameters=parameters, start=start, step=step))
     return result
 
 
-def _read_connection(r: _Reader, item: Any, key: str) -> Connection | None:
+def _read_connection(r: Problems, item: Any, key: str) -> Connection | None:
     if isinstance(item, str):
         try:
             return Connection.parse(item)
         except ValueError as err:
-            r.problem(key, str(err))
+            r.add(key, str(err))
             return None
     if not isinstance(item, dict) or "from" not in item or "to" not in item:
-        r.problem(key, "must be 'a.y -> b.u' or a table with 'from' and 'to'")
+        r.add(key, "must be 'a.y -> b.u' or a table with 'from' and 'to'")
         return None
     r.keys(item, _CONN_KEYS, key)
     delay = item.get("delay", False)
     if not isinstance(delay, bool):
-        r.problem(f"{key}.delay", "must be true or false")
+        r.add(f"{key}.delay", "must be true or false")
         delay = False
     return Connection(
         str(item["from"]),
@@ -324,12 +274,12 @@ def _read_connection(r: _Reader, item: Any, key: str) -> Connection | None:
     )
 
 
-def _read_inputs(r: _Reader, doc: Mapping[str, Any]) -> list[InputProfile]:
+def _read_inputs(r: Problems, doc: Mapping[str, Any]) -> list[InputProfile]:
     result = []
     for i, item in enumerate(doc.get("inputs", [])):
         key = f"inputs[{i}]"
         if not isinstance(item, dict):
-            r.problem(key, "must be a table with 'target', 'times' and 'values'")
+            r.add(key, "must be a table with 'target', 'times' and 'values'")
             continue
         r.keys(item, _INPUT_KEYS, key)
         times, values = item.get("times"), item.get("values")
@@ -340,13 +290,13 @@ def _read_inputs(r: _Reader, doc: Mapping[str, Any]) -> list[InputProfile]:
             for x in (times, values)
         )
         if not ok or len(times) != len(values):
-            r.problem(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
+            r.add(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
             continue
         if any(b < a for a, b in itertools.pairwise(times)):
-            r.problem(f"{key}.times", "must not decrease")
+            r.add(f"{key}.times", "must not decrease")
             continue
         if not isinstance(item.get("target"), str):
-            r.problem(f"{key}.target", "missing: the input to drive, 'component.variable'")
+            r.add(f"{key}.target", "missing: the input to drive, 'component.variable'")
             continue
         interp = r.enum(item, "interpolation", key, Interpolation, Interpolation.LINEAR)
         result.append(
@@ -355,10 +305,10 @@ def _read_inputs(r: _Reader, doc: Mapping[str, Any]) -> list[InputProfile]:
     return result
 
 
-def _read_record(r: _Reader, doc: Mapping[str, Any]) -> RecordSpec:
+def _read_record(r: Problems, doc: Mapping[str, Any]) -> RecordSpec:
     rec = doc.get("record", {})
     if not isinstance(rec, dict):
-        r.problem("record", "must be a table with 'variables' and 'interval'")
+        r.add("record", "must be a table with 'variables' and 'interval'")
         return RecordSpec()
     r.keys(rec, _RECORD_KEYS, "record")
     return RecordSpec(
@@ -369,13 +319,13 @@ def _read_record(r: _Reader, doc: Mapping[str, Any]) -> RecordSpec:
 
 def system_from_dict(doc: Mapping[str, Any], source: str = "<dict>", base: Path | None = None) -> SystemSpec:
     """Build a :class:`SystemSpec` from a parsed TOML document; report every problem."""
-    r = _Reader(source)
+    r = Problems(source)
     r.keys(doc, _TOP_KEYS, "")
     base = base or Path.cwd()
     components = _read_components(r, doc, base)
     raw_conns = doc.get("connections", [])
     if not isinstance(raw_conns, list):
-        r.problem("connections", "must be a list of 'a.y -> b.u' strings or [[connections]] tables")
+        r.add("connections", "must be a list of 'a.y -> b.u' strings or [[connections]] tables")
         raw_conns = []
     connections = [
         c
@@ -390,8 +340,7 @@ def system_from_dict(doc: Mapping[str, Any], source: str = "<dict>", base: Path 
         record=_read_record(r, doc),
         source=source,
     )
-    if r.problems:
-        raise InvalidSystemError(r.problems, source)
+    r.raise_if_any()
     return spec
 
 

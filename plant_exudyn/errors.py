@@ -1,7 +1,9 @@
-"""Errors of the plant, in atvsim's one hierarchy (:class:`cosim.errors.AtvsimError`).
+"""Errors of the plant.
 
-The plant FMU carries only ``plant_exudyn`` in its resources, so a host with exudyn and
-numpy but without atvsim must still import this module: then a local base class stands in.
+``plant_exudyn`` is the bottom layer: it imports nothing of atvsim above it (the plant FMU
+carries only this package in its resources). :class:`PlantError` is therefore its own
+base class; the application (``atvsim.cli``) reports it as a failed simulation, and
+inside the plant FMU it reaches the master as an FMU call error.
 """
 
 from __future__ import annotations
@@ -9,19 +11,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-try:
-    from cosim.errors import AtvsimError
-except ModuleNotFoundError:  # inside the plant FMU on a host without atvsim: only plant_exudyn travels
-
-    class AtvsimError(Exception):  # type: ignore[no-redef]
-        """Stand-in for ``cosim.errors.AtvsimError`` when the ``cosim`` package is absent."""
-
-
 if TYPE_CHECKING:
     from plant_exudyn.model import PlantState
 
 
-class PlantError(AtvsimError):
+class PlantError(Exception):
     """Base class of the plant's errors."""
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.scenario import run_scenario, scenario_system
+from atvsim.scenario import parse_scenario, run_scenario, scenario_system
 
 BANK = 0.08  # rad, the left side higher
 
@@ -31,7 +31,7 @@ def doc(system: str, bank: float = BANK) -> dict:
 
 
 def test_the_cross_slope_reaches_the_indicator_and_the_controller():
-    spec = scenario_system(doc("plant+wsm+controller"))
+    spec = scenario_system(parse_scenario(doc("plant+wsm+controller")))
     links = {(c.source, c.target) for c in spec.connections}
     assert {("plant.cross_slope", "wsm.bank_angle"), ("plant.cross_slope", "controller.bank_angle")} <= links
 

@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim.campaign import (
+from atvsim.campaign import (
     CampaignStore,
     MetricKind,
     MetricSpec,
@@ -30,7 +30,7 @@ from cosim.campaign import (
     resolve_runs,
     run_id,
 )
-from cosim.campaign.spec import format_key, parse_key
+from atvsim.campaign.spec import format_key, parse_key
 from cosim.errors import InvalidSystemError, Problem, SystemFileError
 
 BASE = {

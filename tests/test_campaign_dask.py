@@ -2,7 +2,7 @@
 
 A real ``dask scheduler`` and two ``dask worker`` processes run on 127.0.0.1; the
 campaign goes through the CLI (``atvsim campaign run --scheduler``) and the real
-``cosim.scenario`` layer. Each run is a small real co-simulation of the example
+``atvsim.scenario`` layer. Each run is a small real co-simulation of the example
 integrator and gain FMUs, about 0.6 s long, so that the kill lands mid-campaign.
 """
 
@@ -25,7 +25,7 @@ import psutil
 import pyarrow.parquet as pq
 import pytest
 
-from cosim.campaign import run_campaign
+from atvsim.campaign import run_campaign
 
 BIN = Path(sys.executable).parent
 SPEEDS = [0.5, 1.0, 1.5, 2.0, 2.5]
@@ -225,7 +225,7 @@ KILLER_STOP = 0.7  # [s]: the run with this stop time kills its worker process
 
 def run_or_die(doc: dict, outdir: Path | None):
     """The real scenario runner, except that one run kills its own worker process."""
-    from cosim.scenario import run_scenario
+    from atvsim.scenario import run_scenario
 
     if doc["stop"] == KILLER_STOP:
         os.kill(os.getpid(), signal.SIGKILL)
@@ -255,7 +255,7 @@ def eval_stop(params: str) -> float:
 
 
 def test_a_resume_trusts_no_run_made_with_other_models(tmp_path, fmus):
-    """Run ids hash the models too (cosim.scenario.model_identity): after an FMU changes,
+    """Run ids hash the models too (atvsim.scenario.model_identity): after an FMU changes,
     a re-run runs again instead of skipping results made with the old one."""
     import shutil
     import zipfile

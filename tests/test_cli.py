@@ -13,7 +13,7 @@ from .fmu_tools import rezip
 
 def atvsim(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "cosim.cli", *map(str, args)],
+        [sys.executable, "-m", "atvsim.cli", *map(str, args)],
         capture_output=True,
         text=True,
         cwd=cwd,

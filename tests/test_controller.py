@@ -14,10 +14,10 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from atvsim.scenario import load_scenario, run_scenario
 from controllers import indicator as ind
 from controllers import limiter as lim
 from cosim import RunStatus
-from cosim.scenario import load_scenario, run_scenario
 from fmus.controller.build import build_controller_fmu
 
 DATA = Path(__file__).parent / "data"

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
+from atvsim.design import run
 from controllers import design
-from fmus.controller.design import run
 from plant_exudyn.params import default_params
 
 

@@ -20,10 +20,11 @@ from pathlib import Path
 
 import pytest
 
+from atvsim.plotting import plot_overlay
 from controllers.evaluation import indicator_metrics
 from controllers.indicator import load_params
 from cosim import SystemSpec, load_system, simulate
-from cosim.plotting import plot_overlay
+from fmus.wsm.build import DEFAULT_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG14 = ROOT / "scenarios" / "systems" / "fig14_plant_wsm_system.toml"
@@ -46,7 +47,7 @@ def with_fmus(spec: SystemSpec, built: dict) -> SystemSpec:
 
 
 def slippery_class() -> int:
-    return next(i for i, c in enumerate(load_params().classes) if c.name == "slippery")
+    return next(i for i, c in enumerate(load_params(DEFAULT_PARAMETERS).classes) if c.name == "slippery")
 
 
 @pytest.fixture(scope="module")

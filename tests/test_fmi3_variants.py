@@ -15,8 +15,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
+from atvsim.scenario import load_scenario, scenario_system
 from cosim import simulate
-from cosim.scenario import load_scenario, scenario_system
 from fmus.controller.build import build_controller_fmu
 from fmus.wsm.build import build_wsm_fmu
 

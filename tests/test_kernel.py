@@ -22,20 +22,19 @@ from cosim import (
     validate_system,
 )
 from cosim import kernel as kernel_mod
+from cosim.execution import make_algorithm
 from fmus.native import build_bench_block
 
 
 def run(spec: SystemSpec, use_kernel: bool, monkeypatch) -> tuple:
-    with monkeypatch.context() as m:
-        if not use_kernel:
-            m.setattr(kernel_mod, "library", lambda: None)
-        ex = Execution(validate_system(spec))
-        try:
-            result = ex.run()
-        except StepFailedError as err:
-            result = err.result
-        assert (ex.algorithm.plan is not None) is use_kernel
-        return result
+    resolved = validate_system(spec)
+    ex = Execution(resolved, algorithm=make_algorithm(resolved, use_kernel=use_kernel))
+    try:
+        result = ex.run()
+    except StepFailedError as err:
+        result = err.result
+    assert isinstance(ex.algorithm, kernel_mod.KernelFixedStep) is use_kernel
+    return result
 
 
 def systems(fmus, block):

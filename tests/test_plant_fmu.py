@@ -11,7 +11,7 @@ from fmpy.validation import validate_fmu
 from cosim import ComponentSpec, InputProfile, RecordSpec, RunStatus, SimulationSpec, SystemSpec, simulate
 from cosim.fmu import open_fmu
 from cosim.observers import EventKind
-from cosim.slave import Slave
+from cosim.slave import Fmi2Slave
 from fmus.plant import build_plant_fmu
 from plant_exudyn.manoeuvres import Fig6Profile
 from plant_exudyn.model import build_quad_bike
@@ -87,7 +87,7 @@ def test_two_plant_instances_in_one_process_are_independent(plant_fmu):
 
 
 def test_fmu_state_save_and_restore_reproduces_the_trajectory(plant_fmu):
-    slave = Slave("plant", open_fmu(plant_fmu))
+    slave = Fmi2Slave("plant", open_fmu(plant_fmu))
     slave.instantiate()
     slave.setup(0.0, None)
     slave.enter_initialization()

@@ -31,7 +31,7 @@ seconds = 1.0
         [
             sys.executable,
             "-m",
-            "cosim.cli",
+            "atvsim.cli",
             "campaign",
             "run",
             str(campaign),
@@ -46,7 +46,7 @@ seconds = 1.0
     )
     assert run.returncode == 0, run.stdout + run.stderr
     rep = subprocess.run(
-        [sys.executable, "-m", "cosim.cli", "report", str(out)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "atvsim.cli", "report", str(out)], capture_output=True, text=True, timeout=120
     )
     assert rep.returncode == 0, rep.stderr
     md = (out / "report" / "report.md").read_text()

@@ -12,9 +12,11 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
+from atvsim.expectations import evaluate, parse_expectations, to_junit
+from atvsim.profiles import KINDS, Profile, parse_profile
+from atvsim.scenario import load_scenario, scenario_system
 from cosim import InvalidSystemError, SystemFileError
-from cosim.expectations import evaluate, to_junit
-from cosim.scenario import load_scenario, profile_table, scenario_system
+from cosim.errors import Problems
 from cosim.system import Interpolation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,6 +71,13 @@ def test_missing_and_malformed_files(tmp_path):
         load_scenario(write(tmp_path, "stop = [1,"))
 
 
+def profile_table(value, stop, dt):
+    problems = Problems("test")
+    profile = parse_profile(value, problems, "inputs.x")
+    assert not problems.found, problems.found
+    return profile.table(stop, dt)
+
+
 def test_profiles_become_tables():
     assert profile_table({"kind": "ramp", "start": 1, "end": 3, "from": 0, "to": 6}, 10, 0.01)[:2] == (
         (0.0, 1.0, 3.0),
@@ -79,6 +88,53 @@ def test_profiles_become_tables():
     t, v, _ = profile_table({"kind": "sine", "amplitude": 2.0, "frequency": 0.5}, 2.0, 0.01)
     assert len(t) == 201 and v[50] == pytest.approx(2.0 * np.sin(np.pi * 0.5))
     assert profile_table(3.5, 10, 0.01)[1] == (3.5,)
+    assert profile_table({"times": [0, 1], "values": [0, 2]}, 10, 0.01)[2] is Interpolation.LINEAR
+
+
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        ({"kind": "ramp", "start": 3, "end": 1, "from": 0, "to": 6}, "inputs.x.end: must be >= start (3)"),
+        ({"kind": "ramp", "start": 1, "from": 0, "to": 6}, "inputs.x.end: missing; it is required"),
+        ({"kind": "step", "time": 1, "from": 0, "to": 1, "offset": 2}, "inputs.x.offset: unknown key"),
+        ({"kind": "sine", "amplitude": 1, "frequency": -1}, "inputs.x.frequency: must be a finite number in"),
+        ({"kind": "table", "times": [0, 2, 1], "values": [0, 1, 2]}, "inputs.x.times: must not decrease"),
+        ({"kind": "constant", "value": 1, "unit": "rad"}, "inputs.x.unit: 'rad' is not valid"),
+        ("fast", "inputs.x: must be a number or a table with 'kind' (constant, table, ramp, step, sine)"),
+    ],
+)
+def test_a_wrong_profile_is_named_with_what_would_be_valid(value, needle):
+    problems = Problems("s.toml")
+    assert parse_profile(value, problems, "inputs.x") is None
+    assert any(needle in str(p) for p in problems.found), problems.found
+
+
+def test_every_profile_kind_is_one_record_registered_once():
+    """Adding a kind is one class in atvsim/profiles.py (docs/ARCHITECTURE.md): each kind
+    parses from its own keys and samples itself; the scenario module names none of them."""
+    assert set(KINDS) == {"constant", "table", "ramp", "step", "sine"}
+    for kind, cls in KINDS.items():
+        assert issubclass(cls, Profile) and kind == cls.KIND
+    scenario_source = (ROOT / "atvsim" / "scenario.py").read_text(encoding="utf-8")
+    for cls in KINDS.values():
+        assert cls.__name__ not in scenario_source, cls
+    for kind in ("ramp", "sine", "constant"):
+        assert kind not in scenario_source, kind
+
+
+def expectations(items):
+    problems = Problems("test")
+    records = parse_expectations(problems, items)
+    assert not problems.found, problems.found
+    return records
+
+
+def test_an_expectation_without_the_keys_of_its_kind_is_a_problem():
+    problems = Problems("s.toml")
+    parse_expectations(problems, [{"kind": "max_abs_below", "variable": "plant.LLT"}, {"kind": "soon"}])
+    joined = "\n".join(map(str, problems.found))
+    assert "expect[0].below: missing; a max_abs_below expectation needs variable, below" in joined
+    assert "expect[1].kind: 'soon' is not valid" in joined
 
 
 def test_a_scenario_becomes_a_system():
@@ -97,12 +153,14 @@ def test_expectation_failures_say_the_value_and_the_time(tmp_path):
     t = np.linspace(0, 10, 101)
     data = {"time": t, "plant.LLT": 0.1 * t, "wsm.alarm": t > 6.0, "plant.rollover": t > 20}
     outcomes = evaluate(
-        [
-            {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.9},
-            {"kind": "alarm_before", "variable": "wsm.alarm", "time": 5.0},
-            {"kind": "band", "variable": "plant.LLT", "min": 0.0, "max": 0.5, "start": 2.0},
-            {"kind": "no_rollover"},
-        ],
+        expectations(
+            [
+                {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.9},
+                {"kind": "alarm_before", "variable": "wsm.alarm", "time": 5.0},
+                {"kind": "band", "variable": "plant.LLT", "min": 0.0, "max": 0.5, "start": 2.0},
+                {"kind": "no_rollover"},
+            ]
+        ),
         data,
     )
     assert [o.passed for o in outcomes] == [False, False, False, True]
@@ -121,11 +179,13 @@ def test_a_window_the_run_did_not_reach_fails(tmp_path):
     t = np.linspace(0, 4, 41)
     data = {"time": t, "plant.LLT": 0.0 * t}
     outcomes = evaluate(
-        [
-            {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 9.0, "end": 11.0},
-            {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.5, "start": 2.0, "end": 6.0},
-            {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 1.0, "end": 4.0},
-        ],
+        expectations(
+            [
+                {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 9.0, "end": 11.0},
+                {"kind": "max_abs_below", "variable": "plant.LLT", "below": 0.5, "start": 2.0, "end": 6.0},
+                {"kind": "band", "variable": "plant.LLT", "min": -0.1, "max": 0.1, "start": 1.0, "end": 4.0},
+            ]
+        ),
         data,
     )
     assert [o.passed for o in outcomes] == [False, False, True]
@@ -139,7 +199,7 @@ def test_shipped_paper_scenarios_pass_atvsim_check(tmp_path):
         [
             sys.executable,
             "-m",
-            "cosim.cli",
+            "atvsim.cli",
             "check",
             str(ROOT / "scenarios" / "paper"),
             "-o",
@@ -173,7 +233,7 @@ above = 100.0
 """,
     )
     p = subprocess.run(
-        [sys.executable, "-m", "cosim.cli", "check", str(path), "-o", str(tmp_path / "o")],
+        [sys.executable, "-m", "atvsim.cli", "check", str(path), "-o", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         timeout=300,
@@ -199,7 +259,7 @@ def test_the_ten_minute_ride_is_what_its_programme_writes():
     written = ride.SCENARIO.read_text(encoding="utf-8")
     assert written == ride.scenario_text(p), "run: python benchmarks/long_ride.py --write-scenario"
     doc = load_scenario(ride.SCENARIO)
-    assert doc["stop"] == 600.0 and p.peak_ay < 0.2 * 9.81
+    assert doc.stop == 600.0 and p.peak_ay < 0.2 * 9.81
     kinds = " ".join(s.what for s in p.segments)
     for needle in ("straight at 1 m/s", "straight at 10 m/s", "circle", "slalom", "bank"):
         assert needle in kinds, needle
@@ -208,10 +268,10 @@ def test_the_ten_minute_ride_is_what_its_programme_writes():
     assert max(rates) <= 0.5  # deg/s: a slow bank
     spec = scenario_system(doc)
     assert {"plant.speed_ref", "plant.steering", "plant.ground_tilt"} <= {i.target for i in spec.inputs}
-    from cosim.campaign import load_campaign, resolve_runs
+    from atvsim.campaign import load_campaign, resolve_runs
 
     campaign = load_campaign(ROOT / "scenarios" / "campaigns" / "ten_minute_ride.toml")
-    runs = resolve_runs(campaign, doc)
+    runs = resolve_runs(campaign, doc.document)
     assert sorted((r.scenario["vehicle"]["morphology"], r.scenario["vehicle"]["pilot"]) for r in runs) == [
         ("ISM", False),
         ("ISM", True),
@@ -223,10 +283,10 @@ def test_the_ten_minute_ride_is_what_its_programme_writes():
 def test_a_broken_learnt_parameter_file_is_invalid_input_exit_3(tmp_path, monkeypatch, capsys):
     """A learnt-parameter file that does not parse is the user's input, named with what to
     do, not an internal error (exit 3, not 1)."""
-    import fmus.wsm.learn as learn
-    from cosim.cli import main
+    import fmus.wsm.build as wsm_build
+    from atvsim.cli import main
 
-    monkeypatch.setattr(learn, "VEHICLE_DIR", tmp_path)
+    monkeypatch.setattr(wsm_build, "VEHICLE_DIR", tmp_path)
     (tmp_path / "ISM_nopilot.json").write_text('{"format": "atvsim-wsm-parameters", "vehicle": {}}')
     scenario = tmp_path / "s.toml"
     scenario.write_text('system = "plant+wsm"\nstop = 0.1\n[vehicle]\nmorphology = "ISM"\n')
@@ -234,4 +294,4 @@ def test_a_broken_learnt_parameter_file_is_invalid_input_exit_3(tmp_path, monkey
         scenario_system(load_scenario(scenario))
     assert main(["validate", str(scenario)]) == 3
     err = capsys.readouterr().err
-    assert "ISM_nopilot.json" in err and "fmus.wsm.learn --all" in err
+    assert "ISM_nopilot.json" in err and "atvsim.learn --all" in err

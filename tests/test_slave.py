@@ -6,7 +6,7 @@ import pytest
 
 from cosim.errors import FmuCallError
 from cosim.fmu import open_fmu
-from cosim.slave import Slave
+from cosim.slave import Fmi2Slave
 from fmus.build import EXAMPLES_DIR, build_python_fmu
 
 
@@ -17,8 +17,8 @@ def stateful_integrator(tmp_path_factory):
     )
 
 
-def started(path, name="s") -> Slave:
-    slave = Slave(name, open_fmu(path))
+def started(path, name="s") -> Fmi2Slave:
+    slave = Fmi2Slave(name, open_fmu(path))
     slave.instantiate()
     slave.setup(0.0, None)
     slave.accessor(["x0"]).set([2.0])

@@ -9,14 +9,15 @@ import dataclasses
 import subprocess
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
 
+from atvsim.scenario import load_scenario, scenario_system
 from cosim import ComponentSpec, Connection, RecordSpec, SimulationSpec, SystemFileError, SystemSpec, simulate
-from cosim.scenario import load_scenario, scenario_system
 from cosim.ssp import export_ssp, load_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,9 +29,7 @@ STANDARD = {
 
 
 def _spec(path, stop=2.0):
-    doc = load_scenario(ROOT / path)
-    doc["stop"] = stop
-    return scenario_system(doc)
+    return scenario_system(replace(load_scenario(ROOT / path), stop=stop))
 
 
 @pytest.mark.parametrize("system", list(STANDARD))
@@ -179,7 +178,7 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
 
 def test_cli_export_then_run(tmp_path):
     ssp = tmp_path / "fig06.ssp"
-    cmd = [sys.executable, "-m", "cosim.cli"]
+    cmd = [sys.executable, "-m", "atvsim.cli"]
     fig06 = "scenarios/paper/fig06_rollover_high_grip.toml"
     out = subprocess.run([*cmd, "export-ssp", fig06, "-o", str(ssp)],
                          capture_output=True, text=True, cwd=ROOT)  # fmt: skip

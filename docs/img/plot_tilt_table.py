@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
-from cosim.plotting import pyplot, save_png
+from atvsim.plotting import pyplot, save_png
 from plant_exudyn.params import Morphology, QuadBikeParams, default_params
 from plant_exudyn.vehicle_tests import TiltTableResult, tilt_table
 

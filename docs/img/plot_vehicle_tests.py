@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from plot_tilt_table import configurations
 
-from cosim.plotting import pyplot, save_png
+from atvsim.plotting import pyplot, save_png
 from plant_exudyn.assembly import GRAVITY
 from plant_exudyn.vehicle_tests import (
     SteadyStateResult,

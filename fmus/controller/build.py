@@ -12,9 +12,10 @@ from __future__ import annotations
 from dataclasses import fields
 from pathlib import Path
 
-from controllers.indicator import DEFAULT_PARAMETERS, load_params
+from controllers.indicator import load_params
 from controllers.limiter import LimiterParams
 from fmus.ctable import TableModel, Var, build_table_fmu, vehicle_and_class_starts, vehicle_and_classes
+from fmus.wsm.build import DEFAULT_PARAMETERS
 
 HERE = Path(__file__).resolve().parent
 WSM_DIR = HERE.parent / "wsm"

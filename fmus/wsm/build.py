@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from controllers.indicator import DEFAULT_PARAMETERS, IndicatorParams, load_params
+from controllers.indicator import IndicatorParams, load_params
 from fmus.ctable import (
     MAX_CLASSES,
     TableModel,
@@ -23,6 +23,16 @@ from fmus.ctable import (
 )
 
 HERE = Path(__file__).resolve().parent
+#: the indicator's parameters learnt on the default vehicle (``python -m atvsim.learn``)
+DEFAULT_PARAMETERS = HERE / "wsm_parameters.json"
+#: the parameters learnt for each vehicle configuration (``python -m atvsim.learn --all``)
+VEHICLE_DIR = HERE / "vehicles"
+
+
+def vehicle_file(morphology: str, pilot: bool) -> Path:
+    """The learnt parameter file of one vehicle configuration (``fmus/wsm/vehicles/``)."""
+    return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
+
 MODEL_IDENTIFIER = "atvsim_wsm"
 _INDICATOR = (
     ("horizon", "s", "prediction horizon H"),

@@ -10,7 +10,7 @@ the paper's ISM, the paper's ISM with the pilot, the SISM) it measures with
 :func:`~plant_exudyn.vehicle_tests.steady_state_circle` (the lift a_y) and
 :func:`~plant_exudyn.vehicle_tests.step_steer` at 0.3 g and 0.5 g (the steering amplitudes).
 It then writes ``tilt_table_*.toml``, ``steady_circle_*.toml`` and
-``step_steer_*_{03g,05g}.toml``, runs each through the master (``cosim.scenario.run_scenario``,
+``step_steer_*_{03g,05g}.toml``, runs each through the master (``atvsim.scenario.run_scenario``,
 the plant FMU, as ``atvsim check`` does) and puts what that run measured in its header: the
 rollover time on the tilt table, the time at which the circle reaches 0.9 Ktt g (the end of
 its lift windows) and its first lift, the step's steady and peak LLT (its LLT bound). Each
@@ -19,7 +19,7 @@ every expectation's outcome on the run it measured. A goal not met is a failing
 expectation of ``atvsim check``, and nothing else fails.
 
 A run that rolls over ends there (the plant FMU requests termination), so a window after
-it would fail (``cosim.expectations``). The 0.5 g step steers that roll over therefore check
+it would fail (``atvsim.expectations``). The 0.5 g step steers that roll over therefore check
 the step's response (the yaw rate reaching 90 % of a_y / v) instead of its steady state.
 
 ``ten_minute_ride.toml`` is not written here (``benchmarks/long_ride.py --write-scenario``).
@@ -150,14 +150,14 @@ wheel_radius_rear = 0.23
 )
 
 
-def fmu_params(doc: dict[str, Any]) -> QuadBikeParams:
-    """The parameters the plant FMU builds for the scenario ``doc`` (its start values as
-    ``cosim.scenario`` sets them)."""
-    from cosim.scenario import _plant_parameters
+def fmu_params(scenario: Any) -> QuadBikeParams:
+    """The parameters the plant FMU builds for ``scenario`` (an ``atvsim.scenario.Scenario``:
+    its start values as ``atvsim.scenario`` sets them)."""
+    from atvsim.scenario import _plant_parameters
     from fmus.plant.atvsim_plant import atvsim_plant
 
     slave = atvsim_plant(instance_name="probe", resources=str(ROOT))
-    for name, value in _plant_parameters(doc).items():
+    for name, value in _plant_parameters(scenario).items():
         setattr(slave, name, value)
     return slave.params()
 
@@ -187,15 +187,11 @@ class Run:
 
 def run(text: str, name: str) -> Run:
     """Run the scenario ``text`` through the master (no files written)."""
-    from cosim.errors import InvalidSystemError
-    from cosim.scenario import check_scenario, run_scenario
+    from atvsim.scenario import parse_scenario, run_scenario
 
     doc = tomllib.loads(text)
     doc["__source__"] = name
-    problems = check_scenario(doc, name)
-    if problems:
-        raise InvalidSystemError(problems, name)
-    result = run_scenario(doc)
+    result = run_scenario(parse_scenario(doc))
     return Run({k: np.asarray(v, dtype=float) for k, v in result.data.items()})
 
 
@@ -611,7 +607,7 @@ def check_configurations() -> None:
 
 def _report(name: str, text: str, here: Run) -> list[str]:
     """Each expectation of ``text`` on the run ``here``: 'PASS|FAIL name: message'."""
-    from cosim.expectations import evaluate
+    from atvsim.expectations import evaluate
 
     outcomes = evaluate(tomllib.loads(text).get("expect", []), here.data)
     return [f"{'PASS' if o.passed else 'FAIL'} {name}: {o.name}: {o.message}" for o in outcomes]

@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidSystemError, Problem, SystemFileError
+from cosim.errors import InvalidSystemError, Problem, SystemFileError
 
 RESERVED_SWEEP_KEYS = ("kind", "samples", "seed")
 TOP_LEVEL_KEYS = ("name", "description", "base", "sweep", "metric")
@@ -429,7 +429,7 @@ def run_id(scenario: Mapping[str, Any], models: Mapping[str, str] | None = None)
     """The run's identity: SHA-256 (hex, 64 characters) of :func:`canonical_json`.
 
     ``models`` names what the run's models are beyond the document (hashes of the FMUs'
-    sources or files, and of learnt parameter files: ``cosim.scenario.model_identity``),
+    sources or files, and of learnt parameter files: ``atvsim.scenario.model_identity``),
     so that a resume never trusts a run made with other models.
     """
     doc = scenario if not models else {"models": dict(models), "scenario": _strip_meta(scenario)}

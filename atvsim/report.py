@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from .errors import SystemFileError
-from .observers import atomic_write
+from cosim.errors import SystemFileError
+from cosim.observers import atomic_write
+
 from .plotting import pyplot, save_png
 
 

@@ -7,8 +7,8 @@ network, paper Fig. 11), and writes a versioned ``atvsim-wsm-parameters`` file t
 FMU build reads (``fmus/wsm/build.py``). Measured, not identified: masses, inertias,
 track and axle distances, from the plant's parameters.
 
-    .venv/bin/python -m fmus.wsm.learn [-o fmus/wsm/wsm_parameters.json] [--plot docs/img/fig11_network.png]
-    .venv/bin/python -m fmus.wsm.learn --all      # one file per ISM/SISM x pilot, fmus/wsm/vehicles/
+    .venv/bin/python -m atvsim.learn [-o fmus/wsm/wsm_parameters.json] [--plot docs/img/fig11_network.png]
+    .venv/bin/python -m atvsim.learn --all      # one file per ISM/SISM x pilot, fmus/wsm/vehicles/
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers import identify, wsm
-from controllers.indicator import DEFAULT_PARAMETERS
+from fmus.wsm.build import DEFAULT_PARAMETERS, VEHICLE_DIR, vehicle_file
 from plant_exudyn.errors import PlantDivergedError
 from plant_exudyn.model import build_quad_bike
 from plant_exudyn.outputs import PlantInputs
@@ -177,7 +177,7 @@ def learn(base: QuadBikeParams, log=print) -> dict:
     return {
         "format": "atvsim-wsm-parameters",
         "version": 2,
-        "source": "learnt on the Exudyn plant (default ISM, no pilot) by fmus/wsm/learn.py",
+        "source": "learnt on the Exudyn plant (default ISM, no pilot) by atvsim/learn.py",
         "vehicle": {
             k: round(getattr(v, k), 6)
             for k in ("m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "a", "b", "c", "h", "k_r", "b_r", "u_min")
@@ -191,8 +191,8 @@ def learn(base: QuadBikeParams, log=print) -> dict:
 def plot_network(parameters: Path | str, path: Path | str) -> Path:
     """A PNG of the ground classes network of a parameter file (paper Fig. 11): each
     class's axle force limit C·S and cornering stiffness C against the NSM's LLT."""
+    from atvsim.plotting import pyplot, save_png
     from controllers.indicator import load_params
-    from cosim.plotting import pyplot, save_png
 
     params = load_params(parameters)
     plt = pyplot()
@@ -211,14 +211,6 @@ def plot_network(parameters: Path | str, path: Path | str) -> Path:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return save_png(fig, path)
-
-
-VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
-
-
-def vehicle_file(morphology: str, pilot: bool) -> Path:
-    """The learnt parameter file of one vehicle configuration (``fmus/wsm/vehicles/``)."""
-    return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
 
 
 def configured(morphology: str, pilot: bool) -> QuadBikeParams:

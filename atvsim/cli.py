@@ -8,7 +8,7 @@ Commands::
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
     atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
     atvsim build-fmus [-o DIR] [--fmi-version 3.0]
-    atvsim campaign run|plan CAMPAIGN.toml ...   (cosim.campaign.cli)
+    atvsim campaign run|plan CAMPAIGN.toml ...   (atvsim.campaign.cli)
 
 Exit codes (also in the README):
 
@@ -34,20 +34,20 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import AtvsimError, ConditionError, InvalidSystemError, SystemFileError
+from cosim.errors import AtvsimError, ConditionError, InvalidSystemError, SystemFileError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED, EXIT_EXPECTATIONS = 0, 1, 2, 3, 4, 5
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .execution import simulate
+    from cosim.execution import simulate
 
     system = Path(args.system)
     outdir = Path(args.output) if args.output else Path("out") / system.stem
     try:
         if system.suffix.lower() in (".ssp", ".ssd"):
-            from .ssp import load_ssp
+            from cosim.ssp import load_ssp
 
             result = simulate(load_ssp(system, step=args.step), outdir, progress=not args.no_progress)
         elif is_scenario_file(system):
@@ -88,20 +88,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def load_any(path: Path):
     """The :class:`SystemSpec` of a system TOML, a scenario TOML or an SSP file."""
     if path.suffix.lower() in (".ssp", ".ssd"):
-        from .ssp import load_ssp
+        from cosim.ssp import load_ssp
 
         return load_ssp(path)
     if is_scenario_file(path):
         from .scenario import load_scenario, scenario_system
 
         return scenario_system(load_scenario(path))
-    from .system import load_system
+    from cosim.system import load_system
 
     return load_system(path)
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from .ssp import export_ssp
+    from cosim.ssp import export_ssp
 
     system = Path(args.system)
     dest = Path(args.output) if args.output else Path(system.stem + ".ssp")
@@ -121,7 +121,7 @@ def is_scenario_file(path: Path) -> bool:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .fmu import open_fmu
+    from cosim.fmu import open_fmu
 
     pkg = open_fmu(args.fmu)
     md = pkg.model_description
@@ -154,8 +154,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from .fmu import check_fmu
-    from .validation import validate_system
+    from cosim.fmu import check_fmu
+    from cosim.validation import validate_system
 
     bad = 0
     for target in args.targets:
@@ -210,14 +210,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
     failures = 0
     for f in files:
         try:
-            doc = load_scenario(f)
-            result = run_scenario(doc, Path(args.output) / f.stem)
+            scenario = load_scenario(f)
+            result = run_scenario(scenario, Path(args.output) / f.stem)
         except AtvsimError as err:
             suites[str(f)] = str(err)
             failures += 1
             print(f"ERROR {f}: {str(err).splitlines()[0]}")
             continue
-        outcomes = evaluate(doc.get("expect", []), result.data)
+        outcomes = evaluate(scenario.expect, result.data)
         suites[str(f)] = outcomes
         for o in outcomes:
             failures += not o.passed

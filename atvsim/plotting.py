@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .observers import atomic_write
+from cosim.observers import atomic_write
 
 
 def pyplot():

@@ -2,7 +2,7 @@
 
 Call order::
 
-    from cosim.campaign import run_campaign
+    from atvsim.campaign import run_campaign
     summary = run_campaign("scenarios/campaigns/fig16.toml", "out/fig16")
     print(summary)      # done, failed, skipped, wall time
 

@@ -6,7 +6,7 @@ loop it gives the rollovers and the maximum |LLT|; for the closed loop also the 
 up (the rider's reference minus the commanded speed: mean and maximum) and the time the
 controller intervened. It plots two representative pairs.
 
-    .venv/bin/python -m controllers.proof scenarios/campaigns/hazard.toml out/campaigns/hazard [-o DIR]
+    .venv/bin/python -m atvsim.proof scenarios/campaigns/hazard.toml out/campaigns/hazard [-o DIR]
 """
 
 from __future__ import annotations
@@ -39,19 +39,20 @@ class Pair:
 
 
 def _rider_speed(base: dict, parameters: dict, t: np.ndarray) -> np.ndarray:
-    from cosim.campaign.spec import apply_override
-    from cosim.scenario import profile_table
+    from atvsim.campaign.spec import apply_override
+    from atvsim.scenario import parse_scenario
 
     doc = copy.deepcopy(base)
     for key, value in parameters.items():
         apply_override(doc, key, value)
-    times, values, _ = profile_table(doc["inputs"]["speed"], float(doc["stop"]), float(doc.get("step", 0.01)))
+    scenario = parse_scenario(doc)
+    times, values, _ = scenario.inputs["speed"].table(scenario.stop, scenario.step)
     return np.interp(t, times, values)
 
 
 def pairs(root: Path, base: dict) -> list[Pair]:
     """Pair the campaign's open and closed runs by their other parameters."""
-    from cosim.report import read_campaign
+    from atvsim.report import read_campaign
 
     runs = [r for r in read_campaign(root) if r.status == "done"]
     by_key: dict[str, dict[str, object]] = {}
@@ -106,7 +107,7 @@ def summary_table(ps: list[Pair]) -> str:
 
 
 def plot_pair(root: Path, pair: Pair, path: Path, title: str) -> Path:
-    from cosim.plotting import pyplot, save_png
+    from atvsim.plotting import pyplot, save_png
 
     plt = pyplot()
 
@@ -142,10 +143,10 @@ def main() -> None:
         "-o", "--output", type=Path, default=None, help="folder for the plots (default: CAMPAIGN/proof)"
     )
     args = ap.parse_args()
-    from cosim.campaign.spec import load_campaign
-    from cosim.scenario import load_scenario
+    from atvsim.campaign.spec import load_campaign
+    from atvsim.scenario import load_scenario
 
-    base = load_scenario(load_campaign(args.file).base)
+    base = dict(load_scenario(load_campaign(args.file).base).document)
     ps = pairs(args.campaign, base)
     out = args.output or args.campaign / "proof"
     out.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,7 @@
 2. python-control: the margins of the plant's PI speed loop, and of the limiter's loop
    at its sample time, and the PFC discretisation check.
 
-    .venv/bin/python -m fmus.controller.design      # prints a Markdown table
+    .venv/bin/python -m atvsim.design      # prints a Markdown table
 """
 
 from __future__ import annotations

@@ -5,15 +5,15 @@ Call order::
     summary = run_campaign("campaign.toml", "out/campaign")            # embedded LocalCluster
     summary = run_campaign(path, outdir, scheduler="tcp://host:8786")  # an existing cluster
 
-1. :func:`~cosim.campaign.spec.load_campaign` validates the file; the base scenario is
-   loaded (``load_fn``, default :func:`cosim.scenario.load_scenario`) and the runs
+1. :func:`~atvsim.campaign.spec.load_campaign` validates the file; the base scenario is
+   loaded (``load_fn``, default :func:`atvsim.scenario.load_scenario`) and the runs
    resolved, each with its id (the SHA-256 of its resolved scenario).
 2. The store (``outdir``) is opened; every run is planned in the index; runs already
    complete (index says done *and* their Parquet file reads) are skipped.
 3. Each remaining run is submitted as one Dask task (``pure=False``) running
    :func:`execute_run` in a worker process; it calls ``run_fn(scenario, None)``
-   (default :func:`cosim.scenario.run_scenario`), computes the metrics and returns a
-   :class:`~cosim.campaign.store.RunOutcome` holding the time series.
+   (default :func:`atvsim.scenario.run_scenario`), computes the metrics and returns a
+   :class:`~atvsim.campaign.store.RunOutcome` holding the time series.
 4. The driver (this process, the only writer) stores each outcome as it arrives:
    Parquet file atomically, then the index row in one transaction.
 
@@ -46,7 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import AtvsimError
+from cosim.errors import AtvsimError
+
 from .spec import MetricSpec, RunSpec, load_campaign, resolve_runs
 from .store import CampaignStore, RunOutcome, Status, utc_now
 
@@ -122,9 +123,10 @@ def _model_identity():
 
 
 def _scenario_load(path: Path) -> dict[str, Any]:
+    """The base scenario's document (the campaign's overrides go there), checked first."""
     from ..scenario import load_scenario
 
-    return load_scenario(path)
+    return dict(load_scenario(path).document)
 
 
 def _peak_rss_mb() -> float:
@@ -213,12 +215,12 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
 def warm_up() -> None:
     """Import the run's modules in a worker before its first run (counted as start-up).
 
-    The master (``cosim.scenario``, FMPy, NumPy) and, when installed, Exudyn, which the
+    The master (``atvsim.scenario``, FMPy, NumPy) and, when installed, Exudyn, which the
     plant FMU imports into this same interpreter on its first instantiation.
     """
     import importlib
 
-    for name in ("cosim.scenario", "exudyn"):
+    for name in ("atvsim.scenario", "exudyn"):
         try:
             importlib.import_module(name)
         except ImportError:
@@ -259,7 +261,7 @@ def run_campaign(
     ``scheduler``: the address of an existing Dask scheduler (``tcp://HOST:PORT``); by
     default an embedded ``LocalCluster`` of ``workers`` processes (default: the number
     of cores), one thread each. ``retries``: extra attempts for a run whose worker dies.
-    ``run_fn``/``load_fn``: run and load a scenario (default :mod:`cosim.scenario`).
+    ``run_fn``/``load_fn``: run and load a scenario (default :mod:`atvsim.scenario`).
 
     Raises:
         SystemFileError, InvalidSystemError: the campaign or its base scenario is invalid

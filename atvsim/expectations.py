@@ -21,13 +21,83 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from cosim.errors import Problems
+
 ROLLOVER = "plant.rollover"
+#: kind -> the keys it requires (besides ``kind``)
+KINDS: dict[str, tuple[str, ...]] = {
+    "max_abs_below": ("variable", "below"),
+    "max_abs_above": ("variable", "above"),
+    "no_rollover": (),
+    "rollover": (),
+    "alarm_before": ("variable", "time"),
+    "no_alarm": ("variable",),
+    "band": ("variable",),
+    "final_below": ("variable", "below"),
+    "final_above": ("variable", "above"),
+}
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """One ``[[expect]]`` entry. The window is [``start``, ``end``] [s] (unbounded by
+    default); ``below``/``above``/``min``/``max`` are limits in the variable's unit,
+    ``time`` [s] the deadline of ``alarm_before``; ``name`` labels it in reports."""
+
+    kind: str
+    variable: str | None = None
+    below: float | None = None
+    above: float | None = None
+    min: float = -math.inf
+    max: float = math.inf
+    start: float = -math.inf
+    end: float = math.inf
+    time: float | None = None
+    name: str | None = None
+
+    @property
+    def reads(self) -> str | None:
+        """The recorded variable the check reads."""
+        return ROLLOVER if self.kind in ("rollover", "no_rollover") else self.variable
+
+
+def parse_expectations(p: Problems, items: Any) -> tuple[Expectation, ...]:
+    """The records of a scenario's ``expect`` array; problems go to ``p``."""
+    if not isinstance(items, list):
+        p.add("expect", "must be an array of tables ([[expect]])")
+        return ()
+    out = []
+    numbers = [f.name for f in fields(Expectation) if f.name not in ("kind", "variable", "name")]
+    for i, ex in enumerate(items):
+        key = f"expect[{i}]"
+        if not isinstance(ex, dict):
+            p.add(key, "must be a table with 'kind'")
+            continue
+        before = len(p)
+        p.keys(ex, {f.name for f in fields(Expectation)}, key)
+        kind = ex.get("kind")
+        if kind is None:
+            p.add(f"{key}.kind", f"missing; valid: {', '.join(KINDS)}")
+        elif kind not in KINDS:
+            p.add(f"{key}.kind", f"{kind!r} is not valid; valid values: {', '.join(map(repr, KINDS))}")
+        else:
+            for k in KINDS[kind]:
+                if k not in ex:
+                    p.add(f"{key}.{k}", f"missing; a {kind} expectation needs {', '.join(KINDS[kind])}")
+        for k in ("variable", "name"):
+            if k in ex and not isinstance(ex[k], str):
+                p.add(f"{key}.{k}", f"must be a string, got {ex[k]!r}")
+        values = {k: p.number(ex, k, key) for k in numbers if k in ex}
+        if len(p) == before:
+            out.append(Expectation(kind, ex.get("variable"), name=ex.get("name"), **values))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -42,38 +112,35 @@ class Outcome:
     time: float | None = None
 
 
-def variables_needed(expects: Sequence[Mapping]) -> list[str]:
+def variables_needed(expects: Sequence[Expectation]) -> list[str]:
     """The recorded variables the expectations read."""
     out = []
     for ex in expects:
-        name = ROLLOVER if ex.get("kind") in ("rollover", "no_rollover") else ex.get("variable")
-        if name and name not in out:
-            out.append(name)
+        if ex.reads and ex.reads not in out:
+            out.append(ex.reads)
     return out
 
 
-def _window(t: np.ndarray, ex: Mapping) -> np.ndarray:
-    return (t >= ex.get("start", -math.inf)) & (t <= ex.get("end", math.inf))
+def _window(t: np.ndarray, ex: Expectation) -> np.ndarray:
+    return (t >= ex.start) & (t <= ex.end)
 
 
-def _uncovered(t: np.ndarray, w: np.ndarray, ex: Mapping) -> str | None:
+def _uncovered(t: np.ndarray, w: np.ndarray, ex: Expectation) -> str | None:
     """Why a window check cannot pass: no sample in it, or a run that ended inside it (a
     window the run did not reach would otherwise pass vacuously)."""
     if not w.any():
         end = f", the run ended at t = {t[-1]:.3f} s" if len(t) else ""
-        return (
-            f"the window [{ex.get('start', -math.inf):g}, {ex.get('end', math.inf):g}] s holds no sample{end}"
-        )
-    end = ex.get("end", math.inf)
+        return f"the window [{ex.start:g}, {ex.end:g}] s holds no sample{end}"
+    end = ex.end
     step = float(t[-1] - t[-2]) if len(t) > 1 else 0.0
     if math.isfinite(end) and t[-1] < end - step - 1e-9:
         return f"the run ended at t = {t[-1]:.3f} s, inside the window (it ends at {end:g} s)"
     return None
 
 
-def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, float | None, float | None]:
-    kind, t = ex["kind"], np.asarray(data["time"], dtype=float)
-    name = ROLLOVER if kind in ("rollover", "no_rollover") else ex.get("variable")
+def _check(ex: Expectation, data: Mapping[str, np.ndarray]) -> tuple[bool, str, float | None, float | None]:
+    kind, t = ex.kind, np.asarray(data["time"], dtype=float)
+    name = ex.reads
     if name not in data:
         return False, f"'{name}' was not recorded", None, None
     x = np.asarray(data[name], dtype=float)
@@ -82,23 +149,22 @@ def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, floa
         return False, why, None, None
     if kind in ("max_abs_below", "max_abs_above"):
         i = int(np.argmax(np.where(w, np.abs(x), -np.inf)))
-        limit = ex["below"] if kind == "max_abs_below" else ex["above"]
+        limit = ex.below if kind == "max_abs_below" else ex.above
         ok = abs(x[i]) < limit if kind == "max_abs_below" else abs(x[i]) > limit
         return ok, f"max |{name}| = {abs(x[i]):.6g} at t = {t[i]:.3f} s (limit {limit:g})", abs(x[i]), t[i]
     if kind == "band":
-        bad = w & ((x < ex.get("min", -math.inf)) | (x > ex.get("max", math.inf)))
+        bad = w & ((x < ex.min) | (x > ex.max))
         if bad.any():
             i = int(np.argmax(bad))
             return (
                 False,
-                f"{name} = {x[i]:.6g} at t = {t[i]:.3f} s, outside [{ex.get('min', -math.inf):g}, "
-                f"{ex.get('max', math.inf):g}]",
+                f"{name} = {x[i]:.6g} at t = {t[i]:.3f} s, outside [{ex.min:g}, {ex.max:g}]",
                 x[i],
                 t[i],
             )
         return True, f"{name} inside the band over the window", None, None
     if kind in ("final_below", "final_above"):
-        limit = ex["below"] if kind == "final_below" else ex["above"]
+        limit = ex.below if kind == "final_below" else ex.above
         ok = x[-1] < limit if kind == "final_below" else x[-1] > limit
         return ok, f"final {name} = {x[-1]:.6g} at t = {t[-1]:.3f} s (limit {limit:g})", x[-1], t[-1]
     true = x > 0.5
@@ -111,7 +177,7 @@ def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, floa
             first,
         )
     if kind == "rollover":
-        ok = first is not None and ex.get("start", -math.inf) <= first <= ex.get("end", math.inf)
+        ok = first is not None and ex.start <= first <= ex.end
         return ok, "no rollover" if first is None else f"rollover at t = {first:.3f} s", None, first
     if kind == "no_alarm":
         return (
@@ -121,19 +187,19 @@ def _check(ex: Mapping, data: Mapping[str, np.ndarray]) -> tuple[bool, str, floa
             first,
         )
     if kind == "alarm_before":
-        ok = first is not None and first <= ex["time"]
+        ok = first is not None and first <= ex.time
         when = "never" if first is None else f"at t = {first:.3f} s"
-        return ok, f"{name} first true {when} (required by {ex['time']:g} s)", None, first
+        return ok, f"{name} first true {when} (required by {ex.time:g} s)", None, first
     return False, f"unknown expectation kind {kind!r}", None, None
 
 
-def evaluate(expects: Sequence[Mapping], data: Mapping[str, np.ndarray]) -> list[Outcome]:
+def evaluate(expects: Sequence[Expectation], data: Mapping[str, np.ndarray]) -> list[Outcome]:
     """Check every expectation on recorded ``data`` (``time`` and the variables)."""
     out = []
     for i, ex in enumerate(expects):
         ok, msg, value, time = _check(ex, data)
-        name = ex.get("name") or f"expect[{i}] {ex['kind']} {ex.get('variable', '')}".strip()
-        out.append(Outcome(name, ex["kind"], bool(ok), msg, value, time))
+        name = ex.name or f"expect[{i}] {ex.kind} {ex.variable or ''}".strip()
+        out.append(Outcome(name, ex.kind, bool(ok), msg, value, time))
     return out
 
 

@@ -1,0 +1,606 @@
+"""Scenario files: what a quad-bike run needs, in the user's terms, turned into a system.
+
+A scenario names a standard system (``"plant"``, ``"plant+wsm"``,
+``"plant+wsm+controller"``) or a system file, the vehicle configuration, the ground, the
+rider's input profiles, timed events, the stop time and conditions, the outputs, and
+expectations to check. See ``docs/scenarios.md`` for the format.
+
+Call order::
+
+    doc = read_document(path)           # the TOML document (a campaign edits it here)
+    scenario = parse_scenario(doc)      # frozen records; every problem named by file and key
+    spec = scenario_system(scenario)    # the master's SystemSpec
+    result = run_scenario(scenario, outdir)
+
+``load_scenario(path)`` is the first two steps. The defaults of every optional key are
+the defaults of the records below, and nowhere else.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.errors import InvalidSystemError, Problems, SystemFileError
+from cosim.system import (
+    Algorithm,
+    ComponentSpec,
+    Connection,
+    InputProfile,
+    Interpolation,
+    RecordSpec,
+    SimulationSpec,
+    SystemSpec,
+    load_system,
+)
+
+from .expectations import Expectation, parse_expectations, variables_needed
+from .profiles import KINDS as PROFILE_KINDS
+from .profiles import Profile, Table, parse_profile
+
+STANDARD_SYSTEMS = ("plant", "plant+wsm", "plant+wsm+controller")
+MORPHOLOGIES = {"ISM": 0, "SISM": 1}
+DRIVES = {"2WD": 2, "4WD": 4}
+LEANS = ("none", "in", "out", "back", "forward")
+NAMED_INPUTS = {
+    "speed": "plant.speed_ref",
+    "steering": "plant.steering",
+    "brake": "plant.brake",
+    "drive_torque": "plant.drive_torque",
+    "tilt": "plant.ground_tilt",
+}
+WSM_CONNECTIONS = (
+    ("plant.speed", "wsm.v"),
+    ("plant.steering_angle", "wsm.delta"),
+    ("plant.yaw_rate", "wsm.yaw_rate_measured"),
+    ("plant.cross_slope", "wsm.bank_angle"),  # the inclinometer: the ground's bank across the heading
+)
+#: The closed loop: the rider's commands go to the controller, its commands to the plant.
+#: The class reaches the controller one sample late (a delay): it depends on the steering
+#: the controller itself commands, and the loop would otherwise be algebraic.
+CONTROLLER_CONNECTIONS = (
+    ("controller.v_cmd", "plant.speed_ref", False),
+    ("controller.brake", "plant.brake", False),
+    ("controller.delta_cmd", "plant.steering", False),
+    ("plant.speed", "controller.v_measured", False),
+    ("plant.yaw_rate", "controller.yaw_rate_measured", False),
+    ("plant.cross_slope", "controller.bank_angle", False),
+    ("wsm.selected_class", "controller.selected_class", True),
+)
+CLOSED_LOOP_INPUTS = {"speed": "controller.v_rider", "steering": "controller.delta_rider"}
+ROLLOVER_STOP = "plant.rollover >= 1"  #: added to every system with a plant
+
+
+# ------------------------------------------------------------------ the records
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """``[vehicle]``: the quad bike's configuration.
+
+    ``lean``: the pilot's torso follows the steering angle δ: ``"in"`` leans by +gain·δ
+    (into the turn), ``"out"`` by −gain·δ, ``"back"``/``"forward"`` by ∓/± gain·|δ| fore-aft,
+    clipped at ``lean_max`` [rad]. Anti-roll bar rates [N/m]; None keeps the morphology's
+    own. ``parameters``: any other plant FMU parameter by name.
+    """
+
+    morphology: str = "ISM"
+    drive: str = "2WD"
+    pilot: bool = False
+    lean: str = "none"
+    lean_gain: float = 1.5
+    lean_max: float = math.radians(20)
+    front_arb_rate: float | None = None
+    rear_arb_rate: float | None = None
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Patch:
+    """``[[ground.patch]]``: the region ``x_min`` <= x <= ``x_max`` [m] of grip ``mu``."""
+
+    x_min: float
+    x_max: float
+    mu: float
+
+
+@dataclass(frozen=True)
+class Ground:
+    """``[ground]``: friction coefficient, bank angle [rad] (> 0 raises the left side) and at
+    most one patch of other grip. None keeps the plant FMU's own value."""
+
+    mu: float | None = None
+    bank_angle: float | None = None
+    patch: Patch | None = None
+
+
+@dataclass(frozen=True)
+class Settings:
+    """``[wsm]`` or ``[controller]``: the component's step [s] (None: two base steps) and
+    parameters (over those learnt for the vehicle)."""
+
+    step: float | None = None
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Event:
+    """``[[events]]``: at ``time`` [s], each input of ``values`` steps to its value."""
+
+    time: float
+    values: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """``[outputs]``: glob patterns of the recorded variables, and the interval [s] (None:
+    two base steps)."""
+
+    variables: tuple[str, ...] = ("*",)
+    interval: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario. ``document`` is the TOML document it was parsed from (with
+    ``"__source__"``), which campaigns hash for their run ids.
+
+    ``algorithm``: Gauss-Seidel by default (the master's own default is Jacobi): in the
+    standard systems the plant steps first and the indicator and the controller then read
+    its outputs of the same communication point, not of the previous one.
+    """
+
+    source: str
+    stop: float
+    system: str = "plant"
+    description: str = ""
+    step: float = 0.01
+    algorithm: Algorithm = Algorithm.GAUSS_SEIDEL
+    stop_when: tuple[str, ...] = ()
+    vehicle: Vehicle = Vehicle()
+    ground: Ground = Ground()
+    inputs: Mapping[str, Profile] = field(default_factory=dict)
+    events: tuple[Event, ...] = ()
+    outputs: Outputs = Outputs()
+    expect: tuple[Expectation, ...] = ()
+    wsm: Settings = Settings()
+    controller: Settings = Settings()
+    document: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def standard(self) -> bool:
+        """Whether the system is one of :data:`STANDARD_SYSTEMS` (not a system file)."""
+        return self.system in STANDARD_SYSTEMS
+
+    def system_path(self) -> Path:
+        """The system file, relative paths taken from the scenario's folder."""
+        path = Path(self.system)
+        return path if path.is_absolute() else Path(self.source).parent / path
+
+
+_DEFAULT = Scenario(source="", stop=0.0)
+_TOP = {
+    "description",
+    "system",
+    "step",
+    "stop",
+    "stop_when",
+    "vehicle",
+    "ground",
+    "inputs",
+    "events",
+    "outputs",
+    "expect",
+    "wsm",
+    "controller",
+    "algorithm",
+    "__source__",
+}
+
+
+# ------------------------------------------------------------------ parsing
+
+
+def _parse_vehicle(p: Problems, doc: Mapping[str, Any]) -> Vehicle:
+    veh = p.table(doc, "vehicle")
+    d = _DEFAULT.vehicle
+    p.keys(veh, {"morphology", "drive", "pilot", "lean", "lean_gain", "lean_max", "front_arb_rate",
+                 "rear_arb_rate", "parameters"}, "vehicle")  # fmt: skip
+    vehicle = Vehicle(
+        morphology=p.choice(veh, "morphology", "vehicle", tuple(MORPHOLOGIES), d.morphology),
+        drive=p.choice(veh, "drive", "vehicle", tuple(DRIVES), d.drive),
+        pilot=p.choice(veh, "pilot", "vehicle", (True, False), d.pilot),
+        lean=p.choice(veh, "lean", "vehicle", LEANS, d.lean),
+        lean_gain=p.number(veh, "lean_gain", "vehicle", d.lean_gain, lo=0.0, hi=10.0),
+        lean_max=p.number(veh, "lean_max", "vehicle", d.lean_max, lo=0.0, hi=math.radians(45)),
+        front_arb_rate=p.number(veh, "front_arb_rate", "vehicle", lo=0.0),
+        rear_arb_rate=p.number(veh, "rear_arb_rate", "vehicle", lo=0.0),
+        parameters=_parse_values(p, veh, "parameters", "vehicle"),
+    )
+    if veh.get("lean", "none") != "none" and not veh.get("pilot", False):
+        p.add("vehicle.lean", "a lean behaviour needs a pilot: set vehicle.pilot = true")
+    return vehicle
+
+
+def _parse_values(p: Problems, table: Mapping[str, Any], k: str, key: str) -> dict[str, Any]:
+    values = p.table(table, k, key, "a table of name = value")
+    for name, value in values.items():
+        if not isinstance(value, bool | int | float | str):
+            p.add(f"{key}.{k}.{name}", f"must be a number, boolean or string, got {value!r}")
+    return dict(values)
+
+
+def _parse_ground(p: Problems, doc: Mapping[str, Any]) -> Ground:
+    ground = p.table(doc, "ground")
+    p.keys(ground, {"mu", "bank_angle", "patch"}, "ground")
+    patches = ground.get("patch", [])
+    patch = None
+    if not isinstance(patches, list) or len(patches) > 1 or not all(isinstance(x, dict) for x in patches):
+        p.add("ground.patch", "at most one [[ground.patch]] (x_min, x_max, mu) is supported by the plant")
+    elif patches:
+        key = "ground.patch[0]"
+        p.keys(patches[0], {"x_min", "x_max", "mu"}, key)
+        values = (
+            p.number(patches[0], "x_min", key, required=True),
+            p.number(patches[0], "x_max", key, required=True),
+            p.number(patches[0], "mu", key, lo=0.01, hi=2.0, required=True),
+        )
+        patch = Patch(*values) if None not in values else None
+    return Ground(
+        mu=p.number(ground, "mu", "ground", lo=0.01, hi=2.0),
+        bank_angle=p.number(ground, "bank_angle", "ground", lo=-0.5, hi=0.5),
+        patch=patch,
+    )
+
+
+def _parse_inputs(p: Problems, doc: Mapping[str, Any]) -> dict[str, Profile]:
+    inputs = p.table(doc, "inputs", what="a table of input profiles")
+    out = {}
+    for name, value in inputs.items():
+        key = f"inputs.{name}"
+        if name not in NAMED_INPUTS and "." not in name:
+            p.add(key, f"unknown input; valid: {', '.join(NAMED_INPUTS)} or 'component.variable'")
+        profile = parse_profile(value, p, key)
+        if profile is not None:
+            out[name] = profile
+    return out
+
+
+def _parse_events(p: Problems, doc: Mapping[str, Any]) -> tuple[Event, ...]:
+    items = doc.get("events", [])
+    if not isinstance(items, list):
+        p.add("events", "must be an array of tables ([[events]]) with 'time' and 'set'")
+        return ()
+    out = []
+    for i, ev in enumerate(items):
+        key = f"events[{i}]"
+        if not isinstance(ev, dict):
+            p.add(key, "must be a table with 'time' and 'set'")
+            continue
+        p.keys(ev, {"time", "set"}, key)
+        time = p.number(ev, "time", key, lo=0.0, required=True)
+        values = ev.get("set")
+        if not isinstance(values, dict) or not values:
+            p.add(f"{key}.set", "must be a table of input = value")
+            continue
+        for name in values:
+            if name not in NAMED_INPUTS and "." not in name:
+                p.add(
+                    f"{key}.set.{name}",
+                    f"unknown input; valid: {', '.join(NAMED_INPUTS)} or 'component.variable'",
+                )
+            p.number(values, name, f"{key}.set")
+        if time is not None:
+            out.append(Event(time, dict(values)))
+    return tuple(out)
+
+
+def _parse_settings(p: Problems, doc: Mapping[str, Any], name: str) -> Settings:
+    table = p.table(doc, name)
+    p.keys(table, {"step", "parameters"}, name)
+    return Settings(p.number(table, "step", name, positive=True), _parse_values(p, table, "parameters", name))
+
+
+def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
+    out = p.table(doc, "outputs")
+    p.keys(out, {"variables", "interval"}, "outputs")
+    d = _DEFAULT.outputs
+    return Outputs(
+        p.strings(out, "variables", "outputs", d.variables), p.number(out, "interval", "outputs", lo=1e-6)
+    )
+
+
+def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenario:
+    """The :class:`Scenario` of a TOML document; raises one :class:`InvalidSystemError`
+    listing every problem, each naming the file and the key and what would be valid.
+
+    ``source`` names the file in messages (default: the document's ``"__source__"``).
+    """
+    source = source or doc.get("__source__", "<scenario>")
+    p = Problems(source)
+    p.keys(doc, _TOP, "")
+    system = doc.get("system", _DEFAULT.system)
+    if not isinstance(system, str):
+        p.add("system", f"must be one of {', '.join(map(repr, STANDARD_SYSTEMS))} or a system file path")
+        system = _DEFAULT.system
+    elif system not in STANDARD_SYSTEMS and not system.endswith(".toml"):
+        p.add(
+            "system",
+            f"{system!r} is not valid; valid: {', '.join(map(repr, STANDARD_SYSTEMS))} or a .toml path",
+        )
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        p.add("description", "must be a string")
+    stop = p.number(doc, "stop", "", lo=0.0, required=True)
+    scenario = Scenario(
+        source=source,
+        stop=stop if stop is not None else 0.0,
+        system=system,
+        description=description if isinstance(description, str) else "",
+        step=p.number(doc, "step", "", _DEFAULT.step, lo=1e-6, hi=1.0),
+        algorithm=p.enum(doc, "algorithm", "", Algorithm, _DEFAULT.algorithm),
+        stop_when=p.strings(doc, "stop_when", "", _DEFAULT.stop_when),
+        vehicle=_parse_vehicle(p, doc),
+        ground=_parse_ground(p, doc),
+        inputs=_parse_inputs(p, doc),
+        events=_parse_events(p, doc),
+        outputs=_parse_outputs(p, doc),
+        expect=parse_expectations(p, doc.get("expect", [])),
+        wsm=_parse_settings(p, doc, "wsm"),
+        controller=_parse_settings(p, doc, "controller"),
+        document=copy.deepcopy(dict(doc)),
+    )
+    p.raise_if_any()
+    return scenario
+
+
+def read_document(path: Path | str) -> dict[str, Any]:
+    """The TOML document of a scenario file, with ``"__source__"`` holding its path.
+
+    Raises SystemFileError (missing, unreadable, not TOML).
+    """
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        raise SystemFileError(f"{path}: no such scenario file") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise SystemFileError(f"{path}: cannot be read: {err}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+    doc["__source__"] = str(path)
+    return doc
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    """Read and parse a scenario file.
+
+    Raises SystemFileError (missing, not TOML) or InvalidSystemError (every problem).
+    """
+    return parse_scenario(read_document(path))
+
+
+def check_scenario(doc: Mapping[str, Any], source: str = "<scenario>") -> list:
+    """Every problem of a scenario document (empty when it parses)."""
+    try:
+        parse_scenario(doc, source)
+    except InvalidSystemError as err:
+        return err.problems
+    return []
+
+
+# ------------------------------------------------------------------ to a system
+
+
+def _lean_profiles(vehicle: Vehicle, steering: Table, stop: float, dt: float) -> list[InputProfile]:
+    if vehicle.lean == "none":
+        return []
+    times, values, interp = steering
+    t = np.arange(0.0, stop + dt / 2, dt)
+    delta = (
+        np.interp(t, times, values)
+        if interp is Interpolation.LINEAR
+        else np.asarray(values)[np.maximum(np.searchsorted(times, t, side="right") - 1, 0)]
+    )
+    gain, cap = vehicle.lean_gain, vehicle.lean_max
+    if vehicle.lean in ("in", "out"):
+        cmd = np.clip((1.0 if vehicle.lean == "in" else -1.0) * gain * delta, -cap, cap)
+        target = "plant.lean_lateral"
+    else:
+        cmd = np.clip((-1.0 if vehicle.lean == "back" else 1.0) * gain * np.abs(delta), -cap, cap)
+        target = "plant.lean_fore_aft"
+    return [InputProfile(target, tuple(t), tuple(cmd), Interpolation.LINEAR)]
+
+
+def _plant_parameters(scenario: Scenario) -> dict[str, Any]:
+    veh, ground = scenario.vehicle, scenario.ground
+    params: dict[str, Any] = {
+        "morphology": MORPHOLOGIES[veh.morphology],
+        "drive": DRIVES[veh.drive],
+        "pilot": veh.pilot,
+    }
+    for k in ("front_arb_rate", "rear_arb_rate"):
+        if getattr(veh, k) is not None:
+            params[k] = getattr(veh, k)
+    if ground.mu is not None:
+        params["mu"] = ground.mu
+    if ground.bank_angle is not None:
+        params["bank_angle"] = ground.bank_angle
+    if ground.patch is not None:
+        params.update(
+            patch_x_min=ground.patch.x_min, patch_x_max=ground.patch.x_max, patch_mu=ground.patch.mu
+        )
+    params.update(veh.parameters)
+    return params
+
+
+def _learnt_file(vehicle: Vehicle) -> Path | None:
+    """The learnt parameter file of the scenario's vehicle (see :func:`_learnt_parameters`)."""
+    from fmus.wsm.build import vehicle_file
+
+    for path in (vehicle_file(vehicle.morphology, vehicle.pilot), vehicle_file("ISM", vehicle.pilot)):
+        if path.is_file():
+            return path
+    return None
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def model_identity(scenario: Scenario | Mapping[str, Any]) -> dict[str, str]:
+    """What a scenario's models are, beyond its document, for a campaign's run ids.
+
+    For a standard system: the source hash of each atvsim FMU it uses
+    (``fmus.catalog.source_hash``) and the hash of the learnt parameter file. For a
+    system file: the hashes of the file and of each FMU it names. A document that does
+    not parse, or a file that cannot be read, is left out: the run then fails with its
+    own clear error.
+    """
+    from fmus.catalog import source_hash
+
+    if not isinstance(scenario, Scenario):
+        try:
+            scenario = parse_scenario(scenario)
+        except InvalidSystemError:
+            return {}
+    out: dict[str, str] = {}
+    if scenario.standard:
+        for name in ("plant", "wsm", "controller")[: STANDARD_SYSTEMS.index(scenario.system) + 1]:
+            out[name] = source_hash(name)
+        learnt = _learnt_file(scenario.vehicle) if scenario.system != "plant" else None
+        if learnt is not None:
+            out["learnt"] = _file_hash(learnt)
+        return out
+    path = scenario.system_path()
+    try:
+        out["system"] = _file_hash(path)
+        for comp in load_system(path).components:
+            out[comp.name] = _file_hash(Path(comp.fmu))
+    except (OSError, SystemFileError, InvalidSystemError):
+        pass
+    return out
+
+
+def _learnt_parameters(vehicle: Vehicle) -> dict[str, dict[str, Any]]:
+    """The WSM's and the controller's parameters learnt for the scenario's vehicle.
+
+    ``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json`` (``python -m atvsim.learn --all``):
+    the indicator and the controller must know the vehicle they are on. A morphology
+    without a file of its own takes the ISM's with the same pilot: the pilot's mass and
+    height matter more to the LLT than the suspension (the SISM's identification
+    degenerates, docs/controller.md). Without either file the FMUs' defaults (the ISM
+    without pilot) stay. Scenario parameters override.
+    """
+    from controllers.indicator import load_params
+    from controllers.limiter import LimiterParams
+    from fmus.controller.build import start_values as controller_starts
+    from fmus.wsm.build import start_values as wsm_starts
+
+    path = _learnt_file(vehicle)
+    if path is None:
+        return {"wsm": {}, "controller": {}}
+    try:
+        params = load_params(path)
+    except ValueError as err:  # a broken learnt file is invalid input, not an internal error
+        raise SystemFileError(
+            f"{err} (the learnt parameters of the scenario's vehicle: rerun "
+            "`python -m atvsim.learn --all`, or remove the file to use the FMUs' defaults)"
+        ) from err
+    return {"wsm": wsm_starts(params), "controller": controller_starts(LimiterParams(indicator=params))}
+
+
+def _standard_system(scenario: Scenario) -> SystemSpec:
+    from fmus.catalog import standard_fmu
+
+    dt, system = scenario.step, scenario.system
+    comps = [ComponentSpec("plant", standard_fmu("plant"), parameters=_plant_parameters(scenario))]
+    conns: list[Connection] = []
+    if system in ("plant+wsm", "plant+wsm+controller"):
+        learnt = _learnt_parameters(scenario.vehicle)
+        for name, settings in (("wsm", scenario.wsm), ("controller", scenario.controller)):
+            if name == "controller" and system != "plant+wsm+controller":
+                continue
+            comps.append(
+                ComponentSpec(
+                    name,
+                    standard_fmu(name),
+                    step=settings.step if settings.step is not None else 2 * dt,
+                    parameters={**learnt[name], **settings.parameters},
+                )
+            )
+        conns = [Connection(a, b) for a, b in WSM_CONNECTIONS]
+    if system == "plant+wsm+controller":
+        conns += [Connection(a, b, delay=d) for a, b, d in CONTROLLER_CONNECTIONS]
+    return SystemSpec(comps, SimulationSpec(step=dt, stop=scenario.stop), conns, source=scenario.source)
+
+
+def scenario_system(scenario: Scenario) -> SystemSpec:
+    """The :class:`SystemSpec` of a scenario."""
+    stop, dt = scenario.stop, scenario.step
+    base = _standard_system(scenario) if scenario.standard else load_system(scenario.system_path())
+    inputs: list[InputProfile] = []
+    steering = None
+    closed = scenario.system == "plant+wsm+controller"
+    named = {**NAMED_INPUTS, **(CLOSED_LOOP_INPUTS if closed else {})}
+    for name, profile in scenario.inputs.items():
+        table = profile.table(stop, dt)
+        inputs.append(InputProfile(named.get(name, name), *table))
+        if name == "steering":
+            steering = table
+    if steering is not None:
+        inputs += _lean_profiles(scenario.vehicle, steering, stop, dt)
+    for ev in scenario.events:
+        for target, value in ev.values.items():
+            target = NAMED_INPUTS.get(target, target)
+            inputs = [p for p in inputs if p.target != target] + [
+                InputProfile(target, (0.0, float(ev.time)), (0.0, float(value)), Interpolation.PREVIOUS)
+            ]
+    stop_when = scenario.stop_when
+    if any(c.name == "plant" for c in base.components) and ROLLOVER_STOP not in stop_when:
+        stop_when = (ROLLOVER_STOP, *stop_when)
+    names = list(scenario.outputs.variables)
+    names += [n for n in variables_needed(scenario.expect) if n not in names]
+    interval = scenario.outputs.interval
+    record = RecordSpec(tuple(names), interval if interval is not None else 2 * dt)
+    sim = SimulationSpec(step=dt, stop=stop, start=0.0, algorithm=scenario.algorithm, stop_when=stop_when)
+    return SystemSpec(
+        base.components, sim, base.connections, [*base.inputs, *inputs], record, scenario.source
+    )
+
+
+def run_scenario(
+    scenario: Scenario | Mapping[str, Any], outdir: Path | str | None = None, progress: bool = False
+):
+    """Build and run a scenario (a record, or a document a campaign edited, parsed here)."""
+    from cosim.execution import simulate
+
+    if not isinstance(scenario, Scenario):
+        scenario = parse_scenario(scenario)
+    return simulate(scenario_system(scenario), outdir, progress=progress)
+
+
+__all__ = [
+    "PROFILE_KINDS",
+    "Event",
+    "Ground",
+    "Outputs",
+    "Patch",
+    "Scenario",
+    "Settings",
+    "Vehicle",
+    "load_scenario",
+    "model_identity",
+    "parse_scenario",
+    "read_document",
+    "run_scenario",
+    "scenario_system",
+]

@@ -1,0 +1,147 @@
+"""The layers point one way (docs/ARCHITECTURE.md, "Layers").
+
+Every import of every project module is read from its source, function-level imports
+and ``TYPE_CHECKING`` blocks included: an import that climbs back up inside a function
+is still a cycle. Then the master is imported, and run, in a fresh interpreter in which
+Exudyn and SciPy cannot be imported at all.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: package -> the project packages it may import (itself always)
+ALLOWED = {
+    "plant_exudyn": set(),
+    "controllers": set(),
+    "fmus": {"plant_exudyn", "controllers"},
+    "cosim": set(),
+    "atvsim": {"cosim", "fmus", "plant_exudyn", "controllers"},
+}
+#: third-party libraries a layer must not import (the master runs without them)
+FORBIDDEN = {"cosim": {"exudyn", "scipy", "matplotlib", "dask", "control"}}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module imported anywhere in ``path`` (absolute names, relative ones resolved)."""
+    name = _module_name(path)
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                out.add(".".join([*base, *([node.module] if node.module else [])]))
+            else:
+                out.add(node.module)
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    graph = {}
+    for top in ALLOWED:
+        for path in sorted((ROOT / top).rglob("*.py")):
+            graph[_module_name(path)] = _imports(path)
+    return graph
+
+
+def test_every_import_points_down_the_layers():
+    wrong = []
+    for module, imports in _graph().items():
+        layer = module.split(".")[0]
+        for imported in sorted(imports):
+            top = imported.split(".")[0]
+            if top in ALLOWED and top != layer and top not in ALLOWED[layer]:
+                wrong.append(f"{module} imports {imported} ({layer} may import {sorted(ALLOWED[layer])})")
+            if top in FORBIDDEN.get(layer, ()):
+                wrong.append(f"{module} imports {imported}: the master must run without {top}")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_graph_reader_sees_function_level_and_relative_imports(tmp_path):
+    # The test above is only as good as its reader: it must see an import hidden in a function.
+    graph = _graph()
+    assert "cosim.errors" in graph["cosim.execution"]  # `from .errors import ...`
+    assert "fmpy.sundials" in graph["cosim.me"]  # imported inside a method
+    assert {"cosim.ssp", "atvsim.scenario"} <= graph["atvsim.cli"]
+
+
+MASTER_ALONE = textwrap.dedent(
+    """
+    import importlib.abc, sys
+
+    class Refuse(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("exudyn", "scipy", "fmus", "controllers", "plant_exudyn", "atvsim"):
+                raise ImportError(f"{name} is not available to the master")
+            return None
+
+    sys.meta_path.insert(0, Refuse())
+    import cosim, cosim.execution, cosim.me, cosim.ssp, cosim.validation, cosim.kernel
+    result = cosim.simulate(sys.argv[1], outdir=None)
+    print(result.status.value, f"{result['integrator.y'][-1]:.6f}")
+    """
+)
+
+
+@pytest.fixture
+def decay_system(fmus, tmp_path) -> Path:
+    path = tmp_path / "decay.toml"
+    path.write_text(
+        textwrap.dedent(
+            f"""
+            [simulation]
+            step = 0.01
+            stop = 1.0
+            [components.integrator]
+            fmu = {str(fmus["integrator"])!r}
+            parameters = {{ x0 = 1.0 }}
+            [components.gain]
+            fmu = {str(fmus["gain"])!r}
+            parameters = {{ k = -1.0 }}
+            [[connections]]
+            from = "integrator.y"
+            to = "gain.u"
+            gain = 1.0
+            [[connections]]
+            from = "gain.y"
+            to = "integrator.u"
+            """
+        )
+    )
+    return path
+
+
+def test_the_master_imports_and_runs_without_exudyn_scipy_or_the_application(decay_system):
+    proc = subprocess.run(
+        [sys.executable, "-c", MASTER_ALONE, str(decay_system)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    status, y = proc.stdout.split()
+    assert status == "completed"
+    # Jacobi: y[n+1] = y[n] + h*g[n], g[n+1] = -y[n], from y = 1, g = -1 (the initial propagation)
+    expected, g, h = 1.0, -1.0, 0.01
+    for _ in range(100):
+        expected, g = expected + h * g, -expected
+    assert float(y) == pytest.approx(expected, abs=1e-6)  # printed to 6 decimals
