@@ -339,7 +339,7 @@ def build_table_fmu(
         else:
             stubs = write_stubs(FMI3_IMPLEMENTED, Path(tmp) / "fmi3_stubs.c")
             plumbing, md = [common / "fmi3_cs.c", stubs], model_description_fmi3(model, starts, guid)
-        sources = [*plumbing, common / "table_model.c", *model.sources, vars_c]
+        sources = [*plumbing, common / "atvsim_core.c", common / "table_model.c", *model.sources, vars_c]
         return build_c_fmu(
             model.identifier,
             sources,

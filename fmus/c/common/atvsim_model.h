@@ -1,6 +1,6 @@
 /*
- * atvsim_model.h -- the contract between the shared FMI 2.0 plumbing
- * (fmi2_cs.c) and one model's equations (model.c).
+ * atvsim_model.h -- the contract between the shared FMI plumbing (fmi2_cs.c
+ * or fmi3_cs.c, on atvsim_core.c) and one model's equations (model.c).
  *
  * The plumbing owns the FMI state machine, memory, logging, time and FMU
  * states; a model only provides a plain-old-data block of variables and the

@@ -11,13 +11,14 @@
  *   - fmi2DoStep (synchronous; the model advances by the communication step)
  *   - fmi2Get/Set/FreeFMUstate and (de)serialization (model data is POD)
  *
- * Compile it together with one model's model.c; see fmus/native.py.
+ * What FMI 3.0 shares (FMU states, status texts, the step) is in atvsim_core.c.
+ * Compile both together with one model's model.c; see fmus/native.py.
  */
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "atvsim_core.h"
 #include "atvsim_model.h"
 
 /* ------------------------------------------------------------------ */
@@ -51,21 +52,11 @@ static const char *const LOG_CATEGORIES[] = {"logStatusError", "logFmiCalls"};
 #define LOG_CALLS_BIT (1u << 1)
 
 typedef struct {
-    char *instanceName;
+    AtvCore core;             /* name, state (a State bit), time, model data */
     fmi2CallbackFunctions cb; /* copied: the caller's struct may not outlive us */
     fmi2Boolean loggingOn;
     unsigned categories; /* bit i set: LOG_CATEGORIES[i] enabled */
-    State state;
-    fmi2Real time; /* current communication point [s] */
-    void *model;   /* model_size() bytes of POD model data */
 } Instance;
-
-/* A saved FMU state: the header followed by model_size() bytes. */
-typedef struct {
-    size_t modelSize; /* guards against restoring another model's state */
-    State state;
-    fmi2Real time;
-} SavedState;
 
 /* ------------------------------------------------------------------ */
 /* Memory and logging helpers                                          */
@@ -80,50 +71,40 @@ static void mem_free(const fmi2CallbackFunctions *cb, void *p) {
     if (cb->freeMemory) cb->freeMemory(p); else free(p);
 }
 
-/* Report a message. Warnings and errors always go out; call traces (fmi2OK)
- * only when logging is on and the logFmiCalls category is enabled. */
-static void log_msg(const Instance *inst, fmi2Status status, const char *fmt, ...) {
-    char buf[512];
-    va_list ap;
-    const char *category;
+static void *core_alloc(const void *cb, size_t n) { return mem_alloc((const fmi2CallbackFunctions *)cb, n); }
 
-    if (!inst || !inst->cb.logger) return;
-    if (status == fmi2OK && !(inst->loggingOn && (inst->categories & LOG_CALLS_BIT))) return;
-    category = status == fmi2OK ? LOG_CATEGORIES[1] : LOG_CATEGORIES[0];
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    /* passed pre-formatted, as the Modelica Reference FMUs do: loggers written
-     * with ctypes (FMPy) cannot read variadic arguments */
-    inst->cb.logger(inst->cb.componentEnvironment, inst->instanceName, status, category, buf);
+static void emit(const AtvCore *core, int status, const char *category, const char *message) {
+    const Instance *inst = (const Instance *)core;
+    if (inst->cb.logger)
+        inst->cb.logger(inst->cb.componentEnvironment, core->instanceName, (fmi2Status)status, category, message);
 }
 
-/* Check that `c` is an instance in one of the `allowed` states. */
-static int check_state(fmi2Component c, State allowed, const char *function) {
-    Instance *inst = (Instance *)c;
-    if (!inst) return 0;
-    if (!(inst->state & allowed)) {
-        log_msg(inst, fmi2Error, "%s: illegal call in the current state (%u)", function, (unsigned)inst->state);
-        return 0;
-    }
-    log_msg(inst, fmi2OK, "%s", function);
-    return 1;
+/* Call traces go out when logging is on and the logFmiCalls category is enabled. */
+static void logging_changed(Instance *inst) {
+    inst->core.trace_calls = inst->loggingOn && (inst->categories & LOG_CALLS_BIT);
 }
+
+#define log_msg(inst, status, ...) atv_log(&(inst)->core, (status), __VA_ARGS__)
 
 #define BEGIN(allowed) \
     Instance *inst = (Instance *)c; \
-    if (!check_state(c, (allowed), __func__)) return fmi2Error; \
+    if (!atv_check_state((const AtvCore *)c, (allowed), __func__)) return fmi2Error; \
     (void)inst
 
-static AtvPhase phase_of(const Instance *inst) {
-    if (inst->state == ST_INSTANTIATED) return ATV_PHASE_INSTANTIATED;
-    if (inst->state == ST_INIT_MODE) return ATV_PHASE_INITIALIZATION;
-    return ATV_PHASE_STEPPING;
-}
+static AtvPhase phase_of(const Instance *inst) { return atv_phase(&inst->core, ST_INSTANTIATED, ST_INIT_MODE); }
 
 static fmi2Status no_variables(Instance *inst, size_t nvr, const char *function) {
     if (nvr == 0) return fmi2OK;
     log_msg(inst, fmi2Error, "%s: the model has no variables of this type", function);
+    return fmi2Error;
+}
+
+/* Log what a failed model get/set means (atv_status_text) and return the status. */
+static fmi2Status set_status(Instance *inst, AtvStatus st, const char *function, unsigned vr) {
+    char what[128];
+    if (st == ATV_OK) return fmi2OK;
+    snprintf(what, sizeof what, atv_status_text(st), vr);
+    log_msg(inst, fmi2Error, "%s: %s", function, what);
     return fmi2Error;
 }
 
@@ -147,6 +128,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     inst->loggingOn = loggingOn;
     if (nCategories == 0) {
         inst->categories = (1u << N_LOG_CATEGORIES) - 1u;
+        logging_changed(inst);
         return fmi2OK;
     }
     inst->categories = 0;
@@ -155,12 +137,14 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
             if (categories[i] && strcmp(categories[i], LOG_CATEGORIES[j]) == 0) break;
         }
         if (j == N_LOG_CATEGORIES) {
+            logging_changed(inst);
             log_msg(inst, fmi2Error, "fmi2SetDebugLogging: unknown log category '%s'",
                     categories[i] ? categories[i] : "(null)");
             return fmi2Error;
         }
         inst->categories |= 1u << j;
     }
+    logging_changed(inst);
     return fmi2OK;
 }
 
@@ -175,18 +159,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst = (Instance *)mem_alloc(functions, sizeof *inst);
     if (!inst) return NULL;
     inst->cb = *functions;
-    inst->instanceName = (char *)mem_alloc(functions, strlen(instanceName) + 1);
-    inst->model = mem_alloc(functions, model_size());
-    if (!inst->instanceName || !inst->model) {
-        mem_free(functions, inst->instanceName);
-        mem_free(functions, inst->model);
+    inst->core.instanceName = (char *)mem_alloc(functions, strlen(instanceName) + 1);
+    inst->core.model = mem_alloc(functions, model_size());
+    if (!inst->core.instanceName || !inst->core.model) {
+        mem_free(functions, inst->core.instanceName);
+        mem_free(functions, inst->core.model);
         mem_free(functions, inst);
         return NULL;
     }
-    strcpy(inst->instanceName, instanceName);
+    strcpy(inst->core.instanceName, instanceName);
     inst->loggingOn = loggingOn;
     inst->categories = LOG_ERROR_BIT;
-    inst->state = ST_INSTANTIATED;
+    logging_changed(inst);
+    inst->core.emit = emit;
+    inst->core.state = ST_INSTANTIATED;
 
     if (fmuType != fmi2CoSimulation) {
         log_msg(inst, fmi2Error, "fmi2Instantiate: only Co-Simulation is supported");
@@ -194,12 +180,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         log_msg(inst, fmi2Error, "fmi2Instantiate: GUID '%s' does not match '%s'",
                 fmuGUID ? fmuGUID : "(null)", ATV_MODEL_GUID);
     } else {
-        model_reset(inst->model);
+        model_reset(inst->core.model);
         log_msg(inst, fmi2OK, "fmi2Instantiate");
         return inst;
     }
-    mem_free(functions, inst->instanceName);
-    mem_free(functions, inst->model);
+    mem_free(functions, inst->core.instanceName);
+    mem_free(functions, inst->core.model);
     mem_free(functions, inst);
     return NULL;
 }
@@ -210,8 +196,8 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!inst) return;
     log_msg(inst, fmi2OK, "fmi2FreeInstance");
     cb = inst->cb;
-    mem_free(&cb, inst->model);
-    mem_free(&cb, inst->instanceName);
+    mem_free(&cb, inst->core.model);
+    mem_free(&cb, inst->core.instanceName);
     mem_free(&cb, inst);
 }
 
@@ -222,39 +208,30 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    inst->time = startTime;
+    inst->core.time = startTime;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     BEGIN(ST_INSTANTIATED);
-    inst->state = ST_INIT_MODE;
+    inst->core.state = ST_INIT_MODE;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    const char *message = "model_initialize failed";
     BEGIN(ST_INIT_MODE);
-    if (model_initialize(inst->model, &message) != ATV_OK) {
-        log_msg(inst, fmi2Error, "fmi2ExitInitializationMode: %s", message);
-        inst->state = ST_ERROR;
-        return fmi2Error;
-    }
-    inst->state = ST_STEP_COMPLETE;
-    return fmi2OK;
+    return atv_initialize(&inst->core, ST_STEP_COMPLETE, ST_ERROR, __func__) ? fmi2OK : fmi2Error;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     BEGIN(ST_STEP_COMPLETE | ST_STEP_FAILED);
-    inst->state = ST_TERMINATED;
+    inst->core.state = ST_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN(ST_ANY);
-    model_reset(inst->model);
-    inst->time = 0.0;
-    inst->state = ST_INSTANTIATED;
+    atv_reset(&inst->core, ST_INSTANTIATED);
     return fmi2OK;
 }
 
@@ -266,12 +243,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     size_t i;
     BEGIN(ST_READABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        if (model_get_real(inst->model, vr[i], &value[i]) != ATV_OK) {
-            log_msg(inst, fmi2Error, "fmi2GetReal: unknown value reference %u", (unsigned)vr[i]);
-            return fmi2Error;
-        }
-    }
+    for (i = 0; i < nvr; i++)
+        if (model_get_real(inst->core.model, vr[i], &value[i]) != ATV_OK)
+            return set_status(inst, ATV_UNKNOWN_VR, __func__, (unsigned)vr[i]);
     return fmi2OK;
 }
 
@@ -280,37 +254,14 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     BEGIN(ST_WRITABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        switch (model_set_real(inst->model, vr[i], value[i], phase_of(inst))) {
-        case ATV_OK:
-            break;
-        case ATV_UNKNOWN_VR:
-            log_msg(inst, fmi2Error, "fmi2SetReal: unknown value reference %u", (unsigned)vr[i]);
-            return fmi2Error;
-        case ATV_NOT_SETTABLE:
-            log_msg(inst, fmi2Error, "fmi2SetReal: variable %u cannot be set now", (unsigned)vr[i]);
-            return fmi2Error;
-        default:
+        AtvStatus st = model_set_real(inst->core.model, vr[i], value[i], phase_of(inst));
+        if (st == ATV_BAD_VALUE) {
             log_msg(inst, fmi2Error, "fmi2SetReal: bad value %g for variable %u", value[i], (unsigned)vr[i]);
             return fmi2Error;
         }
+        if (st != ATV_OK) return set_status(inst, st, __func__, (unsigned)vr[i]);
     }
     return fmi2OK;
-}
-
-static fmi2Status set_status(Instance *inst, AtvStatus st, const char *function, unsigned vr) {
-    switch (st) {
-    case ATV_OK:
-        return fmi2OK;
-    case ATV_UNKNOWN_VR:
-        log_msg(inst, fmi2Error, "%s: unknown value reference %u", function, vr);
-        return fmi2Error;
-    case ATV_NOT_SETTABLE:
-        log_msg(inst, fmi2Error, "%s: variable %u cannot be set now", function, vr);
-        return fmi2Error;
-    default:
-        log_msg(inst, fmi2Error, "%s: bad value for variable %u", function, vr);
-        return fmi2Error;
-    }
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
@@ -318,7 +269,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     BEGIN(ST_READABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
-        if (model_get_integer(inst->model, vr[i], &value[i]) != ATV_OK)
+        if (model_get_integer(inst->core.model, vr[i], &value[i]) != ATV_OK)
             return set_status(inst, ATV_UNKNOWN_VR, __func__, (unsigned)vr[i]);
     return fmi2OK;
 }
@@ -328,7 +279,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     BEGIN(ST_READABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; i++)
-        if (model_get_boolean(inst->model, vr[i], &value[i]) != ATV_OK)
+        if (model_get_boolean(inst->core.model, vr[i], &value[i]) != ATV_OK)
             return set_status(inst, ATV_UNKNOWN_VR, __func__, (unsigned)vr[i]);
     return fmi2OK;
 }
@@ -345,7 +296,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     BEGIN(ST_WRITABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        fmi2Status st = set_status(inst, model_set_integer(inst->model, vr[i], value[i], phase_of(inst)),
+        fmi2Status st = set_status(inst, model_set_integer(inst->core.model, vr[i], value[i], phase_of(inst)),
                                    __func__, (unsigned)vr[i]);
         if (st != fmi2OK) return st;
     }
@@ -357,7 +308,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     BEGIN(ST_WRITABLE);
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        fmi2Status st = set_status(inst, model_set_boolean(inst->model, vr[i], value[i], phase_of(inst)),
+        fmi2Status st = set_status(inst, model_set_boolean(inst->core.model, vr[i], value[i], phase_of(inst)),
                                    __func__, (unsigned)vr[i]);
         if (st != fmi2OK) return st;
     }
@@ -375,38 +326,22 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* FMU state                                                           */
 /* ------------------------------------------------------------------ */
 
-static size_t saved_size(void) { return sizeof(SavedState) + model_size(); }
-
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    SavedState *s;
     BEGIN(ST_ANY);
     if (!FMUstate) return fmi2Error;
-    s = (SavedState *)*FMUstate;
-    if (!s) {
-        s = (SavedState *)mem_alloc(&inst->cb, saved_size());
-        if (!s) {
-            log_msg(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
+    if (!atv_state_get(&inst->core, FMUstate, core_alloc, &inst->cb)) {
+        log_msg(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
     }
-    s->modelSize = model_size();
-    s->state = inst->state;
-    s->time = inst->time;
-    memcpy(s + 1, inst->model, model_size());
-    *FMUstate = s;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    const SavedState *s = (const SavedState *)FMUstate;
     BEGIN(ST_ANY);
-    if (!s || s->modelSize != model_size()) {
+    if (!atv_state_set(&inst->core, FMUstate)) {
         log_msg(inst, fmi2Error, "fmi2SetFMUstate: invalid FMU state");
         return fmi2Error;
     }
-    inst->state = s->state;
-    inst->time = s->time;
-    memcpy(inst->model, s + 1, model_size());
     return fmi2OK;
 }
 
@@ -423,39 +358,29 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     BEGIN(ST_ANY);
     (void)FMUstate;
     if (!size) return fmi2Error;
-    *size = saved_size();
+    *size = atv_state_size();
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size) {
     BEGIN(ST_ANY);
-    if (!FMUstate || !serializedState || size < saved_size()) {
+    if (!atv_state_serialize(FMUstate, (unsigned char *)serializedState, size)) {
         log_msg(inst, fmi2Error, "fmi2SerializeFMUstate: invalid arguments");
         return fmi2Error;
     }
-    memcpy(serializedState, FMUstate, saved_size());
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    SavedState header;
+    const char *why;
     BEGIN(ST_ANY);
-    if (!serializedState || !FMUstate || size != saved_size()) {
-        log_msg(inst, fmi2Error, "fmi2DeSerializeFMUstate: invalid arguments");
+    why = atv_state_deserialize((const unsigned char *)serializedState, size, FMUstate, core_alloc, &inst->cb);
+    if (why) {
+        log_msg(inst, fmi2Error, "fmi2DeSerializeFMUstate: %s", why);
         return fmi2Error;
     }
-    memcpy(&header, serializedState, sizeof header);
-    if (header.modelSize != model_size()) {
-        log_msg(inst, fmi2Error, "fmi2DeSerializeFMUstate: state of another model");
-        return fmi2Error;
-    }
-    if (!*FMUstate) {
-        *FMUstate = mem_alloc(&inst->cb, saved_size());
-        if (!*FMUstate) return fmi2Error;
-    }
-    memcpy(*FMUstate, serializedState, saved_size());
     return fmi2OK;
 }
 
@@ -496,21 +421,10 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    const char *message = "model_do_step failed";
     BEGIN(ST_STEP_COMPLETE);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!(communicationStepSize > 0.0)) {
-        log_msg(inst, fmi2Error, "fmi2DoStep: communication step size %g must be > 0", communicationStepSize);
+    if (!atv_do_step(&inst->core, currentCommunicationPoint, communicationStepSize, ST_ERROR, __func__))
         return fmi2Error;
-    }
-    /* The master's communication point is authoritative (masters that count
-     * time in integer ticks differ from a running sum in the last bits). */
-    if (model_do_step(inst->model, currentCommunicationPoint, communicationStepSize, &message) != ATV_OK) {
-        log_msg(inst, fmi2Error, "fmi2DoStep at t=%g: %s", currentCommunicationPoint, message);
-        inst->state = ST_ERROR;
-        return fmi2Error;
-    }
-    inst->time = currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
 }
 
@@ -530,7 +444,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     BEGIN(ST_STATUS);
     if (s != fmi2LastSuccessfulTime || !value) return unsupported(inst, __func__);
-    *value = inst->time;
+    *value = inst->core.time;
     return fmi2OK;
 }
 
