@@ -18,12 +18,16 @@ Exit codes (also in the README):
 1   internal error (a bug in atvsim: please report it with ``--debug``)
 2   usage error (bad command line)
 3   invalid input: a missing or malformed system file or FMU, an invalid system
+    (``cosim.errors.InvalidInputError``)
 4   the simulation failed (an FMU call failed); results up to the last
-    completed step are written
+    completed step are written (any other ``cosim.errors.AtvsimError``, or the
+    plant's own ``plant_exudyn.errors.PlantError``)
 5   ``atvsim check``: an expectation failed
 ==  =====================================================================
 
-Errors go to stderr as one message, without a Python traceback unless ``--debug``.
+Each error class carries its exit code (``exit_code``), so the codes follow from the one
+hierarchy in ``cosim/errors.py``. Errors go to stderr as one message, without a Python
+traceback unless ``--debug``.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from cosim.errors import AtvsimError, ConditionError, InvalidSystemError, SystemFileError
+from cosim.errors import AtvsimError, InvalidInputError
+from plant_exudyn.errors import PlantError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED, EXIT_EXPECTATIONS = 0, 1, 2, 3, 4, 5
 DEFAULT_FMU_DIR = Path("build") / "fmus"
@@ -171,7 +176,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             try:
                 validate_system(load_any(path))
                 problems = []
-            except (InvalidSystemError, SystemFileError, ConditionError) as err:
+            except InvalidInputError as err:
                 problems = [str(p) for p in getattr(err, "problems", [])] or [str(err)]
         if problems:
             bad += 1
@@ -315,12 +320,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         return args.func(args)
-    except (SystemFileError, InvalidSystemError, ConditionError) as err:
+    except AtvsimError as err:
         if args.debug:
             raise
         print(f"atvsim: {err}", file=sys.stderr)
-        return EXIT_INVALID
-    except AtvsimError as err:
+        return err.exit_code
+    except PlantError as err:  # the plant run in this process (the offline tools)
         if args.debug:
             raise
         print(f"atvsim: {err}", file=sys.stderr)

@@ -1,19 +1,30 @@
 """The one exception hierarchy of atvsim.
 
-Every error the master raises derives from :class:`AtvsimError`. The CLI maps each class
-onto an exit code (see ``atvsim.cli``), so a caller can tell a bad file from a failing FMU
-without parsing messages.
+Every error the master and the application raise derives from :class:`AtvsimError`, and
+each class carries the exit code of the command line (``exit_code``; ``atvsim.cli``
+returns it), so a caller can tell a bad file from a failing FMU without parsing messages:
 
-- :class:`SystemFileError`: a system or scenario file that cannot be read or parsed.
-- :class:`InvalidSystemError`: a system whose structure is wrong. It lists *every*
-  problem found (as FMPy's ``ValidationError.problems`` does), each naming the file,
-  component and variable concerned.
-- :class:`FmuCallError`: an FMI call that returned Error or Fatal, or a Python exception
+- :class:`InvalidInputError` (exit 3): the user's input is wrong. Its subclasses:
+
+  - :class:`SystemFileError`: a system, scenario, campaign or SSP file that cannot be
+    read or parsed.
+  - :class:`InvalidSystemError`: a file or system whose content is wrong. It lists
+    *every* problem found (as FMPy's ``ValidationError.problems`` does), each naming the
+    file and key, or the component and variable, concerned. :class:`Problems` collects them.
+  - :class:`ConditionError`: a malformed stop condition.
+  - :class:`NameFormatError`: a name that is not ``component.variable``, a connection
+    that is not ``a.y -> b.u``.
+
+- The simulation failed (exit 4):
+
+  - :class:`FmuCallError`: an FMI call that returned Error or Fatal, or a Python exception
   raised inside an FMU. It carries the component, the FMI function, the status, the
   simulation time and the FMU's own log lines.
-- :class:`StepFailedError`: one communication step in which one or more components
-  failed; it gathers the failure of each (libcosim's ``fixed_step_algorithm::do_step``
-  does the same).
+  - :class:`StepFailedError`: one communication step in which one or more components
+    failed; it gathers the failure of each (libcosim's ``fixed_step_algorithm::do_step``
+    does the same).
+
+The application adds its own classes under these (``atvsim.campaign.spec``).
 """
 
 from __future__ import annotations
@@ -28,11 +39,23 @@ E = TypeVar("E", bound=Enum)
 
 
 class AtvsimError(Exception):
-    """Base class of every error raised by atvsim."""
+    """Base class of every error raised by atvsim; ``exit_code`` is the command line's."""
+
+    exit_code = 4  #: the simulation failed
 
 
-class SystemFileError(AtvsimError):
-    """A system or scenario file is missing or not valid TOML."""
+class InvalidInputError(AtvsimError):
+    """The user's input (a file, a system, a name) is wrong; nothing ran."""
+
+    exit_code = 3
+
+
+class SystemFileError(InvalidInputError):
+    """A system, scenario, campaign or SSP file is missing, unreadable or not parseable."""
+
+
+class NameFormatError(InvalidInputError, ValueError):
+    """A reference that is not ``component.variable``, or a connection not ``a.y -> b.u``."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +74,7 @@ class Problem:
         return f"{self.where}: {self.what}"
 
 
-class InvalidSystemError(AtvsimError):
+class InvalidSystemError(InvalidInputError):
     """The system's structure is invalid; ``problems`` lists every problem found."""
 
     def __init__(self, problems: Sequence[Problem], source: str | None = None) -> None:
@@ -243,5 +266,5 @@ class StepFailedError(AtvsimError):
         super().__init__(msg)
 
 
-class ConditionError(AtvsimError):
+class ConditionError(InvalidInputError):
     """A stop condition expression is malformed or names an unknown variable."""

@@ -145,6 +145,30 @@ def unsafe_members(names: list[str]) -> list[str]:
     return bad
 
 
+def extract_archive(path: Path, target: Path) -> str | None:
+    """Extract the zip archive ``path`` (an FMU, an SSP) into ``target``, after checking
+    every member: none may escape ``target`` (zip slip) and each must pass its CRC.
+
+    Returns None when extracted, else why not; then nothing was extracted.
+    """
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = unsafe_members(z.namelist())
+            if bad:
+                shown = ", ".join(repr(b) for b in bad[:5])
+                return (
+                    f"'{path}' has members whose paths escape the extraction folder ({shown}); "
+                    "nothing was extracted"
+                )
+            broken = z.testzip()
+            if broken is not None:
+                return f"'{path}' is corrupt: member '{broken}' fails its CRC check"
+            z.extractall(target)
+    except (zipfile.BadZipFile, OSError, EOFError) as err:
+        return f"'{path}' is a damaged or truncated zip archive: {err}"
+    return None
+
+
 def _extract(path: Path, where: str) -> tuple[Path | None, list[Problem]]:
     """Extract ``path`` once per content hash; return the folder and any problems."""
     if not path.is_file():
@@ -154,26 +178,10 @@ def _extract(path: Path, where: str) -> tuple[Path | None, list[Problem]]:
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     if digest in _EXTRACTED:
         return _EXTRACTED[digest], []
-    try:
-        with zipfile.ZipFile(path) as z:
-            names = z.namelist()
-            bad = unsafe_members(names)
-            if bad:
-                shown = ", ".join(repr(b) for b in bad[:5])
-                return None, [
-                    Problem(
-                        where,
-                        f"'{path}' has members whose paths escape the "
-                        f"extraction folder ({shown}); nothing was extracted",
-                    )
-                ]
-            broken = z.testzip()
-            if broken is not None:
-                return None, [Problem(where, f"'{path}' is corrupt: member '{broken}' fails its CRC check")]
-            target = _tmp_root() / digest[:16]
-            z.extractall(target)
-    except (zipfile.BadZipFile, OSError, EOFError) as err:
-        return None, [Problem(where, f"'{path}' is a damaged or truncated zip archive: {err}")]
+    target = _tmp_root() / digest[:16]
+    why = extract_archive(path, target)
+    if why is not None:
+        return None, [Problem(where, why)]
     _EXTRACTED[digest] = target
     return target, []
 

@@ -29,7 +29,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import SystemFileError
+from .errors import Problems, SystemFileError
+from .fmu import extract_archive
 from .system import (
     Algorithm,
     ComponentSpec,
@@ -221,15 +222,11 @@ def export_ssp(spec: SystemSpec, dest: Path | str, name: str | None = None) -> P
 def _extract(archive: Path) -> Path:
     where = Path(tempfile.mkdtemp(prefix="atvsim-ssp-"))
     atexit.register(shutil.rmtree, where, True)
-    try:
-        with zipfile.ZipFile(archive) as zf:
-            for info in zf.infolist():
-                target = (where / info.filename).resolve()
-                if not target.is_relative_to(where.resolve()):
-                    raise SystemFileError(f"{archive}: member {info.filename!r} points outside the archive")
-            zf.extractall(where)
-    except zipfile.BadZipFile as err:
-        raise SystemFileError(f"{archive}: not an SSP archive (not a zip file): {err}") from err
+    if not zipfile.is_zipfile(archive):
+        raise SystemFileError(f"{archive}: not an SSP archive (not a zip file)")
+    why = extract_archive(archive, where)
+    if why is not None:
+        raise SystemFileError(f"{archive}: {why}")
     return where
 
 
@@ -240,8 +237,11 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
     ``org.atvsim.system`` annotation (SSP 1.0 has no element for it).
 
     Raises:
-        SystemFileError: the file is missing, not an archive, not valid against the SSP
-            1.0 schema, or uses what atvsim does not support (every problem named).
+        SystemFileError: the file is missing, not an archive, not well-formed or not valid
+            against the SSP 1.0 schema (nothing more can be read).
+        InvalidSystemError: a valid SSP that atvsim cannot run as given: every problem
+            (an unsupported element, an FMU or parameter file missing from the archive,
+            no step or stop time), each named.
     """
 
     path = Path(path)
@@ -256,13 +256,14 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         base, ssd = path.parent, path
     root = _parse(path, ssd, "SystemStructureDescription.xsd", "not valid against the SSP 1.0 schema")
 
+    p = Problems(str(path))
     settings: dict[str, Any] = {}
     for note in root.iterfind("ssd:Annotations/ssc:Annotation", NS):
         if note.get("type") == ANNOTATION and len(note):
             try:
                 settings = json.loads(note[0].text or "{}")
             except json.JSONDecodeError as err:
-                raise SystemFileError(f"{path}: annotation {ANNOTATION} is not valid JSON: {err}") from err
+                p.add(f"annotation {ANNOTATION}", f"not valid JSON: {err}")
     system = root.find("ssd:System", NS)
     unsupported = [
         f"{el.tag.split('}')[1]} {el.get('name')!r}"
@@ -270,49 +271,59 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         if el.tag != _q("ssd", "Component")
     ]
     if unsupported:
-        raise SystemFileError(
-            f"{path}: atvsim runs flat systems of FMU components; unsupported: {', '.join(unsupported)}"
+        p.add(
+            "ssd:Elements",
+            f"atvsim runs flat systems of FMU components; unsupported: {', '.join(unsupported)}",
         )
     steps = settings.get("steps", {})
     components = []
     for el in system.iterfind("ssd:Elements/ssd:Component", NS):
         name, source = el.get("name"), el.get("source")
+        where = f"component {name!r}"
         kind = el.get("type", "application/x-fmu-sharedlibrary")
         if kind != "application/x-fmu-sharedlibrary":
-            raise SystemFileError(f"{path}: component {name!r} has type {kind!r}; only FMUs are supported")
+            p.add(where, f"has type {kind!r}; only FMUs are supported")
+            continue
         fmu = base / source
         if not fmu.is_file():
-            raise SystemFileError(f"{path}: component {name!r}: FMU {source!r} is not in the SSP")
+            p.add(where, f"FMU {source!r} is not in the SSP")
         params: dict[str, StartValue] = {}
         start: dict[str, StartValue] = {}
         for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             if b.find("ssd:ParameterMapping", NS) is not None:
-                raise SystemFileError(
-                    f"{path}: component {name!r}: parameter mappings (.ssm) are not supported; "
-                    "give the values under the FMU's own variable names"
+                p.add(
+                    where,
+                    "parameter mappings (.ssm) are not supported; give the values under the FMU's own "
+                    "variable names",
                 )
+                continue
             if b.get("source"):
-                sets = [_read_ssv(path, base / b.get("source"))]
+                ssv = base / b.get("source")
+                if not ssv.is_file():
+                    p.add(where, f"parameter file {ssv.name!r} is not in the SSP")
+                    continue
+                sets = [_read_ssv(path, ssv)]
             else:
                 sets = list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
             for ps in sets:
                 into = start if ps.get("name") == START_SET else params
                 prefix = b.get("prefix") or ""
-                for p in ps.iterfind("ssv:Parameters/ssv:Parameter", NS):
-                    value = next(iter(p), None)
+                for par in ps.iterfind("ssv:Parameters/ssv:Parameter", NS):
+                    value = next(iter(par), None)
                     if value is None:
                         continue
-                    var = p.get("name").removeprefix(prefix)
+                    var = par.get("name").removeprefix(prefix)
                     into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
         components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
     delays = {tuple(d) for d in settings.get("delays", [])}
     connections = []
     for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
         if not c.get("startElement") or not c.get("endElement"):
-            raise SystemFileError(
-                f"{path}: connection {c.get('startConnector')!r} -> {c.get('endConnector')!r} uses a system "
-                "connector; atvsim connects component connectors only"
+            p.add(
+                f"connection {c.get('startConnector')!r} -> {c.get('endConnector')!r}",
+                "uses a system connector; atvsim connects component connectors only",
             )
+            continue
         src = f"{c.get('startElement')}.{c.get('startConnector')}"
         dst = f"{c.get('endElement')}.{c.get('endConnector')}"
         lt = c.find("ssc:LinearTransformation", NS)
@@ -324,24 +335,37 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
     sim_cfg = settings.get("simulation", {})
     dt = step if step is not None else sim_cfg.get("step")
     if dt is None:
-        raise SystemFileError(
-            f"{path}: no communication step: SSP 1.0 has none; pass step= (CLI: --step) to load_ssp"
-        )
+        p.add("communication step", "SSP 1.0 has none; pass step= (CLI: --step) to load_ssp")
     if exp is None or exp.get("stopTime") is None:
-        raise SystemFileError(f"{path}: no DefaultExperiment stopTime; atvsim needs the stop time")
+        p.add("ssd:DefaultExperiment", "no stopTime; atvsim needs the stop time")
+    config = f"annotation {ANNOTATION}"
     sim = SimulationSpec(
-        step=float(dt),
-        stop=float(exp.get("stopTime")),
-        start=float(exp.get("startTime", 0.0)),
-        algorithm=Algorithm(sim_cfg.get("algorithm", "jacobi")),
-        extrapolation=Extrapolation(sim_cfg.get("extrapolation", "hold")),
-        stop_when=tuple(sim_cfg.get("stop_when", ())),
+        step=float(dt) if dt is not None else 1.0,
+        stop=float(exp.get("stopTime")) if exp is not None and exp.get("stopTime") is not None else 0.0,
+        start=float(exp.get("startTime", 0.0)) if exp is not None else 0.0,
+        algorithm=p.enum(sim_cfg, "algorithm", f"{config} simulation", Algorithm, Algorithm.JACOBI),
+        extrapolation=p.enum(
+            sim_cfg, "extrapolation", f"{config} simulation", Extrapolation, Extrapolation.HOLD
+        ),
+        stop_when=p.strings(sim_cfg, "stop_when", f"{config} simulation"),
     )
-    inputs = [
-        InputProfile(p["target"], tuple(p["times"]), tuple(p["values"]), Interpolation(p["interpolation"]))
-        for p in settings.get("inputs", [])
-    ]
+    inputs = []
+    for i, item in enumerate(settings.get("inputs", [])):
+        try:
+            inputs.append(
+                InputProfile(
+                    item["target"],
+                    tuple(item["times"]),
+                    tuple(item["values"]),
+                    Interpolation(item["interpolation"]),
+                )
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            p.add(
+                f"{config} inputs[{i}]", f"not an input profile (target, times, values, interpolation): {err}"
+            )
     rec = settings.get("record", {})
+    p.raise_if_any()
     record = RecordSpec(tuple(rec.get("variables", ("*",))), rec.get("interval"))
     return SystemSpec(components, sim, connections, inputs, record, source=str(path))
 
@@ -364,8 +388,6 @@ def _parse(path: Path, member: Path, schema: str, invalid: str):
 
 
 def _read_ssv(path: Path, ssv: Path):
-    if not ssv.is_file():
-        raise SystemFileError(f"{path}: parameter file {ssv.name!r} is not in the SSP")
     return _parse(
         path, ssv, "SystemStructureParameterValues.xsd", f"{ssv.name} is not a valid SSP parameter set"
     )

@@ -28,7 +28,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from .errors import Problems, SystemFileError
+from .errors import NameFormatError, Problems, SystemFileError
 
 StartValue = float | int | bool | str
 
@@ -58,7 +58,7 @@ def split_ref(ref: str) -> tuple[str, str]:
     """Split ``"component.variable"`` at the first dot (variables may contain dots)."""
     comp, dot, var = ref.strip().partition(".")
     if not dot or not comp or not var:
-        raise ValueError(f"'{ref}' is not of the form 'component.variable'")
+        raise NameFormatError(f"'{ref}' is not of the form 'component.variable'")
     return comp, var
 
 
@@ -112,7 +112,7 @@ class Connection:
         """Build a connection from ``"a.y -> b.u"``."""
         src, arrow, dst = text.partition("->")
         if not arrow:
-            raise ValueError(f"connection '{text}' is not of the form 'a.y -> b.u'")
+            raise NameFormatError(f"connection '{text}' is not of the form 'a.y -> b.u'")
         return Connection(src.strip(), dst.strip(), **kwargs)
 
     def __str__(self) -> str:

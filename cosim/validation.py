@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .conditions import Condition
-from .errors import ConditionError, InvalidSystemError, Problem
+from .errors import ConditionError, Problems
 from .fmu import FmuPackage, Variable, check_fmu
 from .graph import algebraic_loops, stable_topological_order
 from .system import Connection, SystemSpec, split_ref
@@ -50,15 +50,13 @@ class ResolvedSystem:
         return self.packages[comp].variables[var]
 
 
-class _Checker:
-    def __init__(self, spec: SystemSpec) -> None:
-        self.spec = spec
-        self.source = spec.source or "<system>"
-        self.problems: list[Problem] = []
-        self.packages: dict[str, FmuPackage] = {}
+class _Checker(Problems):
+    """The system's problems (:class:`~cosim.errors.Problems`) and what is learnt on the way."""
 
-    def add(self, where: str, what: str) -> None:
-        self.problems.append(Problem(f"{self.source}: {where}", what))
+    def __init__(self, spec: SystemSpec) -> None:
+        super().__init__(spec.source or "<system>")
+        self.spec = spec
+        self.packages: dict[str, FmuPackage] = {}
 
     def multiple(self, value: float, what: str, where: str) -> int:
         base = self.spec.simulation.step
@@ -100,7 +98,7 @@ class _Checker:
             if not c.name or "." in c.name:
                 self.add(where, "a component name must be non-empty and contain no '.'")
             package, problems = check_fmu(Path(c.fmu), f"{self.source}: {where}")
-            self.problems.extend(problems)
+            self.extend(problems)
             if package is not None:
                 self.packages[c.name] = package
                 self.start_values(c.name, package, c.parameters, parameters=True)
@@ -305,6 +303,5 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
     order = checker.loops_and_order()
     recorded = checker.recorded()
     conditions = checker.conditions()
-    if checker.problems:
-        raise InvalidSystemError(checker.problems, spec.source)
+    checker.raise_if_any()
     return ResolvedSystem(spec, checker.packages, factors, n_steps, every, order, recorded, conditions)

@@ -2,7 +2,7 @@
 
 A model (fmus/wsm, fmus/controller) describes each FMU variable once (:class:`Var`: name,
 type, causality, unit, the C field of its data block). From that table and the start
-values, :func:`model_description` writes ``modelDescription.xml`` and
+values, :func:`model_description` writes ``modelDescription.xml`` (with lxml) and
 :func:`vars_source` the C file of (offset, causality, start) tables read by
 ``fmus/c/common/table_model.c``, so the two cannot disagree.
 
@@ -16,7 +16,8 @@ import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
+
+from lxml import etree
 
 from fmus.fmi3_stubs import write_stubs
 from fmus.native import C_DIR, build_c_fmu
@@ -175,115 +176,119 @@ FMI3_IMPLEMENTED = (  # the functions fmi3_cs.c defines; the rest are stubs (fmu
 )  # fmt: skip
 
 
-def _header(
-    model: TableModel, version: str, identity: str, state: str, categories: Sequence[str]
-) -> list[str]:
-    """The lines up to ``<ModelVariables>``; FMI 2.0 and 3.0 differ in the identity attribute
-    (guid / instantiationToken), the capitalisation of FMUstate and the log categories."""
+def _text(value: float | int | bool, typ: str) -> str:
+    return ("true" if value else "false") if typ == "Boolean" else repr(value)
+
+
+def _document(
+    model: TableModel, version: str, identity: dict[str, str], state: str, categories: Sequence[str]
+) -> tuple[etree._Element, etree._Element]:
+    """The model description up to an empty ``<ModelVariables>`` (returned with the root).
+    FMI 2.0 and 3.0 differ here in the identity attribute (guid / instantiationToken),
+    the capitalisation of FMUstate and the log categories."""
+    root = etree.Element(
+        "fmiModelDescription",
+        fmiVersion=version,
+        modelName=model.identifier,
+        **identity,
+        description=model.description,
+        generationTool="atvsim fmus/ctable.py",
+        variableNamingConvention="flat",
+    )
+    etree.SubElement(
+        root,
+        "CoSimulation",
+        modelIdentifier=model.identifier,
+        canHandleVariableCommunicationStepSize="true",
+        **{f"canGetAndSet{state}": "true", f"canSerialize{state}": "true"},
+        needsExecutionTool="false",
+    )
     units = sorted({v.unit for v in model.variables if v.unit})
-    return [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="{version}" modelName="{model.identifier}" {identity}',
-        f"  description={quoteattr(model.description)}",
-        '  generationTool="atvsim fmus/ctable.py" variableNamingConvention="flat">',
-        f'  <CoSimulation modelIdentifier="{model.identifier}" canHandleVariableCommunicationStepSize="true"',
-        f'    canGetAndSet{state}="true" canSerialize{state}="true" needsExecutionTool="false"/>',
-        "  <UnitDefinitions>",
-        *[f"    <Unit name={quoteattr(u)}/>" for u in units],
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        *[f'    <Category name="{c}"/>' for c in categories],
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0" stepSize="0.01"/>',
-        "  <ModelVariables>",
-    ]
+    if units:
+        definitions = etree.SubElement(root, "UnitDefinitions")
+        for unit in units:
+            etree.SubElement(definitions, "Unit", name=unit)
+    logs = etree.SubElement(root, "LogCategories")
+    for category in categories:
+        etree.SubElement(logs, "Category", name=category)
+    etree.SubElement(root, "DefaultExperiment", startTime="0", stepSize="0.01")
+    return root, etree.SubElement(root, "ModelVariables")
 
 
-def _attributes(var: Var, vr: int, starts: Mapping[str, float | int]) -> tuple[list[str], list[str]]:
+def _attributes(
+    var: Var, vr: int, starts: Mapping[str, float | int]
+) -> tuple[dict[str, str], dict[str, str]]:
     """The variable's attributes and its type element's (unit, start), shared by FMI 2.0
     and 3.0 (which puts both on one element)."""
-    attrs = [
-        f"name={quoteattr(var.name)}",
-        f'valueReference="{vr}"',
-        f"description={quoteattr(var.description)}",
-        f'causality="{var.causality}"',
-    ]
+    attrs = {"name": var.name, "valueReference": str(vr), "description": var.description}
+    attrs["causality"] = var.causality
     if var.causality == "parameter":
-        attrs.append('variability="fixed"')
+        attrs["variability"] = "fixed"
     elif var.type != "Real":
-        attrs.append('variability="discrete"')
-    type_attrs = [f"unit={quoteattr(var.unit)}"] if var.unit else []
+        attrs["variability"] = "discrete"
+    type_attrs = {"unit": var.unit} if var.unit else {}
     if var.causality == "parameter":
-        attrs.append('initial="exact"')
-        start = starts[var.name]
-        text = ("true" if start else "false") if var.type == "Boolean" else repr(start)
-        type_attrs.append(f'start="{text}"')
+        attrs["initial"] = "exact"
+        type_attrs["start"] = _text(starts[var.name], var.type)
     elif var.causality == "input":
-        type_attrs.append('start="false"' if var.type == "Boolean" else 'start="0"')
+        type_attrs["start"] = _text(False if var.type == "Boolean" else 0, var.type)
     return attrs, type_attrs
+
+
+def _serialize(root: etree._Element) -> str:
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
 
 
 def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int], token: str) -> str:
     """The FMI 3.0 ``modelDescription.xml`` of ``model`` (same variables, names and starts)."""
     refs = value_references(model.variables)
-    lines = [
-        *_header(
-            model, "3.0", f'instantiationToken="{token}"', "FMUState", ("logStatusError", "logFmiCalls")
-        ),
-        f'    <Float64 name="time" valueReference="{FMI3_TIME_VR}" causality="independent"'
-        ' variability="continuous" description="simulation time"/>',
-    ]
+    root, variables = _document(
+        model, "3.0", {"instantiationToken": token}, "FMUState", ("logStatusError", "logFmiCalls")
+    )
+    etree.SubElement(
+        variables,
+        "Float64",
+        name="time",
+        valueReference=str(FMI3_TIME_VR),
+        causality="independent",
+        variability="continuous",
+        description="simulation time",
+    )
     outputs = []
     for var in model.variables:
         vr = FMI3_BASE[var.type] + refs[var.name]
         attrs, type_attrs = _attributes(var, vr, starts)
         if var.type != "Real":  # FMI 3.0: units only on Float64
-            type_attrs = [a for a in type_attrs if not a.startswith("unit=")]
+            type_attrs.pop("unit", None)
         if var.causality == "output":
             outputs.append(vr)
-        lines.append(f"    <{FMI3_TYPES[var.type]} {' '.join(attrs + type_attrs)}/>")
-    lines += [
-        "  </ModelVariables>",
-        "  <ModelStructure>",
-        *[f'    <Output valueReference="{vr}"/>' for vr in outputs],
-        *[f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs],
-        "  </ModelStructure>",
-        "</fmiModelDescription>",
-        "",
-    ]
-    return "\n".join(lines)
+        etree.SubElement(variables, FMI3_TYPES[var.type], {**attrs, **type_attrs})
+    structure = etree.SubElement(root, "ModelStructure")
+    for kind in ("Output", "InitialUnknown"):
+        for vr in outputs:
+            etree.SubElement(structure, kind, valueReference=str(vr))
+    return _serialize(root)
 
 
 def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
+    """The FMI 2.0 ``modelDescription.xml`` of ``model``."""
     refs = value_references(model.variables)
-    lines = _header(
-        model, "2.0", f'guid="{guid}"', "FMUstate", ("logEvents", "logStatusError", "logFmiCalls")
+    root, variables = _document(
+        model, "2.0", {"guid": guid}, "FMUstate", ("logEvents", "logStatusError", "logFmiCalls")
     )
     outputs = []
     for i, var in enumerate(model.variables, start=1):
         attrs, type_attrs = _attributes(var, refs[var.name], starts)
         if var.causality == "output":
             outputs.append(i)
-        lines += [
-            f"    <ScalarVariable {' '.join(attrs)}>",
-            f"      <{var.type} {' '.join(type_attrs)}/>",
-            "    </ScalarVariable>",
-        ]
-    unknowns = [f'      <Unknown index="{i}"/>' for i in outputs]
-    lines += [
-        "  </ModelVariables>",
-        "  <ModelStructure>",
-        "    <Outputs>",
-        *unknowns,
-        "    </Outputs>",
-        "    <InitialUnknowns>",
-        *unknowns,
-        "    </InitialUnknowns>",
-        "  </ModelStructure>",
-        "</fmiModelDescription>",
-        "",
-    ]
-    return "\n".join(lines)
+        scalar = etree.SubElement(variables, "ScalarVariable", attrs)
+        etree.SubElement(scalar, var.type, type_attrs)
+    structure = etree.SubElement(root, "ModelStructure")
+    for kind in ("Outputs", "InitialUnknowns"):
+        unknowns = etree.SubElement(structure, kind)
+        for i in outputs:
+            etree.SubElement(unknowns, "Unknown", index=str(i))
+    return _serialize(root)
 
 
 def vars_source(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:

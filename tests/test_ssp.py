@@ -17,7 +17,16 @@ import pytest
 from fmpy.ssp.ssd import read_ssd
 
 from atvsim.scenario import load_scenario, scenario_system
-from cosim import ComponentSpec, Connection, RecordSpec, SimulationSpec, SystemFileError, SystemSpec, simulate
+from cosim import (
+    ComponentSpec,
+    Connection,
+    InvalidSystemError,
+    RecordSpec,
+    SimulationSpec,
+    SystemFileError,
+    SystemSpec,
+    simulate,
+)
 from cosim.ssp import export_ssp, load_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,7 +121,7 @@ def _partner_ssp(fmus, path, ssd=SSD_PARTNER):
 
 def test_partner_ssp_with_ssv_and_linear_transformation(fmus, tmp_path):
     ssp = _partner_ssp(fmus, tmp_path / "loop.ssp")
-    with pytest.raises(SystemFileError, match="no communication step"):
+    with pytest.raises(InvalidSystemError, match=r"communication step: SSP 1\.0 has none"):
         load_ssp(ssp)
     spec = load_ssp(ssp, step=0.001)
     assert spec.components[0].parameters == {"x0": 1.0} and spec.components[1].parameters == {"k": -0.5}
@@ -150,7 +159,7 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
         fmus, tmp_path / "b.ssp", SSD_PARTNER.replace("resources/gain.fmu", "resources/nope.fmu")
     )
     with pytest.raises(
-        SystemFileError, match=r"component 'gain': FMU 'resources/nope.fmu' is not in the SSP"
+        InvalidSystemError, match=r"component 'gain': FMU 'resources/nope.fmu' is not in the SSP"
     ):
         load_ssp(missing, step=0.01)
     mapped = _partner_ssp(
@@ -159,8 +168,23 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
                             '<ssd:ParameterBinding source="resources/integ.ssv">'
                             '<ssd:ParameterMapping source="resources/map.ssm"/></ssd:ParameterBinding>'),
     )  # fmt: skip
-    with pytest.raises(SystemFileError, match=r"component .integ.: parameter mappings \(\.ssm\) are not"):
+    with pytest.raises(InvalidSystemError, match=r"component .integ.: parameter mappings \(\.ssm\) are not"):
         load_ssp(mapped, step=0.01)
+    # every problem at once: a missing FMU, a mapping, no step and no stop time
+    several = _partner_ssp(
+        fmus, tmp_path / "e.ssp",
+        SSD_PARTNER.replace("resources/gain.fmu", "resources/nope.fmu")
+        .replace('<ssd:ParameterBinding source="resources/integ.ssv"/>',
+                 '<ssd:ParameterBinding source="resources/integ.ssv">'
+                 '<ssd:ParameterMapping source="resources/map.ssm"/></ssd:ParameterBinding>')
+        .replace(' stopTime="2"', ""),
+    )  # fmt: skip
+    with pytest.raises(InvalidSystemError) as info:
+        load_ssp(several)
+    found = "\n".join(map(str, info.value.problems))
+    assert len(info.value.problems) == 4, found
+    for needle in ("nope.fmu", "parameter mappings", "communication step", "no stopTime"):
+        assert needle in found, needle
     broken_ssv = tmp_path / "s.ssp"
     with zipfile.ZipFile(broken_ssv, "w") as zf:
         zf.writestr("SystemStructure.ssd", SSD_PARTNER)
@@ -169,6 +193,14 @@ def test_bad_ssp_files_are_clear_errors(fmus, tmp_path):
         zf.write(fmus["gain"], "resources/gain.fmu")
     with pytest.raises(SystemFileError, match=r"s\.ssp: integ\.ssv is not well-formed XML"):
         load_ssp(broken_ssv, step=0.01)
+    slipping = tmp_path / "z.ssp"
+    with zipfile.ZipFile(slipping, "w") as zf:
+        zf.writestr("SystemStructure.ssd", SSD_PARTNER)
+        zf.writestr("../outside.txt", "x")
+    escape = r"z\.ssp: .*escape the extraction folder \('\.\./outside\.txt'\)"
+    with pytest.raises(SystemFileError, match=escape):
+        load_ssp(slipping, step=0.01)
+    assert not (tmp_path / "outside.txt").exists()
     (tmp_path / "c.ssp").write_text("not a zip")
     with pytest.raises(SystemFileError, match=r"c\.ssp: not an SSP archive"):
         load_ssp(tmp_path / "c.ssp")

@@ -56,9 +56,25 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import InvalidSystemError, Problem, SystemFileError
+from cosim.errors import InvalidInputError, Problems, SystemFileError
 
 RESERVED_SWEEP_KEYS = ("kind", "samples", "seed")
+
+
+class OverrideError(InvalidInputError, KeyError):
+    """A campaign key that does not fit the base scenario (:func:`apply_override`)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class MetricError(InvalidInputError, KeyError):
+    """A metric reads a variable the run did not record."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 TOP_LEVEL_KEYS = ("name", "description", "base", "sweep", "metric")
 
 
@@ -138,12 +154,12 @@ class MetricSpec:
         """The metric on one run's ``data`` (name -> array, with ``"time"`` [s]).
 
         Raises:
-            KeyError: ``variable`` (or ``time``) was not recorded; the message lists
+            MetricError: ``variable`` (or ``time``) was not recorded; the message lists
                 what was.
         """
         if self.variable not in data:
             recorded = ", ".join(k for k in data if k != "time") or "nothing"
-            raise KeyError(
+            raise MetricError(
                 f"metric '{self.name}': variable '{self.variable}' was not recorded (recorded: {recorded})"
             )
         x = np.asarray(data[self.variable], dtype=float)
@@ -205,33 +221,25 @@ def load_campaign(path: Path | str) -> CampaignSpec:
         raise SystemFileError(f"{path}: cannot read campaign file: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise SystemFileError(f"{path}: not valid TOML: {err}") from err
-    problems: list[Problem] = []
-    where = str(path)
+    p = Problems(str(path))
     for key in raw:
         if key not in TOP_LEVEL_KEYS:
-            problems.append(
-                Problem(f"{where}: key '{key}'", f"unknown key; valid: {', '.join(TOP_LEVEL_KEYS)}")
-            )
+            p.add(f"key '{key}'", f"unknown key; valid: {', '.join(TOP_LEVEL_KEYS)}")
     name = raw.get("name", path.stem)
     if not isinstance(name, str) or not name:
-        problems.append(Problem(f"{where}: key 'name'", "must be a non-empty string"))
+        p.add("key 'name'", "must be a non-empty string")
         name = path.stem
     base = raw.get("base")
     base_path = path.parent
     if not isinstance(base, str) or not base:
-        problems.append(
-            Problem(f"{where}: key 'base'", "required: the base scenario file, relative to this file")
-        )
+        p.add("key 'base'", "required: the base scenario file, relative to this file")
     else:
         base_path = (path.parent / base).resolve()
         if not base_path.is_file():
-            problems.append(
-                Problem(f"{where}: key 'base'", f"base scenario '{base}' not found ({base_path})")
-            )
-    sweeps = _parse_sweeps(raw.get("sweep", []), where, problems)
-    metrics = _parse_metrics(raw.get("metric", []), where, problems)
-    if problems:
-        raise InvalidSystemError(problems, source=where)
+            p.add("key 'base'", f"base scenario '{base}' not found ({base_path})")
+    sweeps = _parse_sweeps(raw.get("sweep", []), p)
+    metrics = _parse_metrics(raw.get("metric", []), p)
+    p.raise_if_any()
     return CampaignSpec(
         name=name,
         source=path.resolve(),
@@ -287,30 +295,30 @@ def _flatten(table: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> dict[str
     return out
 
 
-def _parse_sweeps(items: Any, where: str, problems: list[Problem]) -> list[Sweep]:
+def _parse_sweeps(items: Any, problems: Problems) -> list[Sweep]:
     if not isinstance(items, list) or not all(isinstance(s, dict) for s in items):
-        problems.append(Problem(f"{where}: key 'sweep'", "must be an array of tables ([[sweep]])"))
+        problems.add("key 'sweep'", "must be an array of tables ([[sweep]])")
         return []
     sweeps, seen = [], {}
     for i, table in enumerate(items):
-        here = f"{where}: sweep[{i}]"
+        here = f"sweep[{i}]"
         kind_text = table.get("kind")
         try:
             kind = SweepKind(kind_text)
         except ValueError:
             valid = ", ".join(k.value for k in SweepKind)
-            problems.append(Problem(f"{here} key 'kind'", f"{kind_text!r} is not one of {valid}"))
+            problems.add(f"{here} key 'kind'", f"{kind_text!r} is not one of {valid}")
             continue
         try:
             values = _flatten({k: v for k, v in table.items() if k not in RESERVED_SWEEP_KEYS})
         except ValueError as err:
-            problems.append(Problem(here, str(err)))
+            problems.add(here, str(err))
             continue
         if not values:
-            problems.append(Problem(here, "sweeps no key: give at least one dotted key with its values"))
+            problems.add(here, "sweeps no key: give at least one dotted key with its values")
         for key in values:
             if key in seen:
-                problems.append(Problem(f"{here} key '{key}'", f"already swept by sweep[{seen[key]}]"))
+                problems.add(f"{here} key '{key}'", f"already swept by sweep[{seen[key]}]")
             seen[key] = i
         sweep = _parse_sweep_values(kind, table, values, here, problems)
         if sweep is not None:
@@ -319,26 +327,24 @@ def _parse_sweeps(items: Any, where: str, problems: list[Problem]) -> list[Sweep
 
 
 def _parse_sweep_values(
-    kind: SweepKind, table: dict[str, Any], values: dict[str, Any], here: str, problems: list[Problem]
+    kind: SweepKind, table: dict[str, Any], values: dict[str, Any], here: str, problems: Problems
 ) -> Sweep | None:
     n_before = len(problems)
     if kind is SweepKind.LHS:
         samples, seed = table.get("samples"), table.get("seed", 0)
         if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-            problems.append(Problem(f"{here} key 'samples'", f"{samples!r}: required, an integer >= 1"))
+            problems.add(f"{here} key 'samples'", f"{samples!r}: required, an integer >= 1")
         if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            problems.append(Problem(f"{here} key 'seed'", f"{seed!r}: an integer >= 0"))
+            problems.add(f"{here} key 'seed'", f"{seed!r}: an integer >= 0")
         ranges: dict[str, list[Any] | Range] = {}
         for key, spec in values.items():
             lo, hi = (spec.get("min"), spec.get("max")) if isinstance(spec, dict) else (None, None)
             extra = set(spec) - {"min", "max"} if isinstance(spec, dict) else set()
             numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in (lo, hi))
             if not numeric or extra or not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                problems.append(
-                    Problem(
-                        f"{here} key '{key}'",
-                        f"{spec!r}: an lhs key takes {{min = a, max = b}}, a <= b finite",
-                    )
+                problems.add(
+                    f"{here} key '{key}'",
+                    f"{spec!r}: an lhs key takes {{min = a, max = b}}, a <= b finite",
                 )
                 continue
             ranges[key] = Range(float(lo), float(hi))
@@ -347,59 +353,51 @@ def _parse_sweep_values(
         return Sweep(kind, ranges, samples=samples, seed=seed)
     for extra in ("samples", "seed"):
         if extra in table:
-            problems.append(Problem(f"{here} key '{extra}'", f"only lhs sweeps take '{extra}'"))
+            problems.add(f"{here} key '{extra}'", f"only lhs sweeps take '{extra}'")
     for key, vals in values.items():
         if not isinstance(vals, list) or not vals:
-            problems.append(
-                Problem(f"{here} key '{key}'", f"{vals!r}: a {kind.value} key takes a non-empty list")
-            )
+            problems.add(f"{here} key '{key}'", f"{vals!r}: a {kind.value} key takes a non-empty list")
     if kind is SweepKind.LIST and len(problems) == n_before:
         lengths = {k: len(v) for k, v in values.items()}
         if len(set(lengths.values())) > 1:
             text = ", ".join(f"'{k}': {n}" for k, n in lengths.items())
-            problems.append(Problem(here, f"the lists of a list sweep must have one length; got {text}"))
+            problems.add(here, f"the lists of a list sweep must have one length; got {text}")
     if len(problems) > n_before:
         return None
     return Sweep(kind, dict(values))
 
 
-def _parse_metrics(items: Any, where: str, problems: list[Problem]) -> list[MetricSpec]:
+def _parse_metrics(items: Any, problems: Problems) -> list[MetricSpec]:
     if not isinstance(items, list) or not all(isinstance(m, dict) for m in items):
-        problems.append(Problem(f"{where}: key 'metric'", "must be an array of tables ([[metric]])"))
+        problems.add("key 'metric'", "must be an array of tables ([[metric]])")
         return []
     metrics, names = [], set()
     valid_keys = {"name", "kind", "variable", "seconds"}
     for i, table in enumerate(items):
-        here = f"{where}: metric[{i}]"
+        here = f"metric[{i}]"
         n_before = len(problems)
         for key in set(table) - valid_keys:
-            problems.append(
-                Problem(f"{here} key '{key}'", f"unknown key; valid: {', '.join(sorted(valid_keys))}")
-            )
+            problems.add(f"{here} key '{key}'", f"unknown key; valid: {', '.join(sorted(valid_keys))}")
         name, variable = table.get("name"), table.get("variable")
         if not isinstance(name, str) or not name.isidentifier():
-            problems.append(Problem(f"{here} key 'name'", f"{name!r}: required, an identifier"))
+            problems.add(f"{here} key 'name'", f"{name!r}: required, an identifier")
         elif name in names:
-            problems.append(Problem(f"{here} key 'name'", f"'{name}' is already defined"))
+            problems.add(f"{here} key 'name'", f"'{name}' is already defined")
         names.add(name)
         if not isinstance(variable, str) or not variable:
-            problems.append(
-                Problem(f"{here} key 'variable'", "required: a recorded variable, e.g. 'plant.LLT'")
-            )
+            problems.add(f"{here} key 'variable'", "required: a recorded variable, e.g. 'plant.LLT'")
         try:
             kind = MetricKind(table.get("kind"))
         except ValueError:
             valid = ", ".join(k.value for k in MetricKind)
-            problems.append(Problem(f"{here} key 'kind'", f"{table.get('kind')!r} is not one of {valid}"))
+            problems.add(f"{here} key 'kind'", f"{table.get('kind')!r} is not one of {valid}")
             continue
         seconds = table.get("seconds", 0.0)
         if kind is MetricKind.MEAN_LAST:
             if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not seconds > 0:
-                problems.append(
-                    Problem(f"{here} key 'seconds'", f"{seconds!r}: mean_last needs seconds > 0 [s]")
-                )
+                problems.add(f"{here} key 'seconds'", f"{seconds!r}: mean_last needs seconds > 0 [s]")
         elif "seconds" in table:
-            problems.append(Problem(f"{here} key 'seconds'", "only mean_last takes 'seconds'"))
+            problems.add(f"{here} key 'seconds'", "only mean_last takes 'seconds'")
         if len(problems) == n_before:
             metrics.append(MetricSpec(name, kind, variable, float(seconds)))
     return metrics
@@ -443,8 +441,8 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
     table, or a list indexed by an integer segment); the last may be new in a table.
 
     Raises:
-        KeyError: a segment is missing or does not hold a table or list; the message
-            says which.
+        OverrideError: a segment is missing or does not hold a table or list; the
+            message says which.
     """
     parts = parse_key(key)
     node: Any = doc
@@ -453,7 +451,7 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
         here = format_key(parts[: depth + 1])
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise KeyError(f"'{here}': '{part}' is not an index of the list (length {len(node)})")
+                raise OverrideError(f"'{here}': '{part}' is not an index of the list (length {len(node)})")
             if last:
                 node[int(part)] = copy.deepcopy(value)
                 return
@@ -464,10 +462,10 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
                 return
             if part not in node:
                 have = ", ".join(sorted(str(k) for k in node if not str(k).startswith("__"))) or "nothing"
-                raise KeyError(f"'{here}' is not in the base scenario (that level has: {have})")
+                raise OverrideError(f"'{here}' is not in the base scenario (that level has: {have})")
             node = node[part]
         else:
-            raise KeyError(f"'{format_key(parts[:depth])}' is a value, not a table: cannot set '{key}'")
+            raise OverrideError(f"'{format_key(parts[:depth])}' is a value, not a table: cannot set '{key}'")
 
 
 def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any], identity: Any = None) -> list[RunSpec]:
@@ -482,16 +480,15 @@ def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any], identity: Any = No
             naming the campaign file and the sweep).
     """
     per_sweep = [s.points() for s in spec.sweeps]
-    problems: list[Problem] = []
+    problems = Problems(str(spec.source))
     for i, sweep in enumerate(spec.sweeps):
         probe = copy.deepcopy(dict(base))
         for key in sweep.values:
             try:
                 apply_override(probe, key, None)
-            except KeyError as err:
-                problems.append(Problem(f"{spec.source}: sweep[{i}] key '{key}'", str(err.args[0])))
-    if problems:
-        raise InvalidSystemError(problems, source=str(spec.source))
+            except OverrideError as err:
+                problems.add(f"sweep[{i}] key '{key}'", str(err))
+    problems.raise_if_any()
     runs: dict[str, RunSpec] = {}
     for combo in itertools.product(*per_sweep):
         params: dict[str, Any] = {}
