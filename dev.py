@@ -50,6 +50,9 @@ def ensure_env(extras: str) -> None:
         PY, "-m", "pip", "install", "--quiet", "-e", f".[{extras}]"
     ):
         sys.exit("installing atvsim into .venv failed (see pip's message above)")
+    # the master's C macro step, built now rather than at the first run; without a C
+    # compiler it says so and the Python algorithm runs (same results, slower)
+    _run(PY, "-c", "from cosim.kernel import main; main()")
     stamp.write_text(digest)
 
 

@@ -18,7 +18,8 @@ Exit codes (also in the README):
 1   internal error (a bug in atvsim: please report it with ``--debug``)
 2   usage error (bad command line)
 3   invalid input: a missing or malformed system file or FMU, an invalid system
-    (``cosim.errors.InvalidInputError``)
+    (``cosim.errors.InvalidInputError``), a broken WSM parameter file
+    (``controllers.indicator.ParameterFileError``)
 4   the simulation failed (an FMU call failed); results up to the last
     completed step are written (any other ``cosim.errors.AtvsimError``, or the
     plant's own ``plant_exudyn.errors.PlantError``)
@@ -38,6 +39,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from controllers.indicator import ParameterFileError
 from cosim.errors import AtvsimError, InvalidInputError
 from plant_exudyn.errors import PlantError
 
@@ -325,6 +327,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"atvsim: {err}", file=sys.stderr)
         return err.exit_code
+    except ParameterFileError as err:  # e.g. build-fmus with a broken parameter file
+        if args.debug:
+            raise
+        print(f"atvsim: {err}", file=sys.stderr)
+        return EXIT_INVALID
     except PlantError as err:  # the plant run in this process (the offline tools)
         if args.debug:
             raise

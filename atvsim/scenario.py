@@ -500,7 +500,7 @@ def _learnt_parameters(vehicle: Vehicle) -> dict[str, dict[str, Any]]:
     degenerates, docs/controller.md). Without either file the FMUs' defaults (the ISM
     without pilot) stay. Scenario parameters override.
     """
-    from controllers.indicator import load_params
+    from controllers.indicator import ParameterFileError, load_params
     from controllers.limiter import LimiterParams
     from fmus.controller.build import start_values as controller_starts
     from fmus.wsm.build import start_values as wsm_starts
@@ -510,7 +510,7 @@ def _learnt_parameters(vehicle: Vehicle) -> dict[str, dict[str, Any]]:
         return {"wsm": {}, "controller": {}}
     try:
         params = load_params(path)
-    except ValueError as err:  # a broken learnt file is invalid input, not an internal error
+    except ParameterFileError as err:  # a broken learnt file is invalid input, not an internal error
         raise SystemFileError(
             f"{err} (the learnt parameters of the scenario's vehicle: rerun "
             "`python -m atvsim.learn --all`, or remove the file to use the FMUs' defaults)"

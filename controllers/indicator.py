@@ -287,10 +287,16 @@ def step(
     return new_state, outputs
 
 
+class ParameterFileError(ValueError):
+    """A WSM parameter file that cannot be read or whose content is wrong (the message
+    names the file and every problem). ``controllers`` is a bottom layer with its own
+    errors; the application reports this one as invalid input (``atvsim.cli``)."""
+
+
 def load_params(path: Path | str) -> IndicatorParams:
     """Read an ``atvsim-wsm-parameters`` file (vehicle, ground classes, indicator settings).
 
-    Raises ValueError naming the file and every problem of its content.
+    Raises ParameterFileError naming the file and every problem of its content.
     """
     path = Path(path)
     try:
@@ -309,8 +315,8 @@ def load_params(path: Path | str) -> IndicatorParams:
         )
         params = IndicatorParams(vehicle=vehicle, classes=classes, **doc.get("indicator", {}))
     except (OSError, KeyError, TypeError, ValueError) as err:
-        raise ValueError(f"{path}: not a valid WSM parameter file: {err}") from err
+        raise ParameterFileError(f"{path}: not a valid WSM parameter file: {err}") from err
     problems = params.problems()
     if problems:
-        raise ValueError(f"{path}: invalid parameters: " + "; ".join(problems))
+        raise ParameterFileError(f"{path}: invalid parameters: " + "; ".join(problems))
     return params

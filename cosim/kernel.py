@@ -9,7 +9,7 @@ semantics (``tests/test_kernel.py`` runs both and compares them bit for bit).
 
 The shared library is compiled with the system C compiler (``$CC``, default ``cc``) on
 first use into ``$XDG_CACHE_HOME/atvsim`` (default ``~/.cache/atvsim``), keyed by the
-source's hash; ``python -m cosim.kernel`` compiles it ahead (``dev.py`` does at install).
+source's hash; :func:`main` compiles it ahead (``dev.py`` calls it at install).
 Without a compiler, or with ``ATVSIM_KERNEL=0``, the Python path runs, and
 ``cosim.execution.make_algorithm`` says so in one log line.
 """
@@ -262,7 +262,7 @@ class KernelFixedStep(FixedStep):
 
 
 def main() -> int:
-    """``python -m cosim.kernel``: build the kernel now and say where it is (or why not)."""
+    """Build the kernel now and say where it is, or why not (0 if ready, 1 if not)."""
     lib = library()
     if lib is None:
         print(f"C kernel unavailable: {unavailable_reason()}; the Python algorithms will run")
@@ -270,6 +270,3 @@ def main() -> int:
     print(f"C kernel ready: {library_path()}")
     return 0
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())

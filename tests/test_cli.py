@@ -120,3 +120,47 @@ def test_run_writes_a_plot_of_recorded_variables(fmus, tmp_path):
     assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = atvsim("run", system_file(tmp_path, fmus), "-o", out, "--plot", "integrator.nope")
     assert bad.returncode == 3 and "not recorded: integrator.nope" in bad.stderr
+
+
+def test_the_debug_log_names_the_algorithm_and_why(fmus, tmp_path):
+    """The factory says which algorithm runs a system, and why not the C kernel."""
+    import json
+    import os
+
+    system = system_file(tmp_path, fmus)
+    fast = atvsim("--debug", "run", system, "-o", tmp_path / "fast", "--no-progress")
+    assert fast.returncode == 0, fast.stderr
+    assert "algorithm: Gauss-Seidel fixed step (C kernel)" in fast.stderr, fast.stderr
+    summary = json.loads((tmp_path / "fast" / "summary.json").read_text())
+    assert summary["algorithm"] == "Gauss-Seidel fixed step (C kernel)"
+    off = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "--debug", "run", str(system), "-o", str(tmp_path / "off")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "ATVSIM_KERNEL": "0"},
+    )
+    assert off.returncode == 0, off.stderr
+    assert "algorithm: Gauss-Seidel fixed step (Python), because ATVSIM_KERNEL=0" in off.stderr
+    # without a compiler: one warning line, shown without --debug, and the same results
+    nocc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "atvsim.cli",
+            "run",
+            str(system),
+            "-o",
+            str(tmp_path / "nocc"),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "CC": str(tmp_path / "no-such-cc"), "XDG_CACHE_HOME": str(tmp_path / "cache")},
+    )
+    assert nocc.returncode == 0, nocc.stderr
+    warnings = [line for line in nocc.stderr.splitlines() if "C kernel could not be built" in line]
+    assert len(warnings) == 1 and "the Python algorithms run" in warnings[0], nocc.stderr
+    same = [(tmp_path / d / "results.csv").read_text() for d in ("fast", "off", "nocc")]
+    assert same[0] == same[1] == same[2]

@@ -116,3 +116,22 @@ def test_kernel_reports_failures_and_terminations_like_the_python_path(fmus, mon
     fast, slow = run(spec, True, monkeypatch), run(spec, False, monkeypatch)
     assert fast.status is slow.status is RunStatus.TERMINATED
     assert fast.steps == slow.steps == 6
+
+
+def test_the_factory_takes_the_python_algorithm_where_the_kernel_does_not_apply(fmus, caplog):
+    from cosim.algorithm import GaussSeidel, Jacobi
+    from cosim.system import Extrapolation
+
+    def spec(**sim) -> SystemSpec:
+        return SystemSpec(
+            [ComponentSpec("i", fmus["integrator"]), ComponentSpec("g", fmus["gain"])],
+            SimulationSpec(step=0.1, stop=0.5, **sim),
+            [Connection("i.y", "g.u", gain=1.0), Connection("g.y", "i.u")],
+        )
+
+    with caplog.at_level("DEBUG", logger="atvsim"):
+        chosen = make_algorithm(validate_system(spec(extrapolation=Extrapolation.LINEAR)))
+    assert isinstance(chosen, Jacobi)
+    assert "Jacobi fixed step (Python), because linear extrapolation" in caplog.text
+    chosen = make_algorithm(validate_system(spec(algorithm="gauss-seidel")), use_kernel=False)
+    assert isinstance(chosen, GaussSeidel)

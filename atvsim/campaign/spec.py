@@ -117,24 +117,24 @@ class Sweep:
     def points(self) -> list[dict[str, Any]]:
         """The sweep's points, each a dict dotted key -> value, in a deterministic order.
 
-        Grid: the last key varies fastest. List: element i of every list. LHS: for each
-        key, one uniform draw in each of ``samples`` equal strata, the strata shuffled
-        independently per key (numpy ``default_rng(seed)``, keys in declaration order).
+        Grid: the last key varies fastest. List: element i of every list. LHS: SciPy's
+        ``scipy.stats.qmc.LatinHypercube`` over the keys in declaration order, with
+        ``numpy.random.default_rng(seed)``: one uniform draw in each of ``samples`` equal
+        strata per key, the strata of each key in independent random order.
         """
         keys = list(self.values)
         if self.kind is SweepKind.GRID:
             return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*self.values.values())]
         if self.kind is SweepKind.LIST:
             return [dict(zip(keys, combo, strict=True)) for combo in zip(*self.values.values(), strict=True)]
-        rng = np.random.default_rng(self.seed)
-        n = self.samples
-        columns = {}
-        for key in keys:
-            rng_ = self.values[key]
-            assert isinstance(rng_, Range)
-            u = (rng.permutation(n) + rng.random(n)) / n
-            columns[key] = [float(rng_.min + (rng_.max - rng_.min) * x) for x in u]
-        return [{k: columns[k][i] for k in keys} for i in range(n)]
+        from scipy.stats import qmc
+
+        unit = qmc.LatinHypercube(d=len(keys), rng=np.random.default_rng(self.seed)).random(self.samples)
+        ranges = [self.values[key] for key in keys]
+        return [
+            {key: float(r.min + (r.max - r.min) * x) for key, r, x in zip(keys, ranges, row, strict=True)}
+            for row in unit
+        ]
 
 
 @dataclass(frozen=True)
