@@ -12,7 +12,6 @@ Angles: ``unit = "deg"`` scales the values by pi/180; otherwise values are SI.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields
@@ -95,19 +94,10 @@ class Points(Profile):
         before = len(problems)
         problems.keys(table, {"kind", "unit", "times", "values"}, key)
         problems.choice(table, "unit", key, UNITS)
-        t, v = table.get("times"), table.get("values")
-        ok = all(
-            isinstance(x, list)
-            and x
-            and all(isinstance(e, int | float) and not isinstance(e, bool) for e in x)
-            for x in (t, v)
-        )
-        if not ok or len(t) != len(v):
-            problems.add(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
+        points = problems.points(table, key)
+        if points is None:
             return None
-        if any(b < a for a, b in itertools.pairwise(t)):
-            problems.add(f"{key}.times", "must not decrease")
-            return None
+        t, v = points
         return cls(tuple(t), tuple(v), unit=table.get("unit", "si")) if len(problems) == before else None
 
     def table(self, stop: float, dt: float) -> Table:

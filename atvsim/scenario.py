@@ -21,7 +21,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +39,7 @@ from cosim.system import (
     SimulationSpec,
     SystemSpec,
     load_system,
+    read_toml,
 )
 
 from .expectations import Expectation, parse_expectations, variables_needed
@@ -367,15 +367,7 @@ def read_document(path: Path | str) -> dict[str, Any]:
 
     Raises SystemFileError (missing, unreadable, not TOML).
     """
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise SystemFileError(f"{path}: no such scenario file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise SystemFileError(f"{path}: cannot be read: {err}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+    doc = read_toml(path, "scenario")
     doc["__source__"] = str(path)
     return doc
 

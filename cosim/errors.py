@@ -29,6 +29,7 @@ The application adds its own classes under these (``atvsim.campaign.spec``).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -182,6 +183,24 @@ class Problems:
             valid = ", ".join(repr(m.value) for m in cls)
             self.add(self.join(key, k), f"{value!r} is not valid; valid values: {valid}")
             return default
+
+    def points(self, table: Mapping[str, Any], key: str) -> tuple[list, list] | None:
+        """``times`` [s] and ``values`` of a time table: non-empty lists of numbers of one
+        length, the times not decreasing."""
+        times, values = table.get("times"), table.get("values")
+        ok = all(
+            isinstance(x, list)
+            and x
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in x)
+            for x in (times, values)
+        )
+        if not ok or len(times) != len(values):
+            self.add(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
+            return None
+        if any(b < a for a, b in itertools.pairwise(times)):
+            self.add(self.join(key, "times"), "must not decrease")
+            return None
+        return times, values
 
     def strings(self, table: Mapping[str, Any], k: str, key: str, default: tuple[str, ...] = ()) -> tuple:
         """A list of strings (one string is a list of one)."""

@@ -20,7 +20,6 @@ FMUs themselves is :func:`cosim.validation.validate_system`.
 
 from __future__ import annotations
 
-import itertools
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -282,19 +281,10 @@ def _read_inputs(r: Problems, doc: Mapping[str, Any]) -> list[InputProfile]:
             r.add(key, "must be a table with 'target', 'times' and 'values'")
             continue
         r.keys(item, _INPUT_KEYS, key)
-        times, values = item.get("times"), item.get("values")
-        ok = all(
-            isinstance(x, list)
-            and x
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in x)
-            for x in (times, values)
-        )
-        if not ok or len(times) != len(values):
-            r.add(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
+        points = r.points(item, key)
+        if points is None:
             continue
-        if any(b < a for a, b in itertools.pairwise(times)):
-            r.add(f"{key}.times", "must not decrease")
-            continue
+        times, values = points
         if not isinstance(item.get("target"), str):
             r.add(f"{key}.target", "missing: the input to drive, 'component.variable'")
             continue
@@ -344,6 +334,22 @@ def system_from_dict(doc: Mapping[str, Any], source: str = "<dict>", base: Path 
     return spec
 
 
+def read_toml(path: Path | str, kind: str) -> dict[str, Any]:
+    """The document of the TOML file ``path`` (a ``kind`` file: "system", "scenario", ...).
+
+    Raises SystemFileError: the file is missing, unreadable or not valid TOML.
+    """
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        raise SystemFileError(f"{path}: no such {kind} file") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise SystemFileError(f"{path}: cannot be read: {err}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+
+
 def load_system(path: Path | str) -> SystemSpec:
     """Read a system TOML file. FMU paths are taken relative to the file's folder.
 
@@ -352,14 +358,4 @@ def load_system(path: Path | str) -> SystemSpec:
         InvalidSystemError: the file's content is malformed (every problem listed).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise SystemFileError(f"{path}: no such system file") from err
-    except OSError as err:
-        raise SystemFileError(f"{path}: cannot be read: {err}") from err
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
-    return system_from_dict(doc, source=str(path), base=path.parent)
+    return system_from_dict(read_toml(path, "system"), source=str(path), base=path.parent)

@@ -220,7 +220,7 @@ def test_keys_that_do_not_fit_the_base_scenario_are_all_named(tmp_path):
 
 
 def test_unreadable_files_are_system_file_errors(tmp_path):
-    with pytest.raises(SystemFileError, match="not found"):
+    with pytest.raises(SystemFileError, match="no such campaign file"):
         load_campaign(tmp_path / "absent.toml")
     (tmp_path / "bad.toml").write_text("base = ")
     with pytest.raises(SystemFileError, match="not valid TOML"):

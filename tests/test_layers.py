@@ -145,3 +145,27 @@ def test_the_master_imports_and_runs_without_exudyn_scipy_or_the_application(dec
     for _ in range(100):
         expected, g = expected + h * g, -expected
     assert float(y) == pytest.approx(expected, abs=1e-6)  # printed to 6 decimals
+
+
+def test_building_a_closed_loop_scenario_loads_no_exudyn_into_the_master():
+    """With the FMUs built (building the plant FMU imports it, once per source change), the
+    master process only finds files and start values for the standard systems: the
+    plant's Exudyn runs inside the plant FMU, and the learnt-parameter paths live with
+    the WSM FMU, not with the offline learning tool."""
+    from fmus.catalog import standard_fmu
+
+    for name in ("plant", "wsm", "controller"):
+        standard_fmu(name)  # into this session's cache, which the child inherits
+    code = textwrap.dedent(
+        """
+        import sys
+        from atvsim.scenario import load_scenario, scenario_system
+        spec = scenario_system(load_scenario("scenarios/control/fig06_closed_loop.toml"))
+        assert [c.name for c in spec.components] == ["plant", "wsm", "controller"]
+        heavy = ("exudyn", "scipy", "plant_exudyn.model", "matplotlib")
+        print(" ".join(m for m in heavy if m in sys.modules))
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "", f"loaded: {proc.stdout}"

@@ -47,7 +47,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -56,7 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import InvalidInputError, Problems, SystemFileError
+from cosim.errors import InvalidInputError, Problems
+from cosim.system import read_toml
 
 RESERVED_SWEEP_KEYS = ("kind", "samples", "seed")
 
@@ -213,14 +213,7 @@ def load_campaign(path: Path | str) -> CampaignSpec:
             key and what would be valid.
     """
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise SystemFileError(f"{path}: campaign file not found") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise SystemFileError(f"{path}: cannot read campaign file: {err}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+    raw = read_toml(path, "campaign")
     p = Problems(str(path))
     for key in raw:
         if key not in TOP_LEVEL_KEYS:
