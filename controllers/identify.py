@@ -66,7 +66,7 @@ def nsm_simulate(rec: PlantRecord, p: wsm.WsmParams) -> tuple[np.ndarray, np.nda
             phi = max(min(phi, wsm.PHI_MAX), -wsm.PHI_MAX)
         phi_ddot = wsm.roll_acceleration(phi, phi_dot, r[k], a_y[k], p)
         fn1, fn2 = wsm.normal_forces(phi, phi_dot, phi_ddot, r[k], p)
-        llt[k], roll[k] = wsm.load_transfer(fn1, fn2), phi
+        llt[k], roll[k] = wsm.roll_load_transfer(phi, fn1, fn2), phi
     return llt, roll
 
 

@@ -176,6 +176,19 @@ def normal_forces(
     return 0.5 * (total + diff), 0.5 * (total - diff)
 
 
+def roll_load_transfer(phi: float, Fn1: float, Fn2: float) -> float:
+    """The LLT of the roll frame at φ [rad], from its normal forces (:func:`load_transfer`).
+
+    Once the frame is past tipping (|φ| at PHI_MAX, or a total normal force that is not
+    positive), the forces of eqs. 9-10 no longer mean anything, and their difference may
+    point the wrong way: the LLT is then ±1 with the sign of φ, the side the frame rolls
+    to (the turn's), so that a left turn that tips over reads +1.
+    """
+    if abs(phi) >= PHI_MAX or Fn1 + Fn2 <= 0.0:
+        return 0.0 if phi == 0.0 else math.copysign(1.0, phi)
+    return load_transfer(Fn1, Fn2)
+
+
 def load_transfer(Fn1: float, Fn2: float) -> float:
     """LLT = (Fn2 − Fn1)/(Fn2 + Fn1) (eq. 4), within [−1, 1]; ±1 when the total is not
     positive (the roll frame is past tipping), 0 if then both sides are equal.
@@ -219,7 +232,7 @@ def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, f
     """LLT, normal forces, lateral acceleration and the states, at (t, x, u)."""
     xdot, a_y = derivatives(t, x, u, p)
     Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p, float(u[3]) if len(u) > 3 else 0.0)
-    llt = math.copysign(1.0, x[2]) if abs(x[2]) >= PHI_MAX else load_transfer(Fn1, Fn2)
+    llt = roll_load_transfer(x[2], Fn1, Fn2)
     return {
         "LLT": llt,
         "Fn1": Fn1,
@@ -419,7 +432,7 @@ def nsm_steady(v: float, delta: float, p: WsmParams, bank: float = 0.0) -> tuple
         return 0.0, 0.0
     phi = solve_roll(specific_force(v * r, bank), r, p)
     Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
-    return load_transfer(Fn1, Fn2), phi
+    return roll_load_transfer(phi, Fn1, Fn2), phi
 
 
 def nsm_steady_llt(v: float, delta: float, p: WsmParams, bank: float = 0.0) -> float:
@@ -453,4 +466,4 @@ def steady_state(
         beta, r, U = 0.0, a_y / v, v
     phi = solve_roll(specific_force(a_y, bank), r, p, None if guess is None else guess.roll)
     Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
-    return SteadyState(beta, r, phi, a_y, load_transfer(Fn1, Fn2), ok)
+    return SteadyState(beta, r, phi, a_y, roll_load_transfer(phi, Fn1, Fn2), ok)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from controllers import indicator as ind
+from controllers import wsm
 from fmus.native import compile_shared_library
 from fmus.wsm.build import HERE as WSM_DIR
 from fmus.wsm.build import build_wsm_fmu
@@ -32,21 +34,45 @@ def assert_close(actual, expected, what: str) -> None:
     )
 
 
+def case_params(case: dict) -> ind.IndicatorParams:
+    """The vectors' parameters, with the case's own vehicle values (the tipping cases' softer roll)."""
+    return replace(PARAMS, vehicle=replace(PARAMS.vehicle, **case.get("vehicle", {})))
+
+
 @pytest.mark.parametrize("case", VECTORS["indicator"], ids=lambda c: c["name"])
 def test_python_reference_reproduces_the_vectors(case):
-    state, rows = ind.initial_state(PARAMS), []
+    params = case_params(case)
+    state, rows = ind.initial_state(params), []
     for v, d, r, bank in case["inputs"]:
-        state, out = ind.step(state, v, d, r, case["dt"], PARAMS, bank)
+        state, out = ind.step(state, v, d, r, case["dt"], params, bank)
         rows.append([float(getattr(out, f)) for f in VECTORS["output_fields"]])
     assert_close(rows, case["outputs"], case["name"])
 
 
-def test_python_steady_states_reproduce_the_vectors():
-    for v, d, k, bank, *expected in VECTORS["steady_state"]:
-        ss = ind.class_steady_state(PARAMS.vehicle, PARAMS.classes[int(k)], v, d, bank=bank)
+TIPPED_VEHICLE = replace(PARAMS.vehicle, **VECTORS["tipped_vehicle"])
+STEADY_SETS = (("steady_state", PARAMS.vehicle), ("steady_state_tipped", TIPPED_VEHICLE))
+
+
+@pytest.mark.parametrize(("key", "vehicle"), STEADY_SETS, ids=[k for k, _ in STEADY_SETS])
+def test_python_steady_states_reproduce_the_vectors(key, vehicle):
+    for v, d, k, bank, *expected in VECTORS[key]:
+        ss = ind.class_steady_state(vehicle, PARAMS.classes[int(k)], v, d, bank=bank)
         assert_close(
             [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)], expected, f"{v} {d} {k}"
         )
+
+
+def test_a_prediction_that_tips_over_keeps_the_turns_sign():
+    """Past tipping (the roll at PHI_MAX: no equilibrium) the LLT is +1 in a left turn and
+    -1 in a right one; the vectors hold both, for the steady state and the indicator."""
+    rows = VECTORS["steady_state_tipped"]
+    assert rows and all(abs(row[6]) >= wsm.PHI_MAX for row in rows)
+    assert all(row[8] == np.sign(row[1]) for row in rows)  # llt has the sign of the steering
+    for case in VECTORS["indicator"]:
+        if "tips over" in case["name"]:
+            turn = np.sign(case["inputs"][-1][1])
+            predicted = np.array([row[1] for row in case["outputs"]])
+            assert predicted[-1] == turn and np.all(predicted * turn >= 0), case["name"]
 
 
 class CWsmParams(ctypes.Structure):
@@ -112,13 +138,16 @@ def test_c_core_steady_states_reproduce_the_vectors(tmp_path):
         ctypes.c_void_p,
         ctypes.c_double,
     ]
-    vehicle = CWsmParams(**{n: getattr(PARAMS.vehicle, n) for n, _ in CWsmParams._fields_})
-    for v, d, k, bank, *expected in VECTORS["steady_state"]:
-        ground = CWsmClass.of(PARAMS.classes[int(k)])
-        ss = lib.wsm_class_steady_state(v, d, ctypes.byref(vehicle), ctypes.byref(ground), None, bank)
-        assert_close(
-            [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged], expected, f"C {v} {d} {k}"
-        )
+    for key, params in STEADY_SETS:
+        vehicle = CWsmParams(**{n: getattr(params, n) for n, _ in CWsmParams._fields_})
+        for v, d, k, bank, *expected in VECTORS[key]:
+            ground = CWsmClass.of(PARAMS.classes[int(k)])
+            ss = lib.wsm_class_steady_state(v, d, ctypes.byref(vehicle), ctypes.byref(ground), None, bank)
+            assert_close(
+                [ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.llt, ss.converged],
+                expected,
+                f"C {key} {v} {d} {k}",
+            )
 
 
 @pytest.fixture(scope="module")
@@ -164,7 +193,7 @@ def test_fmu_validates(wsm_fmu):
 
 @pytest.mark.parametrize("case", VECTORS["indicator"], ids=lambda c: c["name"])
 def test_c_fmu_reproduces_the_vectors(wsm_fmu, case):
-    assert_close(run_fmu(wsm_fmu, case), case["outputs"], f"FMU: {case['name']}")
+    assert_close(run_fmu(wsm_fmu, case, case.get("vehicle")), case["outputs"], f"FMU: {case['name']}")
 
 
 @pytest.mark.parametrize(

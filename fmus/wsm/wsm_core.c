@@ -67,6 +67,12 @@ double wsm_load_transfer(double Fn1, double Fn2) {
     return fmax(-1.0, fmin(1.0, (Fn2 - Fn1) / total));
 }
 
+/* wsm.roll_load_transfer: past tipping, +-1 with the sign of phi (the side it rolls to) */
+static double roll_load_transfer(double phi, double Fn1, double Fn2) {
+    if (fabs(phi) >= WSM_PHI_MAX || Fn1 + Fn2 <= 0.0) return phi == 0.0 ? 0.0 : copysign(1.0, phi);
+    return wsm_load_transfer(Fn1, Fn2);
+}
+
 /* wsm.yaw_derivatives */
 static void yaw_derivatives(double beta, double r, double v, double v_dot, double delta, double bank,
                             const WsmParams *p, double *beta_dot, double *r_dot, double *a_y) {
@@ -98,8 +104,7 @@ double wsm_output_llt(const double x[4], const double u[4], const WsmParams *p) 
     double xdot[4], a_y, Fn1, Fn2;
     wsm_derivatives(x, u, p, xdot, &a_y);
     wsm_normal_forces(x[2], x[3], xdot[3], x[1], p, u[3], &Fn1, &Fn2);
-    if (fabs(x[2]) >= WSM_PHI_MAX) return copysign(1.0, x[2]);
-    return wsm_load_transfer(Fn1, Fn2);
+    return roll_load_transfer(x[2], Fn1, Fn2);
 }
 
 /* wsm.rk4_step */
@@ -252,7 +257,7 @@ static double nsm_steady(double v, double delta, const WsmParams *p, double bank
     if (r == 0.0 && bank == 0.0) return 0.0;
     *phi = solve_roll(specific_force(v * r, bank), r, p, NULL);
     wsm_normal_forces(*phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
-    return wsm_load_transfer(Fn1, Fn2);
+    return roll_load_transfer(*phi, Fn1, Fn2);
 }
 
 /* wsm.nsm_steady_llt */
@@ -292,7 +297,7 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
     out.yaw_rate = r;
     out.roll = phi;
     out.a_y = a_y;
-    out.llt = wsm_load_transfer(Fn1, Fn2);
+    out.llt = roll_load_transfer(phi, Fn1, Fn2);
     out.converged = ok;
     return out;
 }

@@ -23,6 +23,9 @@ OUT = Path(__file__).with_name("wsm_vectors.json")
 PARAMETERS = Path(__file__).with_name("wsm_vectors_parameters.json")
 FIELDS = ("llt", "llt_predicted", "alarm", "selected", "C", "yaw_rate", "beta", "v_dot", "delta_dot")
 DT, N = 0.01, 300
+#: a softer roll (k_r scaled) whose steady state tips over (PHI_MAX) at moderate inputs:
+#: the predicted LLT must keep the turn's sign there (+1 in a left turn, -1 in a right one)
+SOFT_ROLL = 0.5
 
 
 def gyro(
@@ -57,16 +60,36 @@ def scenarios(params: ind.IndicatorParams):
     yield "right turn on a bank", v_start, -0.08 * t, gyro(high, params, v_start, -0.08 * t, 0.1), 0.1
 
 
+def soft(params: ind.IndicatorParams) -> ind.IndicatorParams:
+    """``params`` with the softer roll of SOFT_ROLL."""
+    return replace(params, vehicle=replace(params.vehicle, k_r=params.vehicle.k_r * SOFT_ROLL))
+
+
+def tipping_scenarios(params: ind.IndicatorParams):
+    """Turns whose predicted steady state tips over, left and right (on the soft roll)."""
+    t = np.arange(N) * DT
+    high, v = params.classes[0], np.full(N, 6.0)
+    for sign, side in ((1.0, "left"), (-1.0, "right")):
+        steer = sign * np.minimum(0.15 * t, 0.35)
+        yield f"prediction tips over in a {side} turn", v, steer, gyro(high, params, v, steer), 0.0
+
+
 def main() -> None:
     params = ind.load_params(PARAMETERS)
+    soft_params = soft(params)
     cases = []
-    for name, v, delta, r, bank in scenarios(params):
-        state, rows = ind.initial_state(params), []
+    runs = [(c, params, {}) for c in scenarios(params)]
+    runs += [(c, soft_params, {"k_r": soft_params.vehicle.k_r}) for c in tipping_scenarios(soft_params)]
+    for (name, v, delta, r, bank), used, vehicle in runs:
+        state, rows = ind.initial_state(used), []
         for k in range(N):
-            state, out = ind.step(state, float(v[k]), float(delta[k]), float(r[k]), DT, params, bank)
+            state, out = ind.step(state, float(v[k]), float(delta[k]), float(r[k]), DT, used, bank)
             rows.append([float(getattr(out, f)) for f in FIELDS])
         inputs = np.column_stack([v, delta, r, np.full(N, bank)]).tolist()
-        cases.append({"name": name, "dt": DT, "inputs": inputs, "outputs": rows})
+        case = {"name": name, "dt": DT, "inputs": inputs, "outputs": rows}
+        if vehicle:
+            case["vehicle"] = vehicle  # the case's vehicle parameters differ from the file's
+        cases.append(case)
     steady = []
     for v_ in (0.2, 3.0, 7.0, 9.0):
         for d in (-0.3, -0.05, 0.0, 0.1, 0.25):
@@ -75,9 +98,15 @@ def main() -> None:
                     ss = ind.class_steady_state(params.vehicle, params.classes[k], v_, d, bank=bank)
                     row = [v_, d, k, bank, ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)]
                     steady.append(row)
+    tipped = []
+    for v_ in (6.0, 7.0):
+        for d in (-0.35, -0.3, 0.3, 0.35):
+            ss = ind.class_steady_state(soft_params.vehicle, params.classes[0], v_, d)
+            assert abs(ss.roll) >= wsm.PHI_MAX and ss.LLT == np.sign(d), (v_, d, ss)
+            tipped.append([v_, d, 0, 0.0, ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)])
     doc = {
         "format": "atvsim-wsm-vectors",
-        "version": 2,
+        "version": 3,
         "parameters": PARAMETERS.name,
         "output_fields": FIELDS,
         "indicator": cases,
@@ -95,6 +124,8 @@ def main() -> None:
             "converged",
         ],
         "steady_state": steady,
+        "tipped_vehicle": {"k_r": soft_params.vehicle.k_r},
+        "steady_state_tipped": tipped,
     }
     OUT.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
     print(f"wrote {OUT} ({OUT.stat().st_size // 1024} KiB)")
