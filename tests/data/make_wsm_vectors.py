@@ -10,6 +10,7 @@ Regenerate only when the model's equations change on purpose:
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -102,7 +103,7 @@ def main() -> None:
     for v_ in (6.0, 7.0):
         for d in (-0.35, -0.3, 0.3, 0.35):
             ss = ind.class_steady_state(soft_params.vehicle, params.classes[0], v_, d)
-            assert abs(ss.roll) >= wsm.PHI_MAX and ss.LLT == np.sign(d), (v_, d, ss)
+            assert abs(ss.roll) >= wsm.PHI_MAX and math.copysign(1.0, d) == ss.LLT, (v_, d, ss)
             tipped.append([v_, d, 0, 0.0, ss.beta, ss.yaw_rate, ss.roll, ss.a_y, ss.LLT, int(ss.converged)])
     doc = {
         "format": "atvsim-wsm-vectors",
