@@ -50,18 +50,38 @@ def _rider_speed(base: dict, parameters: dict, t: np.ndarray) -> np.ndarray:
     return np.interp(t, times, values)
 
 
-def pairs(root: Path, base: dict) -> list[Pair]:
-    """Pair the campaign's open and closed runs by their other parameters."""
+@dataclass(frozen=True)
+class Unpaired:
+    """A scenario whose open or closed run failed or is missing: a failure of the proof."""
+
+    parameters: dict
+    why: str  #: e.g. "closed loop failed", "open loop missing"
+
+    def __str__(self) -> str:
+        return f"{self.why}: {self.parameters}"
+
+
+def pairs(root: Path, base: dict) -> tuple[list[Pair], list[Unpaired]]:
+    """Pair the campaign's open and closed runs by their other parameters.
+
+    A scenario whose run failed (or never ran) is not silently left out: it is returned
+    in the second list, and :func:`summary_table` counts it as a failure.
+    """
     from atvsim.report import read_campaign
 
-    runs = [r for r in read_campaign(root) if r.status == "done"]
     by_key: dict[str, dict[str, object]] = {}
-    for r in runs:
+    for r in read_campaign(root):
         rest = {k: v for k, v in r.parameters.items() if k != "system"}
         by_key.setdefault(json.dumps(rest, sort_keys=True), {})[r.parameters.get("system")] = r
-    out = []
+    out, unpaired = [], []
     for key, pair in sorted(by_key.items()):
-        if OPEN not in pair or CLOSED not in pair:
+        why = [
+            f"{label} {'missing' if loop not in pair else 'failed'}"
+            for loop, label in ((OPEN, "open loop"), (CLOSED, "closed loop"))
+            if loop not in pair or pair[loop].status != "done"
+        ]
+        if why:
+            unpaired.append(Unpaired(json.loads(key), ", ".join(why)))
             continue
         o, c = pair[OPEN], pair[CLOSED]
         table = pq.read_table(root / "runs" / f"{c.id}.parquet").to_pydict()
@@ -82,11 +102,13 @@ def pairs(root: Path, base: dict) -> list[Pair]:
                 c.id,
             )
         )
-    return out
+    return out, unpaired
 
 
-def summary_table(ps: list[Pair]) -> str:
-    n = len(ps)
+def summary_table(ps: list[Pair], unpaired: list[Unpaired] = ()) -> str:
+    """The table of the proof; a scenario with a failed run counts as a closed-loop
+    failure (and is listed by :func:`main`)."""
+    n = len(ps) + len(unpaired)
     hazardous = sum(p.open_rolled for p in ps)
     closed_rolled = sum(p.closed_rolled for p in ps)
     open_max, closed_max = max(p.open_llt for p in ps), max(p.closed_llt for p in ps)
@@ -95,6 +117,7 @@ def summary_table(ps: list[Pair]) -> str:
         "| measure | open loop | closed loop |",
         "|---|---:|---:|",
         f"| scenarios | {n} | {n} |",
+        f"| scenarios with a failed run (counted as failures) | {len(unpaired)} | {len(unpaired)} |",
         f"| rollovers | {hazardous} ({100 * hazardous / max(n, 1):.0f} %) | {closed_rolled} |",
         f"| max \\|LLT\\| over the set | {open_max:.3f} | {closed_max:.3f} |",
         f"| mean of the runs' max \\|LLT\\| | {np.mean([p.open_llt for p in ps]):.3f} | "
@@ -147,10 +170,12 @@ def main() -> None:
     from atvsim.scenario import load_scenario
 
     base = dict(load_scenario(load_campaign(args.file).base).document)
-    ps = pairs(args.campaign, base)
+    ps, unpaired = pairs(args.campaign, base)
     out = args.output or args.campaign / "proof"
     out.mkdir(parents=True, exist_ok=True)
-    print(summary_table(ps))
+    print(summary_table(ps, unpaired))
+    for u in unpaired:
+        print(f"failed run: {u}")
     saved = sorted((p for p in ps if p.open_rolled and not p.closed_rolled), key=lambda p: p.open_llt)
     if saved:
         slow = max(saved, key=lambda p: p.parameters.get("inputs.steering.end", 0))

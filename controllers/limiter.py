@@ -154,7 +154,9 @@ class LimiterOutputs:
     brake: float  #: brake command in [0, 1]
     delta_cmd: float  #: commanded steering [rad] (the rider's)
     v_max: float  #: admissible speed at the predicted steering [m/s]
-    intervening: bool  #: the command is below the rider's by more than 0.05 m/s
+    #: the command differs from the rider's: a lower speed (by any amount), a brake
+    #: command, or another steering angle (when it does not, v_cmd equals v_rider exactly)
+    intervening: bool
 
 
 SCAN = 0.5  #: speed step [m/s] of the scan for the first inadmissible speed
@@ -299,6 +301,6 @@ def step(
     delta_cmd = (
         math.copysign(abs(u.delta_rider) - correction, u.delta_rider) if correction > 0 else u.delta_rider
     )
-    intervening = v_cmd < u.v_rider - 0.05 or delta_cmd != u.delta_rider
+    intervening = v_cmd < u.v_rider or brake > 0.0 or delta_cmd != u.delta_rider
     out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
     return LimiterState(v_ref, df, active, correction, True, delta_cmd), out

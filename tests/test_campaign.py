@@ -329,3 +329,39 @@ def test_execute_run_returns_outcomes_and_never_raises():
     failed = execute_run(RunTask("3" * 64, {}, (), raises))
     assert failed.status is Status.FAILED and failed.error.startswith("InvalidSystemError: invalid system")
     assert "key 'stop'" in failed.error and not failed.data
+
+
+def test_the_proof_counts_a_failed_run_as_a_failure_and_names_it(tmp_path):
+    """A scenario whose closed-loop run failed is neither dropped nor paired: the table
+    counts it and it is listed (atvsim.proof)."""
+    from atvsim.campaign.spec import RunSpec
+    from atvsim.campaign.store import CampaignStore, RunOutcome, Status
+    from atvsim.proof import pairs, summary_table
+
+    base = {"stop": 1.0, "ground": {"mu": 1.0}, "inputs": {"speed": {"kind": "constant", "value": 5.0}}}
+    t = np.linspace(0.0, 1.0, 11)
+    runs = []
+    for mu in (0.5, 0.7):
+        for system in ("plant+wsm", "plant+wsm+controller"):
+            params = {"ground.mu": mu, "system": system}
+            runs.append(RunSpec(f"{mu}-{system}".replace("+", "_"), params, base))
+    with CampaignStore(tmp_path) as store:
+        store.plan(runs)
+        for run in runs:
+            failed = run.parameters == {"ground.mu": 0.7, "system": "plant+wsm+controller"}
+            data = {"time": t, "controller.v_cmd": np.full(11, 4.0), "controller.intervening": t > 0.5}
+            outcome = RunOutcome(
+                run.id,
+                Status.FAILED if failed else Status.DONE,
+                error="plant diverged" if failed else "",
+                sim_status="" if failed else "terminated",
+                metrics={} if failed else {"llt_max": 1.0},
+                data={} if failed else data,
+            )
+            store.record(outcome, run.parameters)
+    paired, unpaired = pairs(tmp_path, base)
+    assert [p.parameters for p in paired] == [{"ground.mu": 0.5}]
+    assert [(u.parameters, u.why) for u in unpaired] == [({"ground.mu": 0.7}, "closed loop failed")]
+    table = summary_table(paired, unpaired)
+    assert "| scenarios | 2 | 2 |" in table
+    assert "| scenarios with a failed run (counted as failures) | 1 | 1 |" in table

@@ -143,7 +143,8 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     correction = fmax(correction, s->correction - LIMITER_RELEASE_RATE * dt); /* released gently */
     correction = fmin(correction, fabs(delta_rider));
     double delta_cmd = correction > 0 ? copysign(fabs(delta_rider) - correction, delta_rider) : delta_rider;
-    LimiterOutputs out = {v_cmd, brake, delta_cmd, v_max, v_cmd < v_rider - 0.05 || delta_cmd != delta_rider};
+    /* intervening: the command differs from the rider's (limiter.step) */
+    LimiterOutputs out = {v_cmd, brake, delta_cmd, v_max, v_cmd < v_rider || brake > 0.0 || delta_cmd != delta_rider};
     s->correction = correction;
     s->delta_cmd = delta_cmd;
     s->v_ref = v_ref;
