@@ -8,6 +8,7 @@ Commands::
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
     atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
     atvsim build-fmus [-o DIR] [--fmi-version 3.0]
+    atvsim evaluate [FOLDER] [-o OUTDIR] [--only NAME ...] [--subset FILE]   (atvsim.evaluation)
     atvsim campaign run|plan CAMPAIGN.toml ...   (atvsim.campaign.cli)
 
 Exit codes (also in the README):
@@ -244,6 +245,27 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluation import evaluate, read_subset
+
+    only = [*args.only, *(read_subset(args.subset) if args.subset else [])]
+    ev = evaluate(
+        args.folder,
+        args.output,
+        only,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.no_progress,
+    )
+    width = max(len(g.name) for g in ev.goals)
+    for g in ev.goals:
+        print(f"{'MET ' if g.met else 'NOT '} {g.name:{width}s}  {g.measured}")
+    for failure in ev.failed_runs:
+        print(f"FAILED RUN {failure}")
+    print(f"tables: {ev.outdir / 'evaluation.md'}")
+    return EXIT_FAILED if ev.failed_runs else EXIT_OK
+
+
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.build import build_examples
     from fmus.controller.build import build_controller_fmu
@@ -297,6 +319,22 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("-o", "--output", help="report folder (default: CAMPAIGN_DIR/report)")
     report.add_argument("--metric", default="llt_ss", help="the metric mapped (default llt_ss)")
     report.set_defaults(func=_cmd_report)
+    ev = sub.add_parser(
+        "evaluate",
+        help="the evaluation set: indicator and controller, open and closed loop (docs/indicator.md)",
+    )
+    ev.add_argument(
+        "folder", nargs="?", default=str(Path("scenarios") / "evaluation"), help="the set's folder"
+    )
+    ev.add_argument(
+        "-o", "--output", default=str(Path("out") / "evaluation"), help="results folder (resumable)"
+    )
+    ev.add_argument("--only", nargs="+", default=[], metavar="NAME", help="run only these scenarios")
+    ev.add_argument("--subset", metavar="FILE", help="run only the scenarios this file names, one per line")
+    ev.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    ev.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    ev.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    ev.set_defaults(func=_cmd_evaluate)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")
     build.add_argument(

@@ -270,7 +270,26 @@ def run_campaign(
     """
     t0 = time.perf_counter()
     spec, runs, store = _prepare(Path(path), Path(outdir) if outdir else None, load_fn)
-    summary = CampaignSummary(spec.name, store.root, total=len(runs))
+    return run_all(spec.name, runs, store, spec.metrics, scheduler, workers, run_fn, retries, progress, t0)
+
+
+def run_all(
+    name: str,
+    runs: list[RunSpec],
+    store: CampaignStore,
+    metrics: tuple[MetricSpec, ...] = (),
+    scheduler: str | None = None,
+    workers: int | None = None,
+    run_fn: RunFn | None = None,
+    retries: int = DEFAULT_RETRIES,
+    progress: bool = True,
+    t0: float | None = None,
+) -> CampaignSummary:
+    """Run the planned ``runs`` not yet complete in ``store`` on Dask (the engine of
+    :func:`run_campaign`, for any set of runs: ``atvsim.evaluation`` uses it). Closes
+    ``store``."""
+    t0 = time.perf_counter() if t0 is None else t0
+    summary = CampaignSummary(name, store.root, total=len(runs))
     try:
         todo = [r for r in runs if not store.is_complete(r.id)]
         summary.skipped = len(runs) - len(todo)
@@ -280,9 +299,7 @@ def run_campaign(
             summary.startup_s = time.perf_counter() - t0
             summary.workers = _n_workers(client)
             try:
-                _execute(
-                    client, spec.metrics, todo, store, summary, run_fn or _scenario_run, retries, progress
-                )
+                _execute(client, metrics, todo, store, summary, run_fn or _scenario_run, retries, progress)
             finally:
                 client.close()
                 if cluster is not None:
