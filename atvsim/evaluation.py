@@ -58,7 +58,7 @@ GOAL_CLOSED_LLT = 0.9
 class Case:
     """One scenario of the set."""
 
-    name: str
+    name: str  #: ``<class>/<file stem>``
     cls: str  #: "hazardous" or "benign"
     path: Path
     scenario: Scenario
@@ -127,7 +127,7 @@ class Evaluation:
 
 def load_set(folder: Path | str = DEFAULT_FOLDER, only: Sequence[str] = ()) -> list[Case]:
     """The scenarios of ``folder``'s ``hazardous/`` and ``benign/``; ``only``: keep these
-    names (file stems, ``hazardous/`` or ``benign/`` prefixes allowed).
+    (``<class>/<file stem>``, or a stem for the files of that stem in both classes).
 
     Raises SystemFileError (no such folder, no scenario, an unknown name) or
     InvalidSystemError (a file that does not parse).
@@ -136,17 +136,18 @@ def load_set(folder: Path | str = DEFAULT_FOLDER, only: Sequence[str] = ()) -> l
     cases = []
     for cls in CLASSES:
         for path in sorted((folder / cls).glob("*.toml")):
-            cases.append(Case(path.stem, cls, path, parse_scenario(read_document(path))))
+            cases.append(Case(f"{cls}/{path.stem}", cls, path, parse_scenario(read_document(path))))
     if not cases:
         raise SystemFileError(
             f"{folder}: no evaluation set (expected scenario files in hazardous/ and benign/)"
         )
     if only:
-        names = {n.split("/")[-1].removesuffix(".toml") for n in only}
-        unknown = names - {c.name for c in cases}
+        names = {n.removesuffix(".toml") for n in only}
+        keep = [c for c in cases if c.name in names or c.path.stem in names]
+        unknown = names - {c.name for c in keep} - {c.path.stem for c in keep}
         if unknown:
             raise SystemFileError(f"{folder}: no scenario named {', '.join(sorted(unknown))}")
-        cases = [c for c in cases if c.name in names]
+        cases = keep
     return cases
 
 
