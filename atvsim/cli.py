@@ -263,6 +263,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for failure in ev.failed_runs:
         print(f"FAILED RUN {failure}")
     print(f"tables: {ev.outdir / 'evaluation.md'}")
+    if args.docs:
+        from .evaluation import update_docs
+
+        for path in update_docs(ev):
+            print(f"updated {path}")
     return EXIT_FAILED if ev.failed_runs else EXIT_OK
 
 
@@ -334,6 +339,9 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     ev.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
     ev.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    ev.add_argument(
+        "--docs", action="store_true", help="also put the tables into docs/indicator.md, controller.md"
+    )
     ev.set_defaults(func=_cmd_evaluate)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")

@@ -295,6 +295,59 @@ def report(ev: Evaluation) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _table(ev: Evaluation, role: str) -> str:
+    """The goals of ``role`` ("indicator" or "controller") and its columns, per scenario."""
+    lines = ["| goal | met | measured |", "|---|---|---|"]
+    lines += [f"| {g.name.split(': ', 1)[1]} | {'yes' if g.met else '**no**'} | {g.measured} |"
+              for g in ev.goals if g.name.startswith(role)]  # fmt: skip
+    if ev.failed_runs:
+        lines += ["", *(f"- failed run (counted as a failure): {f}" for f in ev.failed_runs)]
+    for cls in CLASSES:
+        rows = [r for r in ev.rows if r.cls == cls]
+        lines += ["", f"{cls.capitalize()} runs ({len(rows)}):", ""]
+        if role == "indicator":
+            lines += [
+                "| scenario | manoeuvre | max \\|LLT\\| | t1 [s] | alarm [s] | lead [s] | episodes | RMS |",
+                "|---|---|---:|---:|---:|---:|---:|---:|",
+            ]
+            lines += [
+                f"| {r.name.split('/')[1]} | {r.description} | {_f(r.open_llt, '.3f')} | {_f(r.t1)} "
+                f"| {_f(r.t_alarm)} | {_f(r.lead)} | {r.alarm_episodes} | {_f(r.rms, '.3f')} |"
+                for r in rows
+            ]
+        else:
+            lines += [
+                "| scenario | manoeuvre | open max \\|LLT\\| | closed max \\|LLT\\| | closed rolled "
+                "| intervening [s] |",
+                "|---|---|---:|---:|---|---:|",
+            ]
+            lines += [
+                f"| {r.name.split('/')[1]} | {r.description} | {_f(r.open_llt, '.3f')} "
+                f"| {_f(r.closed_llt, '.3f')} | {'yes' if r.closed_rolled else ''} "
+                f"| {_f(r.intervened_s, '.1f')} |"
+                for r in rows
+            ]
+    return "\n".join(lines) + "\n"
+
+
+def update_docs(ev: Evaluation, docs: Path | str = Path("docs")) -> list[Path]:
+    """Put the indicator's and the controller's tables into ``docs/indicator.md`` and
+    ``docs/controller.md``, between ``<!-- evaluation:ROLE -->`` and
+    ``<!-- /evaluation:ROLE -->`` (``atvsim evaluate --docs``)."""
+    written = []
+    for role, name in (("indicator", "indicator.md"), ("controller", "controller.md")):
+        path = Path(docs) / name
+        text = path.read_text(encoding="utf-8")
+        start, end = f"<!-- evaluation:{role} -->", f"<!-- /evaluation:{role} -->"
+        if start not in text or end not in text:
+            raise SystemFileError(f"{path}: no {start} ... {end} markers for the evaluation tables")
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        path.write_text(f"{head}{start}\n{_table(ev, role)}{end}{tail}", encoding="utf-8")
+        written.append(path)
+    return written
+
+
 def evaluate(
     folder: Path | str = DEFAULT_FOLDER,
     outdir: Path | str | None = None,

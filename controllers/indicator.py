@@ -9,6 +9,13 @@ make the choice chatter. The instantaneous LLT is the selected WSM's. The predic
 is the selected class's *steady-state* LLT at the inputs extrapolated H seconds ahead
 (eq. 11), and the alarm is raised when it exceeds the threshold.
 
+The steering is extrapolated at its rate for no longer than that rate has lasted: over
+min(H, age), where age is the time the filtered steering rate has kept its sign (above
+``rate_floor``). A rider's turn-in that has gone on for 2 s is taken to go on for 2 s
+more, as eq. 11 does; a slalom's or a lane change's rate, which reverses within a second,
+or a brief correction, is not extrapolated beyond what it has shown. The speed is
+extrapolated over H, as in eq. 11.
+
 Derivatives of v and δ come from a first-order "dirty derivative" filter: a low-pass
 y_f with time constant τ (backward Euler, y_f += dt/(τ+dt)·(x − y_f)), whose rate
 (x − y_f)/τ is the derivative estimate, i.e. s/(τs + 1).
@@ -101,6 +108,8 @@ class IndicatorParams:
         error_floor: ... and below it by more than this [rad²/s²]: differences within
             the gyro's noise never change the class.
         dwell: minimum time between two class changes [s].
+        rate_floor: a filtered steering rate below this [rad/s] has no sign: it ends
+            the age of the steering rate (the extrapolation, see the module docstring).
         substeps: the minimum number of RK4 substeps per sample; more are taken where
             the yaw frame needs them to stay stable (``wsm.substeps_for``).
     """
@@ -114,6 +123,7 @@ class IndicatorParams:
     hysteresis: float = 0.3
     error_floor: float = 1e-4
     dwell: float = 0.5
+    rate_floor: float = 0.0035
     substeps: int = 5
 
     def problems(self) -> list[str]:
@@ -123,7 +133,7 @@ class IndicatorParams:
             out.append("classes: the ground-class table is empty; give at least one class")
         for i, cls in enumerate(self.classes):
             out += cls.problems(i)
-        for name in ("horizon", "tau_derivative", "tau_error", "dwell", "error_floor"):
+        for name in ("horizon", "tau_derivative", "tau_error", "dwell", "error_floor", "rate_floor"):
             if not getattr(self, name) >= 0:
                 out.append(f"{name} = {getattr(self, name)!r}: must be >= 0")
         if not 0 < self.threshold <= 1:
@@ -172,6 +182,8 @@ class IndicatorState:
     v_filtered: float
     delta_filtered: float
     started: bool
+    delta_dot: float = 0.0  #: the last filtered steering rate [rad/s]
+    rate_age: float = 0.0  #: how long the steering rate has kept its sign [s]
 
 
 @dataclass(frozen=True)
@@ -264,15 +276,17 @@ def step(
     selected, since = _select(state, error, dt, p)
     cp = p.class_params(selected, load)
     out = wsm.outputs(0.0, np.array([*yaw[selected], *roll]), u, cp)
+    sustained = state.started and abs(delta_dot) > p.rate_floor and delta_dot * state.delta_dot > 0.0
+    age = state.rate_age + dt if sustained else 0.0
     future = class_steady_state(
         p.vehicle,
         p.classes[selected],
         max(v + p.horizon * v_dot, 0.0),
-        delta + p.horizon * delta_dot,
+        delta + min(p.horizon, age) * delta_dot,
         state.steady,
         bank,
     )
-    new_state = IndicatorState(tuple(yaw), roll, future, error, selected, since, vf, df, True)
+    new_state = IndicatorState(tuple(yaw), roll, future, error, selected, since, vf, df, True, delta_dot, age)
     outputs = IndicatorOutputs(
         llt=out["LLT"],
         llt_predicted=future.LLT,

@@ -44,13 +44,15 @@ def fmi3(tmp_path_factory):
 class Slave:
     """FMPy's FMU3Slave with variables by name."""
 
-    def __init__(self, fmu: Path, identifier: str):
+    def __init__(self, fmu: Path, identifier: str, start: dict | None = None):
         md = read_model_description(str(fmu))
         assert md.fmiVersion == "3.0"
         self.vars = {v.name: v for v in md.modelVariables}
         self.s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=identifier,
                            instanceName="x")  # fmt: skip
         self.s.instantiate()
+        for name, value in (start or {}).items():  # parameters, before initialization
+            self.set(name, value)
         self.s.enterInitializationMode(startTime=0.0)
         self.s.exitInitializationMode()
 
@@ -76,7 +78,7 @@ def test_fmi3_variant_validates(fmi3, name):
 
 @pytest.mark.parametrize("case", WSM["indicator"], ids=lambda c: c["name"])
 def test_fmi3_wsm_reproduces_the_shared_vectors(fmi3, case):
-    s, rows, dt = Slave(fmi3["wsm"], "atvsim_wsm"), [], case["dt"]
+    s, rows, dt = Slave(fmi3["wsm"], "atvsim_wsm", case.get("vehicle")), [], case["dt"]
     names = {"selected": "selected_class"}
     for k, u in enumerate(case["inputs"]):
         for n, x in zip(WSM["input_fields"], u, strict=True):

@@ -42,6 +42,7 @@ _INDICATOR = (
     ("hysteresis", "1", "relative margin for a class change"),
     ("error_floor", "rad2/s2", "absolute margin for a class change"),
     ("dwell", "s", "minimum time between changes"),
+    ("rate_floor", "rad/s", "a steering rate below this ends its age (the steering extrapolation)"),
 )
 
 VARIABLES = (

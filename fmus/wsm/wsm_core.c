@@ -379,6 +379,7 @@ int indicator_check(const IndicatorParams *p, char *message, int size) {
     }
     if (!(p->horizon >= 0)) append(message, size, "horizon", p->horizon, ">= 0");
     if (!(p->tau_derivative >= 0)) append(message, size, "tau_derivative", p->tau_derivative, ">= 0");
+    if (!(p->rate_floor >= 0)) append(message, size, "rate_floor", p->rate_floor, ">= 0");
     if (!(p->tau_error >= 0)) append(message, size, "tau_error", p->tau_error, ">= 0");
     if (!(p->dwell >= 0)) append(message, size, "dwell", p->dwell, ">= 0");
     if (!(p->error_floor >= 0)) append(message, size, "error_floor", p->error_floor, ">= 0");
@@ -449,9 +450,12 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
         since = 0.0;
     }
     WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[selected], load);
-    WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0), delta + p->horizon * delta_dot,
-                                              &p->vehicle, &p->classes[selected], s->has_steady ? &s->steady : NULL,
-                                              bank);
+    /* the steering rate is extrapolated for no longer than it has kept its sign */
+    const int sustained = s->started && fabs(delta_dot) > p->rate_floor && delta_dot * s->delta_dot > 0.0;
+    const double age = sustained ? s->rate_age + dt : 0.0;
+    WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0),
+                                              delta + fmin(p->horizon, age) * delta_dot, &p->vehicle,
+                                              &p->classes[selected], s->has_steady ? &s->steady : NULL, bank);
     s->steady = future;
     s->has_steady = 1;
     const double x_out[4] = {s->yaw[selected][0], s->yaw[selected][1], s->roll[0], s->roll[1]};
@@ -470,5 +474,7 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     s->v_filtered = vf;
     s->delta_filtered = df;
     s->started = 1;
+    s->delta_dot = delta_dot;
+    s->rate_age = age;
     return out;
 }

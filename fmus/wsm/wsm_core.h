@@ -46,7 +46,7 @@ typedef struct {
     WsmParams vehicle;
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
-    double horizon, threshold, tau_derivative, tau_error, hysteresis, error_floor, dwell;
+    double horizon, threshold, tau_derivative, tau_error, hysteresis, error_floor, dwell, rate_floor;
     int substeps;
 } IndicatorParams;
 
@@ -59,6 +59,7 @@ typedef struct {
     int selected;
     double since_change, v_filtered, delta_filtered;
     int started;
+    double delta_dot, rate_age; /* the last steering rate [rad/s], how long it kept its sign [s] */
 } IndicatorState;
 
 typedef struct {
