@@ -61,8 +61,11 @@ class LimiterParams:
     Attributes:
         indicator: the vehicle and ground-class table (shared with the WSM).
         llt_limit: the steady-state LLT the admissible speed is computed for [1].
-        horizon: steering prediction horizon H [s].
+        horizon: steering prediction horizon H [s]; the rider's steering rate is
+            extrapolated over min(H, the time it has kept its sign), as the indicator's.
         tau_derivative: time constant of the steering-rate filter [s].
+        rate_floor: a filtered steering rate below this [rad/s] has no sign: it ends the
+            age of the rate (the extrapolation).
         closing_time: PFC closing time T_close of the reference trajectory [s].
         v_search_max: the highest speed the bisection considers [m/s].
         brake_margin: overspeed tolerated before braking [m/s].
@@ -86,6 +89,7 @@ class LimiterParams:
     llt_limit: float = 0.8
     horizon: float = 2.0
     tau_derivative: float = 0.3
+    rate_floor: float = 0.0035
     closing_time: float = 1.0
     v_search_max: float = 15.0
     brake_margin: float = 0.3
@@ -104,6 +108,7 @@ class LimiterParams:
         for name in (
             "horizon",
             "tau_derivative",
+            "rate_floor",
             "brake_margin",
             "brake_gain",
             "max_steering_correction",
@@ -146,6 +151,8 @@ class LimiterState:
     correction: float  #: the steering correction applied [rad] (reduction of |δ|)
     started: bool
     delta_cmd: float = 0.0  #: the steering last commanded [rad]
+    delta_dot: float = 0.0  #: the last filtered rate of the rider's steering [rad/s]
+    rate_age: float = 0.0  #: how long that rate has kept its sign [s]
 
 
 @dataclass(frozen=True)
@@ -268,7 +275,9 @@ def step(
         df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
     else:
         df, delta_dot = u.delta_rider, 0.0
-    delta_h = u.delta_rider + p.horizon * delta_dot
+    sustained = state.started and abs(delta_dot) > p.rate_floor and delta_dot * state.delta_dot > 0.0
+    age = state.rate_age + dt if sustained else 0.0
+    delta_h = u.delta_rider + min(p.horizon, age) * delta_dot
     # a slope is counted where it adds to the turn's LLT, not where it relieves it: the
     # effective (h, k_r) map a slope's lean less surely than a turn's (docs/controller.md)
     adds = u.bank_angle if u.bank_angle * delta_h > 0 else 0.0
@@ -303,4 +312,4 @@ def step(
     )
     intervening = v_cmd < u.v_rider or brake > 0.0 or delta_cmd != u.delta_rider
     out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
-    return LimiterState(v_ref, df, active, correction, True, delta_cmd), out
+    return LimiterState(v_ref, df, active, correction, True, delta_cmd, delta_dot, age), out

@@ -85,6 +85,9 @@ class InvalidSystemError(InvalidInputError):
         body = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{head}: {len(self.problems)} problem(s)\n{body}")
 
+    def __reduce__(self):  # pickled whole (to and from worker processes), not as its message
+        return type(self), (self.problems, self.source)
+
 
 class Problems:
     """The one problem collector of every loader (system files, scenarios, campaigns, SSP).
@@ -265,7 +268,11 @@ class FmuCallError(AtvsimError):
         if self.log:
             tail = self.log[-10:]
             msg += "\n  FMU log:\n" + "\n".join(f"    {line}" for line in tail)
+        self.detail = detail
         super().__init__(msg)
+
+    def __reduce__(self):
+        return type(self), (self.component, self.function, self.status, self.time, self.log, self.detail)
 
 
 class StepFailedError(AtvsimError):
@@ -283,6 +290,9 @@ class StepFailedError(AtvsimError):
             msg = f"{len(self.failures)} components failed in the step at t = {time:.9g} s:\n"
             msg += "\n".join(f"- {f}" for f in self.failures)
         super().__init__(msg)
+
+    def __reduce__(self):
+        return type(self), (self.time, self.failures)
 
 
 class ConditionError(InvalidInputError):

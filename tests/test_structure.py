@@ -63,3 +63,18 @@ def test_condition_names_in_order_of_appearance():
 def test_conditions_reject_anything_else(text):
     with pytest.raises(ConditionError, match="stop condition"):
         Condition.parse(text)
+
+
+def test_errors_cross_process_boundaries_whole():
+    """A worker process's error reaches the driver with its problems and fields, not as a
+    message split into characters (pickle calls the class with its own arguments)."""
+    import pickle
+
+    from cosim.errors import FmuCallError, InvalidSystemError, Problem, StepFailedError
+
+    invalid = InvalidSystemError([Problem("a.toml: x", "bad"), Problem("a.toml: y", "worse")], "a.toml")
+    again = pickle.loads(pickle.dumps(invalid))
+    assert again.problems == invalid.problems and str(again) == str(invalid)
+    call = FmuCallError("plant", "fmi2DoStep", 3, 1.5, ["[ERROR] x: y"], "diverged")
+    step = pickle.loads(pickle.dumps(StepFailedError(1.5, [call])))
+    assert str(step) == str(StepFailedError(1.5, [call])) and step.failures[0].component == "plant"

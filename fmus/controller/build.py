@@ -23,6 +23,7 @@ _SETTINGS = (
     ("llt_limit", "1", "steady-state LLT the admissible speed is computed for"),
     ("horizon", "s", "steering prediction horizon H"),
     ("tau_derivative", "s", "time constant of the steering-rate filter"),
+    ("rate_floor", "rad/s", "a steering rate below this ends its age (the steering extrapolation)"),
     ("closing_time", "s", "PFC closing time of the reference trajectory"),
     ("v_search_max", "m/s", "highest speed considered"),
     ("brake_margin", "m/s", "overspeed tolerated before braking"),

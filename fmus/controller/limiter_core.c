@@ -65,11 +65,11 @@ int limiter_check(const LimiterParams *p, char *message, int size) {
         snprintf(buf, sizeof(buf), "llt_limit = %g: must be in (0, 1)", p->llt_limit);
         append(message, size, buf);
     }
-    const char *names[] = {"horizon",    "tau_derivative",          "brake_margin",   "brake_gain",
+    const char *names[] = {"horizon",    "tau_derivative",          "rate_floor",     "brake_margin",   "brake_gain",
                            "max_steering_correction", "decel_fraction", "oversteer_ratio"};
-    const double values[] = {p->horizon,    p->tau_derivative, p->brake_margin,   p->brake_gain,
+    const double values[] = {p->horizon,    p->tau_derivative, p->rate_floor, p->brake_margin,   p->brake_gain,
                              p->max_steering_correction, p->decel_fraction, p->oversteer_ratio};
-    for (int i = 0; i < 7; i++)
+    for (int i = 0; i < 8; i++)
         if (!(values[i] >= 0)) {
             snprintf(buf, sizeof(buf), "%s = %g: must be >= 0", names[i], values[i]);
             append(message, size, buf);
@@ -110,7 +110,10 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     const WsmClass *slip = &p->classes[lower > p->n_classes - 1 ? p->n_classes - 1 : lower]; /* less budget */
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
-    double delta_h = delta_rider + p->horizon * delta_dot;
+    /* the rider's steering rate is extrapolated for no longer than it has kept its sign */
+    const int sustained = s->started && fabs(delta_dot) > p->rate_floor && delta_dot * s->delta_dot > 0.0;
+    const double age = sustained ? s->rate_age + dt : 0.0;
+    double delta_h = delta_rider + fmin(p->horizon, age) * delta_dot;
     const double adds = bank * delta_h > 0 ? bank : 0.0; /* a slope counts where it adds to the turn */
     double v_max =
         limiter_max_safe_speed(delta_h, &p->vehicle, cls, p->llt_limit, p->min_speed, p->v_search_max, adds);
@@ -151,5 +154,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     s->delta_filtered = df;
     s->active = active;
     s->started = 1;
+    s->delta_dot = delta_dot;
+    s->rate_age = age;
     return out;
 }
