@@ -215,7 +215,8 @@ def _goals(rows: Sequence[Row]) -> list[Goal]:
             f"{len(false)} of {len(ben)} benign runs alarmed",
         )
     )
-    slow = [r for r in haz if r.ramp_rate is not None and r.ramp_rate <= GOAL_SLOW_RAMP + 1e-9]
+    # a file's ramp times are written to 4 digits: a 1 deg/s ramp may read 1.0005
+    slow = [r for r in haz if r.ramp_rate is not None and r.ramp_rate <= GOAL_SLOW_RAMP * 1.01]
     short = [r for r in slow if not r.lead >= GOAL_SLOW_LEAD]
     leads = [r.lead if not math.isnan(r.lead) else -math.inf for r in haz]
     goals.append(

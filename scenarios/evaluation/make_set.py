@@ -15,11 +15,14 @@ on the others, so that the set covers
 - both turn directions, banks up to +-0.1 rad, grip that falls or rises past x = 40 m.
 
 A file's class is its folder: ``hazardous/`` runs reach |LLT| >= 0.8 open loop (plant +
-WSM), ``benign/`` ones stay below 0.5. The script makes sure of it on the current plant:
-it runs each file open loop through the master and, if it misses its class, scales the
-steering (hazardous: by 1.25, benign: by 0.7) and tries again, up to 6 times; the header
-of each file records the open-loop max |LLT| it measured. Only the open loop is run here:
-nothing of the indicator's or the controller's outcome chooses a scenario.
+WSM), ``benign/`` ones stay below 0.5. The script makes sure of it on the current plant,
+running each file open loop through the master. A hazard is the *least* steering of its
+shape that gets there: from 40 % of the template's amplitude the steering grows by 15 %
+a run (and, after eight runs, the speed by 0.5 m/s) until the run reaches 0.8, so that a
+hazard builds up as a rider's would, rather than at the first instant of a violent
+manoeuvre. A benign run that reaches 0.5 has its steering scaled by 0.7. The header of
+each file records the runs. Only the open loop is run here: nothing of the indicator's
+or the controller's outcome chooses a scenario.
 
 ``atvsim evaluate`` runs the set (docs/indicator.md, docs/controller.md).
 """
@@ -163,7 +166,7 @@ def scenario_text(t: Template, vehicle: tuple[str, bool], sign: float, header: s
         *(f"# {line}" for line in header.splitlines()),
         f'description = "{t.what(sign)}"',
         'system = "plant+wsm"',
-        f"stop = {end + 3.0:.4g}",
+        f"stop = {math.ceil((end + 3.0) * 10.0) / 10.0:g}",  # a multiple of the base step
         "",
         f'[vehicle]\nmorphology = "{morphology}"\npilot = {"true" if pilot else "false"}',
         "",
@@ -191,18 +194,18 @@ def max_llt(text: str) -> float:
 
 
 def calibrate(job: tuple[str, Template, tuple[str, bool], float]) -> tuple[str, str | None, list[float]]:
-    """The file's text with its class met, or None (then it is left out of the set): up to
-    6 tries, the steering scaled each time and, for a hazard that slides instead of
-    lifting, the speed raised by 0.5 m/s from the third try on."""
+    """The file's text with its class met, or None (then it is left out of the set)."""
     cls, t, vehicle, sign = job
     tries = []
-    for i in range(6):
+    if cls == "hazardous":
+        t = replace(t, amp=0.4 * t.amp)
+    for i in range(16 if cls == "hazardous" else 6):
         llt = max_llt(scenario_text(t, vehicle, sign))
         tries.append(llt)
         if (llt >= HAZARD) if cls == "hazardous" else (llt < BENIGN_MAX):
             break
         if cls == "hazardous":
-            t = replace(t, amp=t.amp * 1.25, speed=t.speed + (0.5 if i >= 1 else 0.0))
+            t = replace(t, amp=t.amp * 1.15, speed=t.speed + (0.5 if i >= 7 else 0.0))
         else:
             t = replace(t, amp=t.amp * 0.7)
     else:
@@ -210,7 +213,7 @@ def calibrate(job: tuple[str, Template, tuple[str, bool], float]) -> tuple[str, 
     ok = f"open loop (plant + WSM): max |LLT| = {tries[-1]:.3f}"
     if len(tries) > 1:
         before = ", ".join(f"{x:.3f}" for x in tries[:-1])
-        ok += f" (steering scaled {len(tries) - 1} time(s); before: {before})"
+        ok += f"\nafter {len(tries) - 1} run(s) of less steering, max |LLT| {before}"
     return cls, scenario_text(t, vehicle, sign, f"{cls}: {ok}"), tries
 
 
