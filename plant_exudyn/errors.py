@@ -42,6 +42,9 @@ class PlantDivergedError(PlantError):
             f"plant diverged in the step from t = {time:.9g} s (h = {step_size:.3g} s): {detail}"
         )
 
+    def __reduce__(self):  # pickled with its own arguments, not as its message
+        return type(self), (self.time, self.step_size, self.state, self.detail)
+
 
 class PlantEquilibriumError(PlantError):
     """No static equilibrium was found on the plant's ground, so it cannot start at rest.
@@ -59,3 +62,6 @@ class PlantEquilibriumError(PlantError):
             f"({math.degrees(bank_angle):.1f} deg): {detail}; a bank past the vehicle's tipping "
             "angle has none (docs/plant.md, tilt table)"
         )
+
+    def __reduce__(self):
+        return type(self), (self.bank_angle, self.detail)

@@ -78,3 +78,16 @@ def test_errors_cross_process_boundaries_whole():
     call = FmuCallError("plant", "fmi2DoStep", 3, 1.5, ["[ERROR] x: y"], "diverged")
     step = pickle.loads(pickle.dumps(StepFailedError(1.5, [call])))
     assert str(step) == str(StepFailedError(1.5, [call])) and step.failures[0].component == "plant"
+
+
+def test_the_plants_errors_cross_process_boundaries_whole():
+    import pickle
+
+    from plant_exudyn.errors import PlantDivergedError, PlantEquilibriumError
+
+    diverged = PlantDivergedError(1.25, 0.01, None, "Newton failed")
+    again = pickle.loads(pickle.dumps(diverged))
+    assert (again.time, again.step_size, again.detail) == (1.25, 0.01, "Newton failed")
+    assert str(again) == str(diverged)
+    tipped = pickle.loads(pickle.dumps(PlantEquilibriumError(0.6, "tips over")))
+    assert tipped.bank_angle == 0.6 and "tips over" in str(tipped)
