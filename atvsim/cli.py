@@ -268,7 +268,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
         for path in update_docs(ev):
             print(f"updated {path}")
-    return EXIT_FAILED if ev.failed_runs else EXIT_OK
+    if ev.failed_runs:
+        return EXIT_FAILED
+    return EXIT_EXPECTATIONS if args.check and not all(g.met for g in ev.goals) else EXIT_OK
 
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
@@ -342,6 +344,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--docs", action="store_true", help="also put the tables into docs/indicator.md, controller.md"
     )
+    ev.add_argument("--check", action="store_true", help="exit 5 if a goal is not met (as atvsim check)")
     ev.set_defaults(func=_cmd_evaluate)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")

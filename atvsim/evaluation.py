@@ -1,6 +1,6 @@
 """The evaluation set: the indicator and the controller on manoeuvres they were not tuned on.
 
-    atvsim evaluate [FOLDER] [-o OUT] [--only NAME ...] [--subset FILE] [--workers N]
+    atvsim evaluate [FOLDER] [-o OUT] [--only NAME ...] [--subset FILE] [--workers N] [--docs] [--check]
 
 ``FOLDER`` (default ``scenarios/evaluation``) holds scenario files in ``hazardous/`` (runs
 that reach |LLT| >= 0.8 open loop) and ``benign/`` (runs that stay below 0.5); its
@@ -21,7 +21,8 @@ run with an alarm episode), a lead >= 2 s on ramps up to 1 deg/s and a median le
 1.5 s, an RMS <= 0.05 per vehicle; no closed-loop rollover and max |LLT| <= 0.9 on the
 hazardous runs, no intervention on a benign one. A run that failed counts as a failure of
 every goal it bears on and is listed. ``OUT/evaluation.md`` holds the tables,
-``OUT/evaluation.json`` the numbers.
+``OUT/evaluation.json`` the numbers. Exit codes: 4 if a run failed; with ``--check``, 5
+if a goal is not met; else 0.
 """
 
 from __future__ import annotations

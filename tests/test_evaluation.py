@@ -68,3 +68,14 @@ def test_the_ci_subset_runs_open_and_closed_loop_and_reports_the_goals(tmp_path)
     md = (out / "evaluation.md").read_text()
     assert "| goal | met | measured |" in md and "hazardous/ramp1_ism_nopilot" in md
     assert "MET " in proc.stdout or "NOT " in proc.stdout
+    # --check on the same folder: every run is found done (a resume), and the exit code
+    # says whether every goal is met
+    check = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "evaluate", str(FOLDER), "--subset", str(SUBSET), "-o", str(out),
+         "--no-progress", "--check"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )  # fmt: skip
+    assert check.returncode == (0 if all(g["met"] for g in doc["goals"]) else 5), check.stdout + check.stderr
