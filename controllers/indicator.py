@@ -224,6 +224,13 @@ def _filter(prev: float, x: float, dt: float, tau: float) -> tuple[float, float]
     return new, (x - new) / tau
 
 
+def _rate_age(started: bool, age: float, previous: float, rate: float, dt: float, floor: float) -> float:
+    """How long the filtered steering ``rate`` [rad/s] has kept its sign [s], from the last
+    sample's ``age`` and ``previous`` rate: 0 once it turns or falls to ``floor``. The
+    steering is extrapolated over min(H, this) (the indicator's and the limiter's)."""
+    return age + dt if started and abs(rate) > floor and rate * previous > 0.0 else 0.0
+
+
 def _select(
     state: IndicatorState, error: tuple[float, ...], dt: float, p: IndicatorParams
 ) -> tuple[int, float]:
@@ -276,8 +283,7 @@ def step(
     selected, since = _select(state, error, dt, p)
     cp = p.class_params(selected, load)
     out = wsm.outputs(0.0, np.array([*yaw[selected], *roll]), u, cp)
-    sustained = state.started and abs(delta_dot) > p.rate_floor and delta_dot * state.delta_dot > 0.0
-    age = state.rate_age + dt if sustained else 0.0
+    age = _rate_age(state.started, state.rate_age, state.delta_dot, delta_dot, dt, p.rate_floor)
     future = class_steady_state(
         p.vehicle,
         p.classes[selected],

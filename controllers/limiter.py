@@ -51,7 +51,7 @@ import math
 from dataclasses import dataclass
 
 from . import wsm
-from .indicator import GroundClass, IndicatorParams, _filter, class_steady_state
+from .indicator import GroundClass, IndicatorParams, _filter, _rate_age, class_steady_state
 
 
 @dataclass(frozen=True)
@@ -275,8 +275,7 @@ def step(
         df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
     else:
         df, delta_dot = u.delta_rider, 0.0
-    sustained = state.started and abs(delta_dot) > p.rate_floor and delta_dot * state.delta_dot > 0.0
-    age = state.rate_age + dt if sustained else 0.0
+    age = _rate_age(state.started, state.rate_age, state.delta_dot, delta_dot, dt, p.rate_floor)
     delta_h = u.delta_rider + min(p.horizon, age) * delta_dot
     # a slope is counted where it adds to the turn's LLT, not where it relieves it: the
     # effective (h, k_r) map a slope's lean less surely than a turn's (docs/controller.md)

@@ -111,8 +111,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     /* the rider's steering rate is extrapolated for no longer than it has kept its sign */
-    const int sustained = s->started && fabs(delta_dot) > p->rate_floor && delta_dot * s->delta_dot > 0.0;
-    const double age = sustained ? s->rate_age + dt : 0.0;
+    const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
     double delta_h = delta_rider + fmin(p->horizon, age) * delta_dot;
     const double adds = bank * delta_h > 0 ? bank : 0.0; /* a slope counts where it adds to the turn */
     double v_max =

@@ -406,6 +406,11 @@ void indicator_filter(double prev, double x, double dt, double tau, double *out,
     *rate = (x - *out) / tau;
 }
 
+/* indicator._rate_age */
+double indicator_rate_age(int started, double age, double previous, double rate, double dt, double rate_floor) {
+    return started && fabs(rate) > rate_floor && rate * previous > 0.0 ? age + dt : 0.0;
+}
+
 /* indicator.step */
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p) {
@@ -451,8 +456,7 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     }
     WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[selected], load);
     /* the steering rate is extrapolated for no longer than it has kept its sign */
-    const int sustained = s->started && fabs(delta_dot) > p->rate_floor && delta_dot * s->delta_dot > 0.0;
-    const double age = sustained ? s->rate_age + dt : 0.0;
+    const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
     WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0),
                                               delta + fmin(p->horizon, age) * delta_dot, &p->vehicle,
                                               &p->classes[selected], s->has_steady ? &s->steady : NULL, bank);

@@ -98,6 +98,8 @@ int indicator_check(const IndicatorParams *p, char *message, int size);
 void indicator_init(IndicatorState *s, const IndicatorParams *p);
 /* The dirty-derivative filter s/(tau s + 1), backward Euler: new low-pass value and rate. */
 void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate);
+/* indicator._rate_age: how long the steering rate has kept its sign (also the controller's) */
+double indicator_rate_age(int started, double age, double previous, double rate, double dt, double rate_floor);
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p);
 
