@@ -30,15 +30,16 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from controllers.evaluation import indicator_metrics
 from cosim.errors import SystemFileError
 
-from .campaign.spec import run_id
+from .campaign.spec import RunSpec, run_id
 from .profiles import Ramp
 from .scenario import Scenario, model_identity, parse_scenario, read_document
 
@@ -161,21 +162,16 @@ def read_subset(path: Path | str) -> list[str]:
     return [line.split("#")[0].strip() for line in lines if line.split("#")[0].strip()]
 
 
-def _runs(cases: Sequence[Case]):
-    from .campaign.spec import RunSpec
-
+def _runs(cases: Sequence[Case]) -> list[RunSpec]:
     out = []
     for case in cases:
         for system in (OPEN, CLOSED):
             doc = dict(case.scenario.document)
             doc["system"] = system
             params = {"scenario": case.name, "class": case.cls, "system": system}
-            out.append(RunSpec(run_id(doc, model_identity(doc)), params, doc))
+            models = model_identity(replace(case.scenario, system=system))  # the record: no second parse
+            out.append(RunSpec(run_id(doc, models), params, doc))
     return out
-
-
-def _first(time: np.ndarray, mask: np.ndarray) -> float:
-    return float(time[np.argmax(mask)]) if mask.any() else math.nan
 
 
 def _measure(row: Row, system: str, data: dict[str, np.ndarray]) -> None:
@@ -185,16 +181,10 @@ def _measure(row: Row, system: str, data: dict[str, np.ndarray]) -> None:
     peak = 1.0 if rolled else float(llt.max()) if len(llt) else math.nan
     if system == OPEN:
         row.open_llt, row.open_rolled = peak, rolled
-        row.t1 = _first(t, llt >= THRESHOLD)
         alarm = np.asarray(data["wsm.alarm"], dtype=float) > 0.5
-        row.t_alarm = _first(t, alarm)
-        row.lead = row.t1 - row.t_alarm
+        m = indicator_metrics(t, data["plant.LLT"], data["wsm.llt"], alarm, THRESHOLD)  # Fig. 15's measures
+        row.t1, row.t_alarm, row.lead, row.rms = m.t1, m.t_alarm, m.lead, m.rms_until_t1
         row.alarm_episodes = int(alarm[0]) + int(np.sum(alarm[1:] & ~alarm[:-1]))
-        upto = t <= row.t1 if not math.isnan(row.t1) else np.ones_like(t, dtype=bool)
-        err = (
-            np.asarray(data["wsm.llt"], dtype=float)[upto] - np.asarray(data["plant.LLT"], dtype=float)[upto]
-        )
-        row.rms = float(np.sqrt(np.mean(err**2)))
     else:
         row.closed_llt, row.closed_rolled = peak, rolled
         on = np.asarray(data.get("controller.intervening", [0.0]), dtype=float) > 0.5

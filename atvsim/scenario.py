@@ -380,15 +380,6 @@ def load_scenario(path: Path | str) -> Scenario:
     return parse_scenario(read_document(path))
 
 
-def check_scenario(doc: Mapping[str, Any], source: str = "<scenario>") -> list:
-    """Every problem of a scenario document (empty when it parses)."""
-    try:
-        parse_scenario(doc, source)
-    except InvalidSystemError as err:
-        return err.problems
-    return []
-
-
 # ------------------------------------------------------------------ to a system
 
 
