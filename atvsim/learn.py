@@ -1,7 +1,7 @@
 """Learn the WSM FMU's parameters on the Exudyn plant (paper §4.3, the offline step).
 
 Runs the plant (``plant_exudyn``, its stepping API) over a fixed design of experiments,
-identifies the NSM's (h, k_r, b_r) on the high-grip runs, then fits one ground class per
+identifies the NSM's (h_rc, h, k_r, b_r) on the high-grip runs, then fits one ground class per
 grip condition, its (C, S) at the NSM load transfers 0, 0.5 and 1 (the ground classes
 network, paper Fig. 11), and writes a versioned ``atvsim-wsm-parameters`` file that the
 FMU build reads (``fmus/wsm/build.py``). Measured, not identified: masses, inertias,
@@ -40,8 +40,9 @@ class Run:
     mu: float
     speed: float
     steer_deg: float
-    kind: str = "step"  # step: ramp in 0.4 s at 3.5 s; ramp: 2 deg/s from 3.5 s; sine: 0.5 Hz
+    kind: str = "step"  # step: ramp in 0.4 s at 3.5 s; ramp: `rate` deg/s from 3.5 s; sine: 0.5 Hz
     duration: float = 8.0
+    rate: float = 2.0  #: the ramp's steering rate [deg/s]
 
     def inputs(self, t: float) -> PlantInputs:
         v = self.speed * min(1.0, t / 3.0)
@@ -49,7 +50,7 @@ class Run:
         if self.kind == "step":
             deg = self.steer_deg * min(1.0, s / 0.4)
         elif self.kind == "ramp":
-            deg = min(self.steer_deg, 2.0 * s)
+            deg = min(self.steer_deg, self.rate * s)
         else:
             deg = self.steer_deg * math.sin(2 * math.pi * 0.5 * s) * min(1.0, s)
         return PlantInputs(steering=math.radians(deg), speed_ref=v)
@@ -59,8 +60,14 @@ def _grid(prefix: str, mu: float, speeds, steers) -> tuple[Run, ...]:
     return tuple(Run(f"{prefix} v{v:g} d{d:g}", mu, v, d) for v in speeds for d in steers)
 
 
-#: NSM: high grip, moderate lateral accelerations (no sliding, no lift-off).
+#: NSM: high grip, moderate lateral accelerations (no sliding, no lift-off): the steps.
 NSM_RUNS = _grid("nsm", 1.0, (3.0, 4.0, 5.0), (3.0, 6.0, 9.0))
+#: NSM: steering ramps at high grip, through a wheel's lift up to the rollover (the record
+#: ends there): the roll stiffness beyond the lift. The 2°/s ramps inform the dynamics;
+#: the 0.5°/s ones also give steady points: beyond the lift the plant's roll is slow,
+#: and at 2°/s it lags its steady state by 0.1 in LLT.
+NSM_RAMPS = tuple(Run(f"nsm ramp v{v:g}", 1.0, v, 14.0, "ramp", 10.0) for v in (5.0, 7.0))
+NSM_SLOW_RAMPS = tuple(Run(f"nsm slow ramp v{v:g}", 1.0, v, 14.0, "ramp", 31.5, rate=0.5) for v in (5.0, 7.0))
 #: Ground classes: grip -> steady runs over speed x steering, into sliding.
 CLASSES = {
     "high grip": (1.0, _grid("high", 1.0, (4.0, 5.5, 7.0), (3.0, 5.0, 7.0))),
@@ -139,10 +146,14 @@ def learn(base: QuadBikeParams, log=print) -> dict:
     t0 = time.monotonic()
     vehicle = measured_vehicle(base)
     records, points = steady_records(base, NSM_RUNS, log)
-    nsm = identify.identify_nsm(points, records, vehicle, roll_weight=1.0)
+    ramps = [plant_record(base, run, log) for run in NSM_RAMPS]
+    slow = [plant_record(base, run, log) for run in NSM_SLOW_RAMPS]
+    quasi = [pt for rec in slow for pt in identify.quasi_static_points(rec, every=0.5)]
+    nsm = identify.identify_nsm(points + quasi, records + ramps + slow, vehicle)
     log(
-        f"NSM: h = {nsm.params.h:.4f} m, k_r = {nsm.params.k_r:.1f} N m/rad, b_r = {nsm.params.b_r:.1f} "
-        f"N m s/rad; RMS {', '.join(f'{k} {v:.4f}' for k, v in nsm.rms.items())}"
+        f"NSM: h_rc = {nsm.params.h_rc:.4f} m, h = {nsm.params.h:.4f} m, k_r = {nsm.params.k_r:.1f} N m/rad, "
+        f"b_r = {nsm.params.b_r:.1f} N m s/rad, phi_lift = {nsm.params.phi_lift:.5f} rad, "
+        f"k_lift = {nsm.params.k_lift:.4f}; RMS {', '.join(f'{k} {v:.4f}' for k, v in nsm.rms.items())}"
     )
     classes, fits = [], {}
     for name, (mu, runs) in CLASSES.items():
@@ -180,7 +191,24 @@ def learn(base: QuadBikeParams, log=print) -> dict:
         "source": "learnt on the Exudyn plant (default ISM, no pilot) by atvsim/learn.py",
         "vehicle": {
             k: round(getattr(v, k), 6)
-            for k in ("m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "a", "b", "c", "h", "k_r", "b_r", "u_min")
+            for k in (
+                "m",
+                "I_x",
+                "I_y",
+                "I_z",
+                "m_yaw",
+                "I_z_yaw",
+                "a",
+                "b",
+                "c",
+                "h_rc",
+                "h",
+                "k_r",
+                "b_r",
+                "phi_lift",
+                "k_lift",
+                "u_min",
+            )
         },
         "classes": classes,
         "indicator": json.loads(DEFAULT_PARAMETERS.read_text())["indicator"],

@@ -477,11 +477,11 @@ def _learnt_parameters(vehicle: Vehicle) -> dict[str, dict[str, Any]]:
     """The WSM's and the controller's parameters learnt for the scenario's vehicle.
 
     ``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json`` (``python -m atvsim.learn --all``):
-    the indicator and the controller must know the vehicle they are on. A morphology
-    without a file of its own takes the ISM's with the same pilot: the pilot's mass and
-    height matter more to the LLT than the suspension (the SISM's identification
-    degenerates, docs/controller.md). Without either file the FMUs' defaults (the ISM
-    without pilot) stay. Scenario parameters override.
+    the indicator and the controller must know the vehicle they are on. Each of the four
+    vehicles has its own file; a morphology without one would take the ISM's with the
+    same pilot (the pilot's mass and height matter more to the LLT than the suspension).
+    Without either file the FMUs' defaults (the ISM without pilot) stay. Scenario
+    parameters override.
     """
     from controllers.indicator import ParameterFileError, load_params
     from controllers.limiter import LimiterParams

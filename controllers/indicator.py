@@ -13,8 +13,9 @@ The steering is extrapolated at its rate for no longer than that rate has lasted
 min(H, age), where age is the time the filtered steering rate has kept its sign (above
 ``rate_floor``). A rider's turn-in that has gone on for 2 s is taken to go on for 2 s
 more, as eq. 11 does; a slalom's or a lane change's rate, which reverses within a second,
-or a brief correction, is not extrapolated beyond what it has shown. The speed is
-extrapolated over H, as in eq. 11.
+or a brief correction, is not extrapolated beyond what it has shown. The change is also
+bounded by the angle the rider holds, |δ| (a turn is measured from straight ahead:
+``_steering_ahead``). The speed is extrapolated over H, as in eq. 11.
 
 Derivatives of v and δ come from a first-order "dirty derivative" filter: a low-pass
 y_f with time constant τ (backward Euler, y_f += dt/(τ+dt)·(x − y_f)), whose rate
@@ -231,6 +232,21 @@ def _rate_age(started: bool, age: float, previous: float, rate: float, dt: float
     return age + dt if started and abs(rate) > floor and rate * previous > 0.0 else 0.0
 
 
+def _steering_ahead(delta: float, rate: float, age: float, horizon: float) -> float:
+    """The rider's steering H ahead: δ + min(H, age)·δ̇, the change bounded by |δ|.
+
+    A turn is measured from straight ahead: the rate is extrapolated for no longer than
+    it has lasted (``age``, :func:`_rate_age`), and the steering for no more than the
+    angle the rider already holds (δ_H between 0 and 2δ). From straight ahead the bound
+    is the age's own (δ = rate × age on a ramp from 0). It binds where the steering has
+    come through zero: a lane change's or a slalom's reversal, which the rider ends at
+    about the angle of the first half, is not taken to go on to twice that.
+    """
+    change = min(horizon, age) * rate
+    bound = abs(delta)
+    return delta + max(-bound, min(bound, change))
+
+
 def _select(
     state: IndicatorState, error: tuple[float, ...], dt: float, p: IndicatorParams
 ) -> tuple[int, float]:
@@ -288,7 +304,7 @@ def step(
         p.vehicle,
         p.classes[selected],
         max(v + p.horizon * v_dot, 0.0),
-        delta + min(p.horizon, age) * delta_dot,
+        _steering_ahead(delta, delta_dot, age, p.horizon),
         state.steady,
         bank,
     )

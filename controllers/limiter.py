@@ -3,9 +3,10 @@
 The paper stops at the alarm; its future work is a stabilising law acting on the speed
 (and possibly the steering). The group's later work limits the speed, as here:
 
-1. Predict the rider's steering H ahead, δ_H = δ + H·δ̇ (eq. 11), with δ̇ from the same
-   dirty-derivative filter as the indicator's, applied to the rider's steering (the
-   rider's intention, not the corrected command).
+1. Predict the rider's steering H ahead as the indicator does (eq. 11, bounded):
+   δ_H = δ + min(H, age)·δ̇, the change at most |δ| (``indicator._steering_ahead``), with
+   δ̇ from the same dirty-derivative filter as the indicator's, applied to the rider's
+   steering (the rider's intention, not the corrected command).
 2. With the ground class the indicator selected, find by bisection the largest speed
    v_max whose steady-state LLT at δ_H equals the limit (default 0.8): ``max_safe_speed``.
    The ground may lie between two classes, so the grip is assumed ``class_margin``
@@ -51,7 +52,7 @@ import math
 from dataclasses import dataclass
 
 from . import wsm
-from .indicator import GroundClass, IndicatorParams, _filter, _rate_age, class_steady_state
+from .indicator import GroundClass, IndicatorParams, _filter, _rate_age, _steering_ahead, class_steady_state
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,7 @@ def step(
     else:
         df, delta_dot = u.delta_rider, 0.0
     age = _rate_age(state.started, state.rate_age, state.delta_dot, delta_dot, dt, p.rate_floor)
-    delta_h = u.delta_rider + min(p.horizon, age) * delta_dot
+    delta_h = _steering_ahead(u.delta_rider, delta_dot, age, p.horizon)
     # a slope is counted where it adds to the turn's LLT, not where it relieves it: the
     # effective (h, k_r) map a slope's lean less surely than a turn's (docs/controller.md)
     adds = u.bank_angle if u.bank_angle * delta_h > 0 else 0.0

@@ -21,7 +21,11 @@ Yaw frame (the standard dynamic bicycle model with a saturated linear tire)::
     β̇ = (F_f cos(δ − β) + F_r cos β)/(m_yaw U) − r,    ṙ = (a F_f cos δ − b F_r)/I_z_yaw
     a_y = U̇ sin β + U (β̇ + r) cos β
 
-with U the speed at O', from v cos α_r = U cos β. Roll frame: the paper's eqs. 8–10.
+with U the speed at O', from v cos α_r = U cos β. Roll frame: the paper's eqs. 8–10, with
+the roll centre O' at a height h_rc above the ground (the paper's is on it, h_rc = 0): the
+ground's lateral force then transfers load through O' without rolling the body
+(:func:`normal_forces`), as a roll centre does, and most of an ATV's load transfer is
+of that kind (docs/indicator.md).
 
 On banked ground (the paper's φ_r, whose general equations are in its reference [3], not
 at hand), gravity has a component g_y = −g sin φ_r along y and g cos φ_r normal to the
@@ -67,6 +71,15 @@ class WsmParams:
         C: axle cornering stiffness of the current ground class [N/rad].
         S: slip-angle threshold of the saturation [rad].
         u_min: below this speed [m/s] the yaw frame is held (it is singular at 0).
+        h_rc: height of the roll centre O' above the ground (identified) [m]. The paper
+            puts O' on the ground (h_rc = 0); above it, the ground's lateral force on the
+            tires, at h_rc below O', transfers load without rolling the body, as a roll
+            centre does (eqs. 9-10 extended, :func:`normal_forces`).
+        phi_lift: roll angle [rad] beyond which the roll stiffness is ``k_lift`` × k_r
+            (identified): where the stiffer axle's inner wheel lifts and that axle's roll
+            stiffness stops acting (:func:`roll_torque`). PHI_MAX (the default) never
+            lifts: the paper's linear k_r.
+        k_lift: the fraction of k_r that acts beyond phi_lift (identified) [1].
     """
 
     m: float
@@ -84,15 +97,33 @@ class WsmParams:
     C: float
     S: float
     u_min: float = 0.5
+    h_rc: float = 0.0
+    phi_lift: float = PHI_MAX
+    k_lift: float = 1.0
 
     def problems(self) -> list[str]:
         """Every invalid value, as messages naming the parameter and the valid range."""
         out = []
-        for name in ("m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "c", "h", "k_r", "C", "S", "u_min"):
+        for name in (
+            "m",
+            "I_x",
+            "I_y",
+            "I_z",
+            "m_yaw",
+            "I_z_yaw",
+            "c",
+            "h",
+            "k_r",
+            "C",
+            "S",
+            "u_min",
+            "phi_lift",
+            "k_lift",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 out.append(f"{name} = {value!r}: must be a finite number > 0")
-        for name in ("a", "b", "b_r"):
+        for name in ("a", "b", "b_r", "h_rc"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 out.append(f"{name} = {value!r}: must be a finite number >= 0")
@@ -142,13 +173,27 @@ def yaw_frame(
     return beta_dot, r_dot, F_f, F_r
 
 
+def roll_torque(phi: float, p: WsmParams) -> float:
+    """The suspension's restoring torque [N m] at roll φ [rad]: k_r φ up to phi_lift, then
+    the slope k_lift k_r (continuous at phi_lift, odd in φ)."""
+    x = abs(phi)
+    if x <= p.phi_lift:
+        return p.k_r * phi
+    return math.copysign(p.k_r * (p.phi_lift + p.k_lift * (x - p.phi_lift)), phi)
+
+
+def roll_stiffness(phi: float, p: WsmParams) -> float:
+    """d(roll_torque)/dφ [N m/rad] (the slope beyond phi_lift at phi_lift itself)."""
+    return p.k_r if abs(phi) < p.phi_lift else p.k_lift * p.k_r
+
+
 def roll_acceleration(phi: float, phi_dot: float, r: float, a_y: float, p: WsmParams) -> float:
     """φ̈ [rad/s²] from eq. 8, with a_y the group U̇ sinβ + U(β̇ + r)cosβ.
 
     On banked ground, pass the lateral specific force a_y + g sin(bank) (see
     :func:`specific_force`): it is what leans the body, at rest on a slope as in a turn.
     """
-    restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
+    restoring = (roll_torque(phi, p) + p.b_r * phi_dot) / (p.m * p.h)
     num = p.h * phi_dot**2 * math.sin(phi) + p.h * r**2 * math.sin(phi) + a_y - restoring * math.cos(phi)
     return num / (p.h * math.cos(phi))
 
@@ -159,19 +204,27 @@ def specific_force(a_y: float, bank: float) -> float:
 
 
 def normal_forces(
-    phi: float, phi_dot: float, phi_ddot: float, r: float, p: WsmParams, bank: float = 0.0
+    phi: float, phi_dot: float, phi_ddot: float, r: float, s: float, p: WsmParams, bank: float = 0.0
 ) -> tuple[float, float]:
-    """(Fn1, Fn2) [N], left and right, from eqs. 9 and 10; on ground banked by ``bank``
-    [rad], g cos(bank) presses the vehicle on the ground."""
-    restoring = (p.k_r * phi + p.b_r * phi_dot) / (p.m * p.h)
+    """(Fn1, Fn2) [N], left and right, from eqs. 9 and 10, with ``s`` the lateral specific
+    force at O' [m/s²] (:func:`specific_force`); on ground banked by ``bank`` [rad],
+    g cos(bank) presses the vehicle on the ground.
+
+    With the roll centre O' at h_rc above the ground, the ground's lateral force on the
+    tires, m (s − h φ̈ cos φ + h φ̇² sin φ) (the mass times G's lateral specific force),
+    has the arm h_rc about O' and adds its moment to eq. 10's. At h_rc = 0, the paper's.
+    """
+    restoring = (roll_torque(phi, p) + p.b_r * phi_dot) / (p.m * p.h)
     g_n = G * math.cos(bank) if bank != 0.0 else G
     total = p.m * (
         -p.h * phi_ddot * math.sin(phi) - p.h * phi_dot**2 * math.cos(phi) + g_n - restoring * math.sin(phi)
     )
+    lateral = p.m * (s - p.h * phi_ddot * math.cos(phi) + p.h * phi_dot**2 * math.sin(phi))
     diff = (2.0 / p.c) * (
         p.I_x * phi_ddot
         + (p.I_z - p.I_y) * r**2 * math.cos(phi) * math.sin(phi)
         - p.h * math.sin(phi) * total
+        - p.h_rc * lateral
     )
     return 0.5 * (total + diff), 0.5 * (total - diff)
 
@@ -231,7 +284,8 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[n
 def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, float]:
     """LLT, normal forces, lateral acceleration and the states, at (t, x, u)."""
     xdot, a_y = derivatives(t, x, u, p)
-    Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], p, float(u[3]) if len(u) > 3 else 0.0)
+    bank = float(u[3]) if len(u) > 3 else 0.0
+    Fn1, Fn2 = normal_forces(x[2], x[3], xdot[3], x[1], specific_force(a_y, bank), p, bank)
     llt = roll_load_transfer(x[2], Fn1, Fn2)
     return {
         "LLT": llt,
@@ -371,11 +425,11 @@ def _newton_yaw(
 
 
 def _roll_residual(phi: float, a_y: float, r: float, p: WsmParams) -> float:
-    return p.k_r * phi * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
+    return roll_torque(phi, p) * math.cos(phi) - p.m * p.h * (a_y + p.h * r**2 * math.sin(phi))
 
 
 def solve_roll(a_y: float, r: float, p: WsmParams, guess: float | None = None) -> float:
-    """The smallest φ (sign of a_y) with k_r φ cos φ = m h (a_y + h r² sin φ), eq. 8 at
+    """The smallest φ (sign of a_y) with T(φ) cos φ = m h (a_y + h r² sin φ), eq. 8 at
     rest in roll; PHI_MAX (with its sign) when there is none (it tips over).
 
     The residual, folded to a_y >= 0, is negative at 0, rises to a maximum, then falls:
@@ -391,7 +445,11 @@ def solve_roll(a_y: float, r: float, p: WsmParams, guess: float | None = None) -
         sign * guess if guess is not None and sign * guess > 0 else min(p.m * p.h * abs(a_y) / p.k_r, PHI_MAX)
     )
     for _ in range(20):
-        slope = p.k_r * (math.cos(phi) - phi * math.sin(phi)) - p.m * p.h**2 * r**2 * math.cos(phi)
+        slope = (
+            roll_stiffness(phi, p) * math.cos(phi)
+            - roll_torque(phi, p) * math.sin(phi)
+            - p.m * p.h**2 * r**2 * math.cos(phi)
+        )
         if not slope > 0.0:
             break
         step = f(phi) / slope
@@ -430,8 +488,9 @@ def nsm_steady(v: float, delta: float, p: WsmParams, bank: float = 0.0) -> tuple
     r = v * math.tan(delta) / (p.a + p.b) if v >= p.u_min else 0.0
     if r == 0.0 and bank == 0.0:
         return 0.0, 0.0
-    phi = solve_roll(specific_force(v * r, bank), r, p)
-    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
+    s = specific_force(v * r, bank)
+    phi = solve_roll(s, r, p)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, s, p, bank)
     return roll_load_transfer(phi, Fn1, Fn2), phi
 
 
@@ -464,6 +523,7 @@ def steady_state(
         demand = v * v * math.tan(delta) / (p.a + p.b) + slope
         a_y = math.copysign(2.0 * p.C * p.S / p.m_yaw, demand) - slope
         beta, r, U = 0.0, a_y / v, v
-    phi = solve_roll(specific_force(a_y, bank), r, p, None if guess is None else guess.roll)
-    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, p, bank)
+    s = specific_force(a_y, bank)
+    phi = solve_roll(s, r, p, None if guess is None else guess.roll)
+    Fn1, Fn2 = normal_forces(phi, 0.0, 0.0, r, s, p, bank)
     return SteadyState(beta, r, phi, a_y, roll_load_transfer(phi, Fn1, Fn2), ok)

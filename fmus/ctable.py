@@ -65,6 +65,9 @@ VEHICLE_PARAMETERS = (
     ("k_r", "N.m/rad", "roll stiffness (identified)"),
     ("b_r", "N.m.s/rad", "roll damping (identified)"),
     ("u_min", "m/s", "below this speed the yaw frame is held"),
+    ("h_rc", "m", "roll centre O' above the ground (identified; 0: on the ground, the paper's)"),
+    ("phi_lift", "rad", "roll beyond which the stiffness is k_lift k_r: an inner wheel lifts (identified)"),
+    ("k_lift", "1", "fraction of k_r acting beyond phi_lift (identified; 1: the paper's linear k_r)"),
 )
 
 

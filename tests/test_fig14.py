@@ -3,7 +3,7 @@
 Acceptance of the indicator: on slippery ground with a steering ramp, the plant's LLT
 crosses 0.8 at t1; the instantaneous WSM LLT tracks it (RMS <= 0.05 up to t1); the
 predicted LLT (H = 2 s) raises the alarm at least 1.5 s before t1 (the paper's 2.0 s is a
-strict xfail: measured 1.86 s); and the slippery class
+strict xfail: measured 1.96 s); and the slippery class
 is selected within 1 s of the plant beginning to slide (before that the yaw rate cannot
 tell the grounds apart). Draws the Fig. 15-like plot into the test's temporary folder, or
 into docs/img/fig15_indicator.png with ``ATVSIM_DOCS_PLOTS=1`` (a test run leaves the
@@ -94,8 +94,8 @@ def test_fig14_indicator_on_slippery_ground(fig14_metrics):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="lead 1.86 s: the WSM's roll frame (0.57 Hz, zeta 0.46) lags the plant's LLT by about 0.3 s "
-    "on the ramp; the plant passes most of its load transfer at once (roll centre, bars)",
+    reason="lead 1.96 s: the WSM tracks the plant (RMS 0.005), so a steady-state predictor leads by H "
+    "less the plant's own lag behind its steady state and the WSM's 20 ms sampling (docs/indicator.md)",
 )
 def test_fig14_alarm_leads_by_the_papers_two_seconds(fig14_metrics):
     assert fig14_metrics.lead >= 2.0 - 1e-9, fig14_metrics

@@ -94,6 +94,9 @@ class CWsmParams(ctypes.Structure):
             "C",
             "S",
             "u_min",
+            "h_rc",
+            "phi_lift",
+            "k_lift",
         )
     ]
 

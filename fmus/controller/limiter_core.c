@@ -112,7 +112,7 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     /* the rider's steering rate is extrapolated for no longer than it has kept its sign */
     const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
-    double delta_h = delta_rider + fmin(p->horizon, age) * delta_dot;
+    double delta_h = indicator_steering_ahead(delta_rider, delta_dot, age, p->horizon);
     const double adds = bank * delta_h > 0 ? bank : 0.0; /* a slope counts where it adds to the turn */
     double v_max =
         limiter_max_safe_speed(delta_h, &p->vehicle, cls, p->llt_limit, p->min_speed, p->v_search_max, adds);

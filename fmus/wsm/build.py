@@ -33,6 +33,7 @@ def vehicle_file(morphology: str, pilot: bool) -> Path:
     """The learnt parameter file of one vehicle configuration (``fmus/wsm/vehicles/``)."""
     return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
 
+
 MODEL_IDENTIFIER = "atvsim_wsm"
 _INDICATOR = (
     ("horizon", "s", "prediction horizon H"),

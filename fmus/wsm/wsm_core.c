@@ -40,22 +40,35 @@ static void yaw_frame(double beta, double r, double U, double delta, const WsmPa
     *r_dot = (p->a * F_f * cos(delta) - p->b * F_r) / p->I_z_yaw;
 }
 
+/* wsm.roll_torque: k_r phi up to phi_lift, then the slope k_lift k_r */
+static double roll_torque(double phi, const WsmParams *p) {
+    const double x = fabs(phi);
+    if (x <= p->phi_lift) return p->k_r * phi;
+    return copysign(p->k_r * (p->phi_lift + p->k_lift * (x - p->phi_lift)), phi);
+}
+
+/* wsm.roll_stiffness */
+static double roll_stiffness(double phi, const WsmParams *p) {
+    return fabs(phi) < p->phi_lift ? p->k_r : p->k_lift * p->k_r;
+}
+
 /* wsm.roll_acceleration (eq. 8) */
 static double roll_acceleration(double phi, double phi_dot, double r, double a_y, const WsmParams *p) {
-    double restoring = (p->k_r * phi + p->b_r * phi_dot) / (p->m * p->h);
+    double restoring = (roll_torque(phi, p) + p->b_r * phi_dot) / (p->m * p->h);
     double num = p->h * phi_dot * phi_dot * sin(phi) + p->h * r * r * sin(phi) + a_y - restoring * cos(phi);
     return num / (p->h * cos(phi));
 }
 
-/* wsm.normal_forces (eqs. 9, 10) */
-void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p, double bank,
-                       double *Fn1, double *Fn2) {
-    double restoring = (p->k_r * phi + p->b_r * phi_dot) / (p->m * p->h);
+/* wsm.normal_forces (eqs. 9, 10, with the roll centre at h_rc above the ground) */
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, double s, const WsmParams *p,
+                       double bank, double *Fn1, double *Fn2) {
+    double restoring = (roll_torque(phi, p) + p->b_r * phi_dot) / (p->m * p->h);
     double g_n = bank != 0.0 ? WSM_G * cos(bank) : WSM_G;
     double total =
         p->m * (-p->h * phi_ddot * sin(phi) - p->h * phi_dot * phi_dot * cos(phi) + g_n - restoring * sin(phi));
-    double diff = (2.0 / p->c) *
-                  (p->I_x * phi_ddot + (p->I_z - p->I_y) * r * r * cos(phi) * sin(phi) - p->h * sin(phi) * total);
+    double lateral = p->m * (s - p->h * phi_ddot * cos(phi) + p->h * phi_dot * phi_dot * sin(phi));
+    double diff = (2.0 / p->c) * (p->I_x * phi_ddot + (p->I_z - p->I_y) * r * r * cos(phi) * sin(phi) -
+                                  p->h * sin(phi) * total - p->h_rc * lateral);
     *Fn1 = 0.5 * (total + diff);
     *Fn2 = 0.5 * (total - diff);
 }
@@ -103,7 +116,7 @@ void wsm_derivatives(const double x[4], const double u[4], const WsmParams *p, d
 double wsm_output_llt(const double x[4], const double u[4], const WsmParams *p) {
     double xdot[4], a_y, Fn1, Fn2;
     wsm_derivatives(x, u, p, xdot, &a_y);
-    wsm_normal_forces(x[2], x[3], xdot[3], x[1], p, u[3], &Fn1, &Fn2);
+    wsm_normal_forces(x[2], x[3], xdot[3], x[1], specific_force(a_y, u[3]), p, u[3], &Fn1, &Fn2);
     return roll_load_transfer(x[2], Fn1, Fn2);
 }
 
@@ -212,7 +225,7 @@ static int solve_yaw(double v, double delta, double bank, const WsmParams *p, co
 /* wsm._roll_residual, with the sign of a_y folded in */
 static double roll_residual(double phi, double sign, double a_y, double r, const WsmParams *p) {
     double ph = sign * phi;
-    return sign * (p->k_r * ph * cos(ph) - p->m * p->h * (a_y + p->h * r * r * sin(ph)));
+    return sign * (roll_torque(ph, p) * cos(ph) - p->m * p->h * (a_y + p->h * r * r * sin(ph)));
 }
 
 /* wsm.solve_roll: Newton on the rising branch from guess (or small angle), else scan */
@@ -220,7 +233,8 @@ static double solve_roll(double a_y, double r, const WsmParams *p, const double 
     const double sign = a_y >= 0 ? 1.0 : -1.0;
     double phi = (guess && sign * *guess > 0) ? sign * *guess : fmin(p->m * p->h * fabs(a_y) / p->k_r, WSM_PHI_MAX);
     for (int it = 0; it < 20; it++) {
-        double slope = p->k_r * (cos(phi) - phi * sin(phi)) - p->m * p->h * p->h * r * r * cos(phi);
+        double slope = roll_stiffness(phi, p) * cos(phi) - roll_torque(phi, p) * sin(phi) -
+                       p->m * p->h * p->h * r * r * cos(phi);
         if (!(slope > 0.0)) break;
         double step = roll_residual(phi, sign, a_y, r, p) / slope;
         phi -= step;
@@ -255,8 +269,9 @@ static double nsm_steady(double v, double delta, const WsmParams *p, double bank
     double r = v >= p->u_min ? v * tan(delta) / (p->a + p->b) : 0.0, Fn1, Fn2;
     *phi = 0.0;
     if (r == 0.0 && bank == 0.0) return 0.0;
-    *phi = solve_roll(specific_force(v * r, bank), r, p, NULL);
-    wsm_normal_forces(*phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
+    const double s = specific_force(v * r, bank);
+    *phi = solve_roll(s, r, p, NULL);
+    wsm_normal_forces(*phi, 0.0, 0.0, r, s, p, bank, &Fn1, &Fn2);
     return roll_load_transfer(*phi, Fn1, Fn2);
 }
 
@@ -291,8 +306,9 @@ WsmSteady wsm_steady_state(double v, double delta, const WsmParams *p, const Wsm
         r = a_y / v;
         U = v;
     }
-    double phi = solve_roll(specific_force(a_y, bank), r, p, guess ? &guess->roll : NULL);
-    wsm_normal_forces(phi, 0.0, 0.0, r, p, bank, &Fn1, &Fn2);
+    const double s = specific_force(a_y, bank);
+    double phi = solve_roll(s, r, p, guess ? &guess->roll : NULL);
+    wsm_normal_forces(phi, 0.0, 0.0, r, s, p, bank, &Fn1, &Fn2);
     out.beta = beta;
     out.yaw_rate = r;
     out.roll = phi;
@@ -348,14 +364,16 @@ static void append(char *message, int size, const char *name, double value, cons
 /* IndicatorParams.problems (and WsmParams.problems) */
 int indicator_check(const IndicatorParams *p, char *message, int size) {
     const WsmParams *v = &p->vehicle;
-    const char *pos_names[] = {"m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "c", "h", "k_r", "u_min"};
-    const double pos_values[] = {v->m, v->I_x, v->I_y, v->I_z, v->m_yaw, v->I_z_yaw, v->c, v->h, v->k_r, v->u_min};
-    const char *nonneg_names[] = {"a", "b", "b_r"};
-    const double nonneg_values[] = {v->a, v->b, v->b_r};
+    const char *pos_names[] = {"m", "I_x", "I_y", "I_z", "m_yaw", "I_z_yaw", "c", "h", "k_r", "u_min",
+                               "phi_lift", "k_lift"};
+    const double pos_values[] = {v->m,  v->I_x, v->I_y, v->I_z,     v->m_yaw, v->I_z_yaw,
+                                 v->c,  v->h,   v->k_r, v->u_min,   v->phi_lift, v->k_lift};
+    const char *nonneg_names[] = {"a", "b", "b_r", "h_rc"};
+    const double nonneg_values[] = {v->a, v->b, v->b_r, v->h_rc};
     message[0] = '\0';
-    for (int i = 0; i < 10; i++)
+    for (int i = 0; i < 12; i++)
         if (!(isfinite(pos_values[i]) && pos_values[i] > 0)) append(message, size, pos_names[i], pos_values[i], "> 0");
-    for (int i = 0; i < 3; i++)
+    for (int i = 0; i < 4; i++)
         if (!(isfinite(nonneg_values[i]) && nonneg_values[i] >= 0))
             append(message, size, nonneg_names[i], nonneg_values[i], ">= 0");
     if (p->n_classes < 1 || p->n_classes > WSM_MAX_CLASSES)
@@ -411,6 +429,13 @@ double indicator_rate_age(int started, double age, double previous, double rate,
     return started && fabs(rate) > rate_floor && rate * previous > 0.0 ? age + dt : 0.0;
 }
 
+/* indicator._steering_ahead: delta + min(H, age) delta_dot, the change bounded by |delta| */
+double indicator_steering_ahead(double delta, double rate, double age, double horizon) {
+    const double change = fmin(horizon, age) * rate;
+    const double bound = fabs(delta);
+    return delta + fmax(-bound, fmin(bound, change));
+}
+
 /* indicator.step */
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p) {
@@ -458,7 +483,7 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     /* the steering rate is extrapolated for no longer than it has kept its sign */
     const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
     WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0),
-                                              delta + fmin(p->horizon, age) * delta_dot, &p->vehicle,
+                                              indicator_steering_ahead(delta, delta_dot, age, p->horizon), &p->vehicle,
                                               &p->classes[selected], s->has_steady ? &s->steady : NULL, bank);
     s->steady = future;
     s->has_steady = 1;

@@ -26,6 +26,8 @@ typedef struct {
     double h, k_r, b_r;        /* identified: O'-G [m], roll stiffness, damping       */
     double C, S;               /* tire: cornering stiffness [N/rad], threshold [rad]  */
     double u_min;              /* yaw frame held below this speed [m/s]              */
+    double h_rc;               /* identified: roll centre O' above the ground [m]    */
+    double phi_lift, k_lift;   /* identified: roll stiffness k_lift k_r beyond phi_lift [rad] */
 } WsmParams;
 
 typedef struct {
@@ -73,8 +75,9 @@ double wsm_tire_force(double alpha, double C, double S);
 double wsm_speed_at_roll_centre(double v, double beta, double r, double b);
 /* u = {v, v_dot, delta, bank}: the ground's bank angle [rad], > 0 raises the left side */
 void wsm_derivatives(const double x[4], const double u[4], const WsmParams *p, double xdot[4], double *a_y);
-void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, const WsmParams *p, double bank,
-                       double *Fn1, double *Fn2);
+/* s: the lateral specific force at O' [m/s^2] (a_y + g sin(bank)) */
+void wsm_normal_forces(double phi, double phi_dot, double phi_ddot, double r, double s, const WsmParams *p,
+                       double bank, double *Fn1, double *Fn2);
 double wsm_load_transfer(double Fn1, double Fn2);
 double wsm_output_llt(const double x[4], const double u[4], const WsmParams *p);
 void wsm_rk4_step(double x[4], const double u[4], double dt, const WsmParams *p, int substeps);
@@ -100,6 +103,7 @@ void indicator_init(IndicatorState *s, const IndicatorParams *p);
 void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate);
 /* indicator._rate_age: how long the steering rate has kept its sign (also the controller's) */
 double indicator_rate_age(int started, double age, double previous, double rate, double dt, double rate_floor);
+double indicator_steering_ahead(double delta, double rate, double age, double horizon);
 IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, double yaw_rate, double bank, double dt,
                                 const IndicatorParams *p);
 
