@@ -14,7 +14,10 @@ int main(int argc, char **argv) {
     long n = argc > 1 ? atol(argv[1]) : 100000;
     int classes = argc > 2 ? atoi(argv[2]) : 4;
     IndicatorParams p = {
-        .vehicle = {250, 17, 43, 49, 250, 73.65, 0.7, 0.55, 0.95, 2.96, 23000, 6600, 1e5, 0.012, 1.5},
+        /* the ISM's learnt roll frame (fmus/wsm/vehicles/ISM_nopilot.json, 2026-12-18):
+         * h, k_r, b_r, then C, S, u_min, then the roll centre h_rc and the lift (phi_lift, k_lift) */
+        .vehicle = {250, 17, 43, 49, 250, 73.65, 0.7, 0.55, 0.95, 0.509, 13522, 149, 1e5, 0.012, 1.5, 0.750, 0.0199,
+                    0.99},
         .n_classes = classes,
         .horizon = 2, .threshold = 0.8, .tau_derivative = 0.3, .tau_error = 0.3, .hysteresis = 0.3,
         .error_floor = 1e-4, .dwell = 0.5, .substeps = 2};
