@@ -41,9 +41,22 @@ class Observer(Protocol):
     def finish(self, result: RunResult) -> None: ...
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: The mode of the files the master writes: what ``open()`` gives under the user's umask
+#: (read once, at import: toggling the process-wide umask later could race another
+#: thread's file creation). ``tempfile.mkstemp`` alone gives 0o600.
+FILE_MODE = 0o666 & ~_umask()
+
+
 @contextmanager
 def atomic_write(path: Path, mode: str = "w") -> Iterator[Any]:
-    """Open a temporary file beside ``path``; move it onto ``path`` only on success."""
+    """Open a temporary file beside ``path``; move it onto ``path`` only on success, with
+    the user's umask's mode (:data:`FILE_MODE`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -51,6 +64,7 @@ def atomic_write(path: Path, mode: str = "w") -> Iterator[Any]:
             yield f
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -26,9 +26,7 @@ the next open deletes. A resume trusts a run only if both the index and the file
 from __future__ import annotations
 
 import json
-import os
 import sqlite3
-import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -39,6 +37,8 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from cosim.observers import atomic_write
 
 from .spec import RunSpec
 
@@ -66,15 +66,6 @@ CREATE TABLE IF NOT EXISTS metrics (
     PRIMARY KEY (id, name)
 );
 """
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp gives 0o600
 
 
 class Status(StrEnum):
@@ -130,18 +121,8 @@ def write_parquet_atomic(path: Path, data: Mapping[str, np.ndarray], metadata: M
     """
     table = pa.table({k: np.asarray(v) for k, v in data.items()})
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            pq.write_table(table, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path, "wb") as f:
+        pq.write_table(table, f)
 
 
 class CampaignStore:
