@@ -207,6 +207,7 @@ class Progress:
                 total=self._total,
                 unit="step",
                 file=sys.stderr,
+                disable=None,  # hidden when stderr is not a terminal
                 dynamic_ncols=True,
                 desc="simulating",
                 initial=self._done,

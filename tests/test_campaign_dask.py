@@ -271,3 +271,45 @@ def test_a_resume_trusts_no_run_made_with_other_models(tmp_path, fmus):
     changed = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
     assert (changed.total, changed.skipped, changed.done) == (2, 0, 2)
     assert len(index_rows(tmp_path / "out")) == 4  # the old runs stay recorded, apart
+
+
+def test_worker_warnings_reach_the_terminal_named_by_their_run_and_no_bar_in_a_log(tmp_path, fmus):
+    """A campaign whose runs log FMU warnings, through the CLI with stderr to a file (not
+    a terminal): each warning is printed once by the driver, with its run's id; the
+    workers print none of their own, and no progress bar is drawn into the log."""
+    (tmp_path / "system.toml").write_text(
+        "[simulation]\nstep = 0.01\nstop = 1.0\n"
+        f"[components.term]\nfmu = {str(fmus['terminator'])!r}\n"
+        "parameters = { warn_time = 0.3, stop_time = 5.0 }\n"
+    )
+    (tmp_path / "base.toml").write_text(
+        'system = "system.toml"\nstop = 1.0\n[outputs]\nvariables = ["term.time"]\ninterval = 0.1\n'
+    )
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text('name = "warns"\nbase = "base.toml"\n[[sweep]]\nkind = "list"\nstop = [0.8, 0.9]\n')
+    cmd = [
+        str(BIN / "atvsim"),
+        "campaign",
+        "run",
+        str(campaign),
+        "-o",
+        str(tmp_path / "out"),
+        "--workers",
+        "2",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = [ln for ln in done.stderr.splitlines() if "passed warn_time" in ln]
+    assert len(lines) == 2, done.stderr
+    ids = {
+        json.loads(p)["stop"]: i
+        for i, p in sqlite3.connect(tmp_path / "out" / "index.sqlite").execute(
+            "select id, parameters from runs"
+        )
+    }
+    for stop, rid in ids.items():
+        assert sum(ln.startswith(f"run {rid[:12]}: t=0.") and "warning [term]" in ln for ln in lines) == 1, (
+            stop,
+            lines,
+        )
+    assert "run/s" not in done.stderr and "it/s" not in done.stderr, done.stderr

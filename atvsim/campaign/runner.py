@@ -36,6 +36,7 @@ import os
 import resource
 import shutil
 import socket
+import sys
 import threading
 import time
 from collections import deque
@@ -140,14 +141,45 @@ def _event_dict(event: Any) -> dict[str, Any]:
     return {"message": str(event)}
 
 
+class _Quiet:
+    """Within a run on a worker, the project's log (``atvsim``, where the master echoes
+    each event) goes nowhere: the run's events travel back in its outcome, and the driver
+    prints its warnings above the progress bar, tagged with the run's id
+    (``warning_lines``). Set under the process lock: one run per process at a time."""
+
+    def __enter__(self) -> None:
+        self.logger = logging.getLogger("atvsim")
+        self.saved = self.logger.propagate
+        self.handler = logging.NullHandler()
+        self.logger.addHandler(self.handler)
+        self.logger.propagate = False
+
+    def __exit__(self, *exc: object) -> None:
+        self.logger.removeHandler(self.handler)
+        self.logger.propagate = self.saved
+
+
+def warning_lines(outcome: RunOutcome) -> list[str]:
+    """The run's warning and error events, one line each, named by the run's id."""
+    out = []
+    for e in outcome.events:
+        if e.get("kind") in ("warning", "error"):
+            t = e.get("time")
+            when = "-" if t is None else f"{t:.6g}"
+            where = f" [{e['component']}]" if e.get("component") else ""
+            out.append(f"run {outcome.id[:12]}: t={when} {e['kind']}{where}: {e.get('message', '')}")
+    return out
+
+
 def execute_run(task: RunTask) -> RunOutcome:
     """Run one scenario in this worker process and return its outcome (never raises).
 
     Holds the process-wide lock for the whole run. An exception from ``run_fn`` or a
     metric becomes a failed outcome with ``"Type: message"``; partial results carried
-    by the error (``err.result``) are kept.
+    by the error (``err.result``) are kept. The master's log is quiet meanwhile
+    (:class:`_Quiet`): its events are in the outcome.
     """
-    with _PROCESS_LOCK:
+    with _PROCESS_LOCK, _Quiet():
         out = RunOutcome(task.id, Status.DONE, attempts=task.attempt, started=utc_now())
         out.worker = f"{socket.gethostname()}:{os.getpid()}"
         t0, c0 = time.perf_counter(), time.process_time()
@@ -345,7 +377,10 @@ def _execute(
             in_flight[fut.key] = (fut, rid, attempt)
             finished.add(fut)
 
-    bar = tqdm(total=len(todo), desc=summary.name, unit="run", disable=not progress, dynamic_ncols=True)
+    # disable=None: the bar hides itself when stderr is not a terminal (a log file, CI)
+    bar = tqdm(
+        total=len(todo), desc=summary.name, unit="run", disable=None if progress else True, dynamic_ncols=True
+    )
     try:
         fill()
         for fut in finished:
@@ -356,6 +391,8 @@ def _execute(
                 queue.appendleft((rid, attempt + 1))
             else:
                 store.record(outcome, by_id[rid].parameters)
+                for line in warning_lines(outcome):  # above the bar, not through it
+                    bar.write(line, file=sys.stderr)
                 summary.done += outcome.status is Status.DONE
                 if outcome.status is not Status.DONE:
                     summary.failed += 1
