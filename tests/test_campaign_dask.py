@@ -28,6 +28,7 @@ import pytest
 from atvsim.campaign import run_campaign
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 SPEEDS = [0.5, 1.0, 1.5, 2.0, 2.5]
 STOPS = [6.0, 7.0]
 STEP = 1e-4  # [s]: ~0.08 s of wall time per simulated second
@@ -221,6 +222,7 @@ def test_a_worker_killed_mid_campaign_loses_and_duplicates_nothing(tmp_path, fmu
 # --------------------------------------------------------------------- failures on a LocalCluster
 
 KILLER_STOP = 0.7  # [s]: the run with this stop time kills its worker process
+FAILING_STOP = 0.65  # [s]: the run with this stop time raises
 
 
 def run_or_die(doc: dict, outdir: Path | None):
@@ -229,12 +231,14 @@ def run_or_die(doc: dict, outdir: Path | None):
 
     if doc["stop"] == KILLER_STOP:
         os.kill(os.getpid(), signal.SIGKILL)
+    if doc["stop"] == FAILING_STOP:
+        raise RuntimeError(f"this run fails at run time (stop = {FAILING_STOP})")
     return run_scenario(doc, outdir)
 
 
 def test_failures_are_recorded_and_the_campaign_goes_on(tmp_path, fmus):
     write_scenario(tmp_path, fmus)
-    body = f'[[sweep]]\nkind = "list"\nstop = [0.5, {KILLER_STOP}, -1.0, 0.6]\n'
+    body = f'[[sweep]]\nkind = "list"\nstop = [0.5, {KILLER_STOP}, {FAILING_STOP}, 0.6]\n'
     body += '[[metric]]\nname = "missing"\nkind = "final"\nvariable = "integ.y"\n'
     campaign = write_campaign(tmp_path, body)
     summary = run_campaign(
@@ -242,11 +246,11 @@ def test_failures_are_recorded_and_the_campaign_goes_on(tmp_path, fmus):
     )
     assert (summary.total, summary.done, summary.failed, summary.skipped) == (4, 2, 2, 0)
     rows = {round(eval_stop(r[4]), 3): r for r in index_rows(tmp_path / "out")}
-    killed, invalid = rows[KILLER_STOP], rows[-1.0]
+    killed, invalid = rows[KILLER_STOP], rows[FAILING_STOP]
     assert killed[1] == "failed" and killed[2] == 2, killed
     assert "worker died 2 time(s) under this run: KilledWorker" in killed[5]
     assert invalid[1] == "failed" and invalid[2] == 1, "an exception in the run is not retried"
-    assert invalid[5].startswith("InvalidSystemError") and "stop" in invalid[5], invalid[5]
+    assert invalid[5].startswith("RuntimeError") and "fails at run time" in invalid[5], invalid[5]
     assert rows[0.5][1] == rows[0.6][1] == "done"
 
 
@@ -313,3 +317,27 @@ def test_worker_warnings_reach_the_terminal_named_by_their_run_and_no_bar_in_a_l
             lines,
         )
     assert "run/s" not in done.stderr and "it/s" not in done.stderr, done.stderr
+
+
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_a_misspelt_campaign_key_fails_before_any_run(tmp_path, command):
+    """A sweep over ``ground.muu`` (for ``ground.mu``) on a standard scenario: ``campaign
+    plan`` and ``campaign run`` refuse it on the terminal, naming the campaign file, the
+    key and the valid keys, once for all the runs that share it; nothing runs."""
+    base = ROOT / "scenarios" / "paper" / "fig14_indicator_slippery.toml"
+    (tmp_path / "base.toml").write_text(base.read_text())
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text(
+        'name = "typo"\nbase = "base.toml"\n[[sweep]]\nkind = "grid"\n'
+        '"ground.muu" = [0.5, 0.6]\n"inputs.speed.to" = [6.0, 7.0]\n'
+    )
+    out = tmp_path / "out"
+    cmd = [str(BIN / "atvsim"), "campaign", command, str(campaign)] + (
+        ["-o", str(out)] if command == "run" else []
+    )
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 3, (done.returncode, done.stdout, done.stderr)
+    assert str(campaign) in done.stderr and "ground.muu: unknown key" in done.stderr, done.stderr
+    assert "valid keys: bank_angle, mu, patch" in done.stderr and "(and 3 more)" in done.stderr, done.stderr
+    assert done.stderr.count("unknown key") == 1, done.stderr
+    assert not (out / "index.sqlite").exists() and not (out / "runs").exists()

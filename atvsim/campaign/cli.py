@@ -32,18 +32,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     print(summary)
-    for rid, error in summary.failures.items():
-        print(f"  failed {rid[:16]}: {error.splitlines()[0] if error else ''}", file=sys.stderr)
-    print(f"  index    {summary.outdir / 'index.sqlite'}")
+    index = summary.outdir / "index.sqlite"
+    for n, (rid, error) in enumerate(summary.failures.items()):
+        lines = (error or "").splitlines() or [""]
+        # the first failure in full (its reason is often on the lines after the first)
+        print(f"  failed {rid[:16]}: " + ("\n    ".join(lines) if n == 0 else lines[0]), file=sys.stderr)
+    if summary.failures:
+        print(
+            f"  every failed run's reason: sqlite3 {index} "
+            '"select id, error from runs where status = \'failed\'"',
+            file=sys.stderr,
+        )
+    print(f"  index    {index}")
     return EXIT_FAILED if summary.failed else EXIT_OK
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .runner import _model_identity, _scenario_load
-    from .spec import load_campaign, resolve_runs
+    from .runner import _model_identity, _scenario_load, _scenario_parse
+    from .spec import check_runs, load_campaign, resolve_runs
 
     spec = load_campaign(Path(args.campaign))
     runs = resolve_runs(spec, _scenario_load(spec.base), _model_identity())
+    check_runs(spec, runs, _scenario_parse)
     print(f"campaign {spec.name}: base {spec.base}, {len(runs)} run(s)")
     for run in runs:
         print(f"  {run.id[:16]}  {json.dumps(run.parameters, sort_keys=True)}")

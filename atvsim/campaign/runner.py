@@ -49,7 +49,7 @@ import numpy as np
 
 from cosim.errors import AtvsimError
 
-from .spec import MetricSpec, RunSpec, load_campaign, resolve_runs
+from .spec import MetricSpec, RunSpec, check_runs, load_campaign, resolve_runs
 from .store import CampaignStore, RunOutcome, Status, utc_now
 
 log = logging.getLogger("atvsim")
@@ -128,6 +128,14 @@ def _scenario_load(path: Path) -> dict[str, Any]:
     from ..scenario import load_scenario
 
     return dict(load_scenario(path).document)
+
+
+def _scenario_parse(doc: dict[str, Any]) -> Any:
+    """Parse a run's scenario document (``atvsim.scenario.parse_scenario``): every
+    problem of its keys and values, without building or running anything."""
+    from ..scenario import parse_scenario
+
+    return parse_scenario(doc)
 
 
 def _peak_rss_mb() -> float:
@@ -269,6 +277,8 @@ def _prepare(
     spec = load_campaign(path)
     base = (load_fn or _scenario_load)(spec.base)
     runs = resolve_runs(spec, base, None if load_fn else _model_identity())
+    if load_fn is None:  # atvsim scenarios: every run's must parse before any runs
+        check_runs(spec, runs, _scenario_parse)
     outdir = Path(outdir) if outdir is not None else Path("out") / spec.source.stem
     store = CampaignStore(outdir)
     tmp = outdir / ".campaign.toml.tmp"

@@ -47,7 +47,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import InvalidInputError, Problems
+from cosim.errors import InvalidInputError, InvalidSystemError, Problems
 from cosim.system import read_toml
 
 RESERVED_SWEEP_KEYS = ("kind", "samples", "seed")
@@ -459,6 +459,29 @@ def apply_override(doc: dict[str, Any], key: str, value: Any) -> None:
             node = node[part]
         else:
             raise OverrideError(f"'{format_key(parts[:depth])}' is a value, not a table: cannot set '{key}'")
+
+
+def check_runs(
+    spec: CampaignSpec, runs: Sequence[RunSpec], parse: Callable[[Mapping[str, Any]], Any]
+) -> None:
+    """Parse every run's scenario with ``parse`` (``atvsim.scenario.parse_scenario``)
+    before anything runs; raise one :class:`InvalidSystemError` naming the campaign file
+    with every problem found. A problem that many runs share (a misspelt swept key) is
+    listed once, with the parameters of the first run that shows it and the count.
+    """
+    first: dict[str, tuple[dict[str, Any], int]] = {}
+    for run in runs:
+        try:
+            parse(run.scenario)
+        except InvalidSystemError as err:
+            for problem in err.problems:
+                params, n = first.get(str(problem), (run.parameters, 0))
+                first[str(problem)] = (params, n + 1)
+    problems = Problems(str(spec.source))
+    for what, (params, n) in first.items():
+        point = ", ".join(f"{k} = {v!r}" for k, v in params.items()) or "the base scenario"
+        problems.add(f"run {point}" + (f" (and {n - 1} more)" if n > 1 else ""), what)
+    problems.raise_if_any()
 
 
 def resolve_runs(spec: CampaignSpec, base: Mapping[str, Any], identity: Any = None) -> list[RunSpec]:
