@@ -568,7 +568,9 @@ def run_scenario(
 
     if not isinstance(scenario, Scenario):
         scenario = parse_scenario(scenario)
-    return simulate(scenario_system(scenario), outdir, progress=progress)
+    # the scenario as resolved (a campaign's overrides applied), for summary.json's provenance
+    metadata = {"scenario": {"source": scenario.source, "document": dict(scenario.document)}}
+    return simulate(scenario_system(scenario), outdir, progress=progress, metadata=metadata)
 
 
 __all__ = [

@@ -16,9 +16,15 @@ partial :class:`RunResult` as ``err.result``.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
 import json
 import logging
+import platform
+import subprocess
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -130,6 +136,7 @@ class Execution:
         progress: bool = False,
         extra_observers: list[Observer] | None = None,
         algorithm: Algorithm | None = None,
+        metadata: Mapping[str, Any] | None = None,
     ) -> None:
         self.resolved = resolved
         self.algorithm: Algorithm = algorithm if algorithm is not None else make_algorithm(resolved)
@@ -137,6 +144,7 @@ class Execution:
         sim = self.spec.simulation
         self.t0, self.h, self.n_steps = sim.start, sim.step, resolved.n_steps
         self.outdir = Path(outdir) if outdir is not None else None
+        self.metadata: dict[str, Any] = dict(metadata or {})
         self.k = 0
         self.events = EventLog(
             echo=lambda e: log.log(
@@ -299,6 +307,7 @@ class Execution:
             "rows": len(self.recorder.rows),
             "files": {k: p.name for k, p in result.files.items()},
             "notes": result.notes,
+            "provenance": provenance(self.spec, self.metadata),
         }
         with atomic_write(self.outdir / "summary.json") as f:
             json.dump(summary, f, indent=2)
@@ -306,13 +315,103 @@ class Execution:
 
 
 def simulate(
-    system: SystemSpec | Path | str, outdir: Path | str | None = None, progress: bool = False
+    system: SystemSpec | Path | str,
+    outdir: Path | str | None = None,
+    progress: bool = False,
+    metadata: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Validate and run ``system`` (a spec or a TOML path); write results into ``outdir``.
+    ``metadata`` (JSON-able, e.g. the scenario a caller resolved) goes into
+    ``summary.json``'s provenance.
 
     Raises:
         SystemFileError, InvalidSystemError: before anything runs.
         StepFailedError, FmuCallError: the run failed; ``err.result`` holds the partial result.
     """
     spec = system if isinstance(system, SystemSpec) else load_system(system)
-    return Execution(validate_system(spec), outdir, progress=progress).run()
+    return Execution(validate_system(spec), outdir, progress=progress, metadata=metadata).run()
+
+
+#: Packages whose versions a run's provenance records, when installed (read from their
+#: metadata: nothing is imported).
+PROVENANCE_PACKAGES = ("atvsim", "fmpy", "numpy", "pyarrow", "lxml", "exudyn", "scipy", "dask", "distributed")
+
+
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = []
+    for name in PROVENANCE_PACKAGES:
+        with contextlib.suppress(PackageNotFoundError):
+            out.append((name, version(name)))
+    return tuple(out)
+
+
+@functools.cache
+def _source_commit() -> str | None:
+    """The git commit of the source tree this master runs from, with ``+dirty`` when it
+    has uncommitted changes; None outside a git checkout (an installed package)."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+@functools.lru_cache(maxsize=64)
+def _sha256(path: str, size: int, mtime_ns: int) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items() if not str(k).startswith("__")}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, bool | int | float | str) or value is None:
+        return value
+    return str(value)
+
+
+def provenance(spec: SystemSpec, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """What made a run, for ``summary.json``: the atvsim version, the source commit when
+    there is one, Python and the key packages' versions, each FMU's path, SHA-256 and
+    parameters (and start values), and ``metadata`` (the caller's: the resolved scenario)."""
+    fmus = []
+    for c in spec.components:
+        path = Path(c.fmu).resolve()
+        stat = path.stat()
+        fmus.append(
+            {
+                "component": c.name,
+                "path": str(path),
+                "sha256": _sha256(str(path), stat.st_size, stat.st_mtime_ns),
+                "parameters": _jsonable(dict(c.parameters)),
+                "start": _jsonable(dict(c.start)),
+            }
+        )
+    versions = dict(_versions())
+    return {
+        "atvsim": versions.get("atvsim", "unknown"),
+        "commit": _source_commit(),
+        "python": platform.python_version(),
+        "packages": versions,
+        "fmus": fmus,
+        **_jsonable(dict(metadata or {})),
+    }

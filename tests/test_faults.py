@@ -103,7 +103,7 @@ def test_failure_at_initialization_keeps_the_cause(fmus, tmp_path):
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "results.csv").is_file()
 
 
-def test_progress_bar_is_drawn_on_stderr(fmus, capsys):
+def test_progress_bar_hides_when_stderr_is_not_a_terminal(fmus, capsys):
     from cosim import Execution, validate_system
     from cosim.observers import Progress
 
@@ -113,4 +113,41 @@ def test_progress_bar_is_drawn_on_stderr(fmus, capsys):
     )
     Execution(validate_system(spec), extra_observers=[Progress(after=0.0)]).run()
     err = capsys.readouterr().err
-    assert "simulating" in err and "200/200" in err
+    assert "simulating" not in err and "200/200" not in err, err
+
+
+def test_progress_bar_is_drawn_on_a_terminal(fmus):
+    """The same run in a child whose stderr is a pseudo-terminal draws the bar."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    script = (
+        "import sys\n"
+        "from cosim import ComponentSpec, Execution, SimulationSpec, SystemSpec, validate_system\n"
+        "from cosim.observers import Progress\n"
+        "spec = SystemSpec([ComponentSpec('t', sys.argv[1], parameters={'stop_time': 10.0})],"
+        " SimulationSpec(step=0.01, stop=2.0))\n"
+        "Execution(validate_system(spec), extra_observers=[Progress(after=0.0)]).run()\n"
+    )
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a 100-column terminal
+    child = subprocess.Popen([sys.executable, "-c", script, str(fmus["terminator"])], stderr=slave)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    assert child.wait(timeout=60) == 0
+    os.close(master)
+    text = out.decode(errors="replace")
+    assert "simulating" in text and "200/200" in text, text
