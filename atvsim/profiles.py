@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -158,8 +159,186 @@ class Sine(Profile):
         return tuple(t), tuple(wave * self.scale), Interpolation.LINEAR
 
 
+#: Units a measured input's column may declare (its header's ``name [unit]``, or a Parquet
+#: field's ``unit`` metadata), each with its factor to SI. FMI's and the ISO names both.
+FILE_UNITS = {
+    "": 1.0,
+    "1": 1.0,
+    "s": 1.0,
+    "m": 1.0,
+    "rad": 1.0,
+    "m/s": 1.0,
+    "rad/s": 1.0,
+    "m/s2": 1.0,
+    "m/s^2": 1.0,
+    "deg": math.pi / 180.0,
+    "deg/s": math.pi / 180.0,
+    "km/h": 1.0 / 3.6,
+}
+INTERPOLATIONS = {"linear": Interpolation.LINEAR, "previous": Interpolation.PREVIOUS}
+
+
+def _split_unit(name: str) -> tuple[str, str | None]:
+    """``"steering [deg]"`` -> ("steering", "deg"); ``"speed"`` -> ("speed", None)."""
+    name = name.strip()
+    if name.endswith("]") and "[" in name:
+        head, _, unit = name[:-1].rpartition("[")
+        return head.strip(), unit.strip()
+    return name, None
+
+
+def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """(times [s], values, unit or None) of two columns of a CSV or Parquet file.
+
+    CSV: a header row of names, each optionally ``name [unit]``, then rows of numbers
+    (comma-separated). Parquet: the columns by name, the unit in each field's metadata
+    (``unit``). Raises ValueError naming the file and, where it applies, the row and the
+    column: a missing column, a cell that is not a number, a NaN or infinite value, time
+    not increasing, fewer than one row.
+    """
+    if path.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(path)
+        except Exception as err:
+            raise ValueError(f"{path}: not a readable Parquet file ({err})") from err
+        names = {n: (n, None) for n in table.column_names}
+        for f in table.schema:
+            meta = f.metadata or {}
+            if b"unit" in meta:
+                names[f.name] = (f.name, meta[b"unit"].decode())
+        columns = {
+            n: np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float)
+            for n in table.column_names
+            if n in (time_column, column)
+        }
+        units = {n: u for n, (_, u) in names.items()}
+        first_row = 0
+    else:
+        import csv
+
+        try:
+            with open(path, newline="") as f:
+                rows = list(csv.reader(f))
+        except (OSError, UnicodeDecodeError) as err:
+            raise ValueError(f"{path}: cannot be read ({err})") from err
+        if not rows:
+            raise ValueError(f"{path}: empty; expected a header row of column names, then rows of numbers")
+        header = [_split_unit(h) for h in rows[0]]
+        index = {name: i for i, (name, _) in enumerate(header)}
+        units = {name: unit for name, unit in header}
+        columns = {}
+        for name in (time_column, column):
+            if name not in index:
+                continue
+            i, out = index[name], []
+            for r, row in enumerate(rows[1:], start=2):
+                try:
+                    out.append(float(row[i]))
+                except (IndexError, ValueError):
+                    cell = row[i] if i < len(row) else "(missing)"
+                    raise ValueError(f"{path}: row {r}, column '{name}': {cell!r} is not a number") from None
+            columns[name] = np.array(out)
+        first_row = 2
+    for name in (time_column, column):
+        if name not in columns:
+            have = ", ".join(sorted(units)) or "none"
+            raise ValueError(f"{path}: no column '{name}'; the file has: {have}")
+    t, v = columns[time_column], columns[column]
+    if len(t) < 1:
+        raise ValueError(f"{path}: no data rows")
+    for name, a in ((time_column, t), (column, v)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if len(bad):
+            row, value = bad[0] + first_row, float(a[bad[0]])
+            raise ValueError(f"{path}: row {row}, column '{name}': {value!r} is not a finite number")
+    steps = np.flatnonzero(np.diff(t) <= 0)
+    if len(steps):
+        r = steps[0] + 1
+        raise ValueError(
+            f"{path}: row {r + first_row}, column '{time_column}': time {float(t[r])!r} does not increase "
+            f"(the row before has {float(t[r - 1])!r})"
+        )
+    return t, v, units.get(column)
+
+
+@dataclass(frozen=True)
+class Measured(Profile):
+    """A column of a CSV or Parquet file against its time column (a logged ride).
+
+    ``path`` is relative to the scenario file; ``column`` and ``time`` (default
+    ``"time"``) name the columns; ``interpolation`` is ``linear`` (default) or
+    ``previous``. The column's unit comes from the file (a CSV header ``name [unit]``, a
+    Parquet field's ``unit``); ``unit = "deg"`` in the scenario says it for a file that
+    does not, and a unit in the file wins over none. Before the first time the first
+    value holds, after the last the last. The file is read when the scenario is parsed,
+    so a bad file fails before anything runs, naming the file, the row and the column.
+    """
+
+    KIND = "file"
+    path: str
+    column: str
+    time: str = "time"
+    interpolation: str = "linear"
+    times: tuple[float, ...] = ()
+    values: tuple[float, ...] = ()
+
+    @classmethod
+    def parse(cls, table: Mapping[str, Any], problems: Problems, key: str) -> Profile | None:
+        before = len(problems)
+        problems.keys(table, {"kind", "unit", "path", "column", "time", "interpolation"}, key)
+        problems.choice(table, "unit", key, UNITS)
+        problems.choice(table, "interpolation", key, tuple(INTERPOLATIONS))
+        names = {}
+        for k, required in (("path", True), ("column", True), ("time", False)):
+            value = table.get(k)
+            if value is None and not required:
+                continue
+            if not isinstance(value, str) or not value:
+                problems.add(
+                    Problems.join(key, k), "must be a non-empty string" + (" (required)" if required else "")
+                )
+            else:
+                names[k] = value
+        if len(problems) > before:
+            return None
+        source = Path(problems.source)
+        path = Path(names["path"])
+        path = path if path.is_absolute() else source.parent / path
+        try:
+            t, v, file_unit = read_measured(path, names.get("time", "time"), names["column"])
+        except ValueError as err:
+            problems.add(Problems.join(key, "path"), str(err))
+            return None
+        unit = table.get("unit", "si")
+        if file_unit is not None:
+            if file_unit not in FILE_UNITS:
+                problems.add(
+                    Problems.join(key, "column"),
+                    f"{path}: column '{names['column']}' has the unit {file_unit!r}; known units: "
+                    + ", ".join(repr(u) for u in FILE_UNITS if u),
+                )
+                return None
+            v = v * FILE_UNITS[file_unit]
+            unit = "si"
+        return cls(
+            names["path"],
+            names["column"],
+            names.get("time", "time"),
+            table.get("interpolation", "linear"),
+            tuple(map(float, t)),
+            tuple(map(float, v)),
+            unit=unit,
+        )
+
+    def table(self, stop: float, dt: float) -> Table:
+        scale = self.scale
+        return self.times, tuple(x * scale for x in self.values), INTERPOLATIONS[self.interpolation]
+
+
 #: kind -> its record; the order is the order in messages
-KINDS: dict[str, type[Profile]] = {cls.KIND: cls for cls in (Constant, Points, Ramp, Step, Sine)}
+KINDS: dict[str, type[Profile]] = {cls.KIND: cls for cls in (Constant, Points, Ramp, Step, Sine, Measured)}
 
 
 def parse_profile(value: Any, problems: Problems, key: str) -> Profile | None:
