@@ -3,6 +3,7 @@
 Commands::
 
     atvsim run SYSTEM.toml|SCENARIO.toml|X.ssp [-o OUTDIR] [--step H] [--no-progress] [--plot VAR ...]
+               [--log-fmi] [--log-categories CAT[,CAT]]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml|SCENARIO.toml|X.ssp ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
@@ -53,17 +54,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     system = Path(args.system)
     outdir = Path(args.output) if args.output else Path("out") / system.stem
+    logging_options = {
+        "trace_fmi": (lambda line: print(line, file=sys.stderr)) if args.log_fmi else None,
+        "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
+    }
     try:
         if system.suffix.lower() in (".ssp", ".ssd"):
             from cosim.ssp import load_ssp
 
-            result = simulate(load_ssp(system, step=args.step), outdir, progress=not args.no_progress)
+            result = simulate(
+                load_ssp(system, step=args.step), outdir, progress=not args.no_progress, **logging_options
+            )
         elif is_scenario_file(system):
             from .scenario import load_scenario, run_scenario
 
-            result = run_scenario(load_scenario(system), outdir, progress=not args.no_progress)
+            scenario = load_scenario(system)
+            result = run_scenario(scenario, outdir, progress=not args.no_progress, **logging_options)
         else:
-            result = simulate(system, outdir, progress=not args.no_progress)
+            result = simulate(system, outdir, progress=not args.no_progress, **logging_options)
     except AtvsimError as err:
         partial = getattr(err, "result", None)
         if partial is None:
@@ -299,6 +307,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--step", type=float, help="communication step of an SSP file that does not give one")
     run.add_argument("-o", "--output", help="output folder (default: out/<system name>)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
+    run.add_argument(
+        "--log-fmi",
+        action="store_true",
+        help="trace every FMI call on stderr, FMPy's way (the Python algorithm then runs)",
+    )
+    run.add_argument(
+        "--log-categories",
+        metavar="CAT[,CAT]",
+        help="turn on only these FMU log categories (each declared by some component)",
+    )
     run.add_argument(
         "--plot",
         action="append",

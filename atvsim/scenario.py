@@ -561,16 +561,28 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
 
 
 def run_scenario(
-    scenario: Scenario | Mapping[str, Any], outdir: Path | str | None = None, progress: bool = False
+    scenario: Scenario | Mapping[str, Any],
+    outdir: Path | str | None = None,
+    progress: bool = False,
+    trace_fmi: Any = None,
+    log_categories: tuple[str, ...] = (),
 ):
-    """Build and run a scenario (a record, or a document a campaign edited, parsed here)."""
+    """Build and run a scenario (a record, or a document a campaign edited, parsed here).
+    ``trace_fmi`` and ``log_categories``: as :func:`cosim.execution.simulate`'s."""
     from cosim.execution import simulate
 
     if not isinstance(scenario, Scenario):
         scenario = parse_scenario(scenario)
     # the scenario as resolved (a campaign's overrides applied), for summary.json's provenance
     metadata = {"scenario": {"source": scenario.source, "document": dict(scenario.document)}}
-    return simulate(scenario_system(scenario), outdir, progress=progress, metadata=metadata)
+    return simulate(
+        scenario_system(scenario),
+        outdir,
+        progress=progress,
+        metadata=metadata,
+        trace_fmi=trace_fmi,
+        log_categories=log_categories,
+    )
 
 
 __all__ = [

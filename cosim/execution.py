@@ -24,7 +24,7 @@ import logging
 import platform
 import subprocess
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -34,7 +34,7 @@ import numpy as np
 
 from . import kernel
 from .algorithm import Algorithm, Coupling, python_algorithm
-from .errors import AtvsimError, FmuCallError, Status, StepFailedError
+from .errors import AtvsimError, FmuCallError, Problems, Status, StepFailedError
 from .fmu import FmuPackage
 from .manipulators import Manipulator, ProfileDriver
 from .me import ME2Slave, ME3Slave
@@ -137,9 +137,16 @@ class Execution:
         extra_observers: list[Observer] | None = None,
         algorithm: Algorithm | None = None,
         metadata: Mapping[str, Any] | None = None,
+        trace_fmi: Callable[[str], None] | None = None,
+        log_categories: Sequence[str] = (),
     ) -> None:
         self.resolved = resolved
-        self.algorithm: Algorithm = algorithm if algorithm is not None else make_algorithm(resolved)
+        self.trace_fmi = trace_fmi
+        self.log_categories = _check_categories(resolved, log_categories)
+        # the C kernel calls the FMUs' functions itself, where no call can be traced
+        self.algorithm: Algorithm = (
+            algorithm if algorithm is not None else make_algorithm(resolved, use_kernel=trace_fmi is None)
+        )
         self.spec: SystemSpec = resolved.spec
         sim = self.spec.simulation
         self.t0, self.h, self.n_steps = sim.start, sim.step, resolved.n_steps
@@ -180,6 +187,15 @@ class Execution:
         if status >= Status.WARNING:
             kind = EventKind.WARNING if status <= Status.DISCARD else EventKind.ERROR
             self.events.add(self.time, kind, component, message)
+        elif category in self.log_categories.get(component, ()):
+            # a category the user asked for (--log-categories): its messages are shown
+            log.warning(
+                "t=%s [%s] %s: %s",
+                "-" if self.time is None else f"{self.time:.6g}",
+                component,
+                category,
+                message,
+            )
 
     def initialize(self) -> None:
         """Instantiate every slave, set start values, initialize, start the observers."""
@@ -187,7 +203,11 @@ class Execution:
         for comp in self.spec.components:
             slave = make_slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
             self.slaves[comp.name] = slave
+            if self.trace_fmi is not None:
+                slave.trace(self.trace_fmi)
             slave.instantiate()
+            if self.log_categories.get(comp.name):
+                slave.set_log_categories(self.log_categories[comp.name])
             slave.setup(self.t0, sim.stop)
             values = {**comp.parameters, **comp.start}
             if values:
@@ -314,22 +334,56 @@ class Execution:
         result.files["summary"] = self.outdir / "summary.json"
 
 
+def _check_categories(resolved: ResolvedSystem, categories: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """component -> the requested log categories its FMU declares; every requested one
+    must be declared by some component (InvalidSystemError naming each FMU's)."""
+    out: dict[str, tuple[str, ...]] = {}
+    if not categories:
+        return out
+    declared = {
+        name: tuple(c.name for c in pkg.model_description.logCategories)
+        for name, pkg in resolved.packages.items()
+    }
+    for name, have in declared.items():
+        out[name] = tuple(c for c in categories if c in have)
+    unknown = [c for c in categories if not any(c in have for have in declared.values())]
+    if unknown:
+        problems = Problems(str(resolved.spec.source or "<system>"))
+        listing = "; ".join(f"{n}: {', '.join(h) or 'none'}" for n, h in declared.items())
+        for c in unknown:
+            problems.add("--log-categories", f"no FMU declares the log category {c!r}; declared: {listing}")
+        problems.raise_if_any()
+    return out
+
+
 def simulate(
     system: SystemSpec | Path | str,
     outdir: Path | str | None = None,
     progress: bool = False,
     metadata: Mapping[str, Any] | None = None,
+    trace_fmi: Callable[[str], None] | None = None,
+    log_categories: Sequence[str] = (),
 ) -> RunResult:
     """Validate and run ``system`` (a spec or a TOML path); write results into ``outdir``.
     ``metadata`` (JSON-able, e.g. the scenario a caller resolved) goes into
-    ``summary.json``'s provenance.
+    ``summary.json``'s provenance. ``trace_fmi`` receives every FMI call, one line each
+    (the Python algorithm then runs: the C kernel's calls cannot be traced);
+    ``log_categories`` turns on only those FMU log categories (each must be declared by
+    some component).
 
     Raises:
         SystemFileError, InvalidSystemError: before anything runs.
         StepFailedError, FmuCallError: the run failed; ``err.result`` holds the partial result.
     """
     spec = system if isinstance(system, SystemSpec) else load_system(system)
-    return Execution(validate_system(spec), outdir, progress=progress, metadata=metadata).run()
+    return Execution(
+        validate_system(spec),
+        outdir,
+        progress=progress,
+        metadata=metadata,
+        trace_fmi=trace_fmi,
+        log_categories=log_categories,
+    ).run()
 
 
 #: Packages whose versions a run's provenance records, when installed (read from their

@@ -250,8 +250,32 @@ class FmuSlave:
         self.fatal = False
 
     def function(self, name: str) -> Any:
-        """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers."""
-        return self.fmu._functions[name]
+        """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers;
+        wrapped to log each call once :meth:`trace` is on."""
+        raw = self.fmu._functions[name]
+        tracer = getattr(self, "_tracer", None)
+        if tracer is None:
+            return raw
+
+        def traced(*args: Any) -> Any:
+            res = raw(*args)
+            self.fmu._log_fmi_args(name, raw.argnames, raw.argtypes, args, raw.restype, res)
+            return res
+
+        return traced
+
+    def trace(self, logger: Callable[[str], None]) -> None:
+        """Log every FMI call of this slave, FMPy's way (``fmpy --fmi-logging``): each line
+        the call with its arguments and its status, prefixed by the instance name. Set
+        before :meth:`instantiate`."""
+        self._tracer = logger
+        self.fmu.fmiCallLogger = lambda message: logger(f"[{self.name}] {message}")
+        if hasattr(self, "_do_step"):
+            self._do_step = self.function(f"{self.PREFIX}DoStep")
+
+    def set_log_categories(self, categories: Sequence[str]) -> None:
+        """Turn on the FMU's debug logging for ``categories`` only (fmi2/fmi3SetDebugLogging)."""
+        self._call(f"{self.PREFIX}SetDebugLogging", lambda: self.fmu.setDebugLogging(True, list(categories)))
 
     # ------------------------------------------------------------------ logging
     def _logger(self, status: int, category: str, message: str) -> None:

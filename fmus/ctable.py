@@ -277,7 +277,7 @@ def model_description(model: TableModel, starts: Mapping[str, float | int], guid
     """The FMI 2.0 ``modelDescription.xml`` of ``model``."""
     refs = value_references(model.variables)
     root, variables = _document(
-        model, "2.0", {"guid": guid}, "FMUstate", ("logEvents", "logStatusError", "logFmiCalls")
+        model, "2.0", {"guid": guid}, "FMUstate", ("logStatusError", "logFmiCalls")
     )
     outputs = []
     for i, var in enumerate(model.variables, start=1):
