@@ -2,9 +2,12 @@
 
 From the campaign store (``index.sqlite`` and ``runs/<id>.parquet``):
 
-- a heat map of a metric (default the steady LLT, ``llt_ss``) over speed × steering for
-  each configuration (every other swept key), on one colour scale, and the difference
-  of each configuration against the first (the paper's Fig. 16–19 style);
+- for a sweep over two numeric keys or more, a heat map of a metric (default the steady
+  LLT, ``llt_ss``) over two of them (speed and steering first, else the first two by
+  name) for each configuration (every other swept key), on one colour scale, and the
+  difference of each configuration against the first (the paper's Fig. 16–19 style);
+  over one numeric key, the metric against it, one curve per configuration; every axis
+  with its unit (:func:`axis_label`);
 - LLT-versus-time plots of the most loaded run of each configuration (Fig. 8, 20 style);
 - a table like the paper's Table 3: the metric of each configuration where the nominal
   one (the first value declared in the campaign file) reaches 0.7, and its improvement.
@@ -20,8 +23,10 @@ import json
 import math
 import sqlite3
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -57,12 +62,54 @@ def read_campaign(root: Path) -> list[CampaignRun]:
     return [CampaignRun(rid, json.loads(p), st, sim, metrics.get(rid, {})) for rid, p, st, sim in rows]
 
 
+def _numeric(runs: list[CampaignRun], key: str) -> bool:
+    return all(
+        isinstance(r.parameters.get(key), int | float) and not isinstance(r.parameters.get(key), bool)
+        for r in runs
+    )
+
+
 def _axes(runs: list[CampaignRun]) -> tuple[str | None, str | None, list[str]]:
+    """(x, y, configuration keys) of a sweep. The axes are numeric swept keys, speed and
+    steering first (the paper's plane), then the others in name order: none, one (line
+    plots) or two (heat maps). Every other swept key (and every non-numeric one, a
+    morphology) is a configuration: one curve, or one map, per value."""
     keys = sorted({k for r in runs for k in r.parameters})
     varying = [k for k in keys if len({json.dumps(r.parameters.get(k)) for r in runs}) > 1]
-    x = next((k for k in varying if "speed" in k), None)
-    y = next((k for k in varying if "steering" in k), None)
+    numeric = [k for k in varying if _numeric(runs, k)]
+    preferred = sorted(numeric, key=lambda k: (0 if "speed" in k else 1 if "steering" in k else 2, k))
+    x = preferred[0] if preferred else None
+    y = preferred[1] if len(preferred) > 1 else None
     return x, y, [k for k in varying if k not in (x, y)]
+
+
+def axis_label(key: str, base: Mapping[str, Any] | None = None) -> str:
+    """A swept key as an axis label with its unit: ``inputs.speed.to`` -> ``speed to
+    [m/s]``; a steering profile's unit is its own (``unit = "deg"`` in the base scenario)."""
+    parts = key.split(".")
+    unit = None
+    if parts[0] == "inputs" and len(parts) >= 3:
+        name, field_ = parts[1], parts[-1]
+        profile = ((base or {}).get("inputs") or {}).get(name)
+        angle = "deg" if isinstance(profile, Mapping) and profile.get("unit") == "deg" else "rad"
+        if field_ in ("start", "end", "time"):
+            unit = "s"
+        elif field_ == "frequency":
+            unit = "Hz"
+        elif name == "speed":
+            unit = "m/s"
+        elif name in ("steering", "lean"):
+            unit = angle
+        label = f"{name} {field_}"
+    elif parts[-1] == "mu":
+        label, unit = ("μ" if len(parts) == 2 else f"μ ({'.'.join(parts[1:-1])})"), "1"
+    elif parts[-1] == "bank_angle":
+        label, unit = "bank angle", "rad"
+    elif key in ("stop", "step"):
+        label, unit = key, "s"
+    else:
+        label = key
+    return f"{label} [{unit}]" if unit else label
 
 
 def value(run: CampaignRun, metric: str) -> float:
@@ -89,11 +136,28 @@ def _declared_order(root: Path) -> dict[str, list]:
     return order
 
 
+def _base_document(root: Path) -> dict[str, Any]:
+    """The campaign's base scenario document (for the units of its profiles), or {}."""
+    import tomllib
+
+    path = root / "campaign.toml"
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        # the store keeps a copy of the campaign file; its base is relative to the original
+        source = doc.get("base")
+        for candidate in (Path(str(source)), root / str(source), root.parent / str(source)):
+            if candidate.is_file():
+                return tomllib.loads(candidate.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        pass
+    return {}
+
+
 def _label(run: CampaignRun, config_keys: list[str]) -> str:
     return ", ".join(f"{k.split('.')[-1]}={run.parameters.get(k)}" for k in config_keys) or "all"
 
 
-def _heatmaps(groups, x, y, metric, path: Path) -> Path:
+def _heatmaps(groups, x, y, metric, path: Path, base: Mapping[str, Any] | None = None) -> Path:
     plt = pyplot()
 
     labels = list(groups)
@@ -119,8 +183,8 @@ def _heatmaps(groups, x, y, metric, path: Path) -> Path:
             extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
         )
         ax.set_title(label, fontsize=8)
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(axis_label(x, base))
+        ax.set_ylabel(axis_label(y, base))
         fig.colorbar(im, ax=ax, label=metric)
     for ax, label in zip(axes[0][len(labels) :], labels[1:], strict=False):
         diff = grids[label] - grids[labels[0]]
@@ -135,8 +199,25 @@ def _heatmaps(groups, x, y, metric, path: Path) -> Path:
             extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
         )
         ax.set_title(f"{label}\nminus {labels[0]}", fontsize=8)
-        ax.set_xlabel(x)
+        ax.set_xlabel(axis_label(x, base))
         fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    return save_png(fig, path, dpi=100)
+
+
+def _lines(groups, x, metric, path: Path, base: Mapping[str, Any] | None = None) -> Path:
+    """The metric against the one swept numeric key, one curve per configuration."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for label, runs in groups.items():
+        pts = sorted((r.parameters[x], value(r, metric)) for r in runs)
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", lw=1.2, label=label)
+    ax.set_xlabel(axis_label(x, base))
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3)
+    if len(groups) > 1:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return save_png(fig, path, dpi=100)
 
@@ -187,7 +268,8 @@ def improvement_table(
     if not finite:
         return "no inputs where the nominal configuration stays below rollover", []
     at = min(finite, key=lambda k: abs(finite[k] - NOMINAL))
-    where = f"{x} = {at[0]}, {y} = {at[1]} (nominal {metric} {finite[at]:.3f})"
+    point = ", ".join(f"{k} = {v}" for k, v in ((x, at[0]), (y, at[1])) if k is not None) or "the base inputs"
+    where = f"{point} (nominal {metric} {finite[at]:.3f})"
     rows = []
     for label in labels:
         v = next((value(r, metric) for r in groups[label] if key(r) == at), math.nan)
@@ -227,9 +309,18 @@ def write_report(
         f"{sum(r.sim_status == 'terminated' for r in done)} ended by the plant (rollover).",
         "",
     ]
+    base = _base_document(root)
     if x and y:
-        png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png")
-        lines += [f"## {metric} over {x} × {y}", "", f"![{metric}]({png.name})", ""]
+        png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png", base)
+        lines += [
+            f"## {metric} over {axis_label(x, base)} × {axis_label(y, base)}",
+            "",
+            f"![{metric}]({png.name})",
+            "",
+        ]
+    elif x:
+        png = _lines(groups, x, metric, out / f"{root.name}_{metric}.png", base)
+        lines += [f"## {metric} against {axis_label(x, base)}", "", f"![{metric}]({png.name})", ""]
     picks = {
         label: max(g, key=lambda r: r.metrics.get("llt_max", r.metrics.get(metric, -math.inf)))
         for label, g in groups.items()

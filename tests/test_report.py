@@ -54,3 +54,56 @@ seconds = 1.0
     assert "| morphology=ISM |" in md and "| morphology=SISM |" in md
     for png in ("camp_llt_ss.png", "camp_time.png"):
         assert (out / "report" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def _store(root: Path, points: list[dict], metric) -> None:
+    """A campaign store of finished runs at ``points`` (their overrides), each with the
+    metric ``llt_ss = metric(point)``, and the campaign file the store keeps."""
+    import numpy as np
+
+    from atvsim.campaign.spec import RunSpec
+    from atvsim.campaign.store import CampaignStore, RunOutcome, Status
+
+    base = ROOT / "scenarios" / "paper" / "fig16_morphology.toml"
+    root.mkdir(parents=True)
+    (root / "campaign.toml").write_text(f'name = "x"\nbase = "{base.as_posix()}"\n')
+    store = CampaignStore(root)
+    runs = [RunSpec(f"{i:064x}", p, {}) for i, p in enumerate(points)]
+    store.plan(runs)
+    for r in runs:
+        out = RunOutcome(r.id, Status.DONE, metrics={"llt_ss": metric(r.parameters)})
+        out.data = {"time": np.arange(3.0), "plant.LLT": np.full(3, metric(r.parameters))}
+        store.record(out, r.parameters)
+
+
+def test_a_grip_by_steering_sweep_gets_a_heat_map_with_units_and_no_none(tmp_path):
+    from atvsim.report import write_report
+
+    pts = [{"ground.mu": mu, "inputs.steering.to": d} for mu in (0.5, 0.8) for d in (4.0, 8.0)]
+    _store(tmp_path / "c", pts, lambda p: 0.05 * p["inputs.steering.to"] * p["ground.mu"] + 0.3)
+    md = write_report(tmp_path / "c").read_text()
+    assert "None" not in md, md
+    assert "## llt_ss over steering to [deg] × μ [1]" in md, md  # fig16's steering is in degrees
+    assert "At inputs.steering.to = 8.0, ground.mu = 0.8 (nominal llt_ss 0.620)" in md, md
+    assert (tmp_path / "c" / "report" / "c_llt_ss.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_one_swept_key_gets_a_line_plot(tmp_path):
+    from atvsim.report import write_report
+
+    _store(tmp_path / "c", [{"ground.mu": mu} for mu in (0.4, 0.6, 0.8)], lambda p: p["ground.mu"])
+    md = write_report(tmp_path / "c").read_text()
+    assert "None" not in md and "## llt_ss against μ [1]" in md, md
+    assert "At ground.mu = 0.6 (nominal llt_ss 0.600)" in md, md
+    assert (tmp_path / "c" / "report" / "c_llt_ss.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_axis_labels_carry_units():
+    from atvsim.report import axis_label
+
+    assert axis_label("inputs.speed.to") == "speed to [m/s]"
+    assert axis_label("inputs.steering.to", {"inputs": {"steering": {"unit": "deg"}}}) == "steering to [deg]"
+    assert axis_label("inputs.steering.to", {"inputs": {"steering": {}}}) == "steering to [rad]"
+    assert axis_label("inputs.steering.end") == "steering end [s]"
+    assert axis_label("ground.patch.0.mu") == "μ (patch.0) [1]"
+    assert axis_label("vehicle.pilot") == "vehicle.pilot"
