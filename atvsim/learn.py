@@ -17,7 +17,7 @@ import argparse
 import json
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -189,27 +189,8 @@ def learn(base: QuadBikeParams, log=print) -> dict:
         "format": "atvsim-wsm-parameters",
         "version": 2,
         "source": "learnt on the Exudyn plant (default ISM, no pilot) by atvsim/learn.py",
-        "vehicle": {
-            k: round(getattr(v, k), 6)
-            for k in (
-                "m",
-                "I_x",
-                "I_y",
-                "I_z",
-                "m_yaw",
-                "I_z_yaw",
-                "a",
-                "b",
-                "c",
-                "h_rc",
-                "h",
-                "k_r",
-                "b_r",
-                "phi_lift",
-                "k_lift",
-                "u_min",
-            )
-        },
+        # every WsmParams field but the class's (C, S), which the classes carry
+        "vehicle": {f.name: round(getattr(v, f.name), 6) for f in fields(v) if f.name not in ("C", "S")},
         "classes": classes,
         "indicator": json.loads(DEFAULT_PARAMETERS.read_text())["indicator"],
         "fit": {"nsm": nsm.rms, "classes": fits, "seconds": round(time.monotonic() - t0, 1)},

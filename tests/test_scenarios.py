@@ -100,7 +100,10 @@ def test_profiles_become_tables():
         ({"kind": "sine", "amplitude": 1, "frequency": -1}, "inputs.x.frequency: must be a finite number in"),
         ({"kind": "table", "times": [0, 2, 1], "values": [0, 1, 2]}, "inputs.x.times: must not decrease"),
         ({"kind": "constant", "value": 1, "unit": "rad"}, "inputs.x.unit: 'rad' is not valid"),
-        ("fast", "inputs.x: must be a number or a table with 'kind' (constant, table, ramp, step, sine)"),
+        (
+            "fast",
+            "inputs.x: must be a number or a table with 'kind' (constant, table, ramp, step, sine, file)",
+        ),
     ],
 )
 def test_a_wrong_profile_is_named_with_what_would_be_valid(value, needle):
@@ -112,7 +115,7 @@ def test_a_wrong_profile_is_named_with_what_would_be_valid(value, needle):
 def test_every_profile_kind_is_one_record_registered_once():
     """Adding a kind is one class in atvsim/profiles.py (docs/ARCHITECTURE.md): each kind
     parses from its own keys and samples itself; the scenario module names none of them."""
-    assert set(KINDS) == {"constant", "table", "ramp", "step", "sine"}
+    assert set(KINDS) == {"constant", "table", "ramp", "step", "sine", "file"}
     for kind, cls in KINDS.items():
         assert issubclass(cls, Profile) and kind == cls.KIND
     scenario_source = (ROOT / "atvsim" / "scenario.py").read_text(encoding="utf-8")
