@@ -191,10 +191,12 @@ def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray
     """(times [s], values, unit or None) of two columns of a CSV or Parquet file.
 
     CSV: a header row of names, each optionally ``name [unit]``, then rows of numbers
-    (comma-separated). Parquet: the columns by name, the unit in each field's metadata
-    (``unit``). Raises ValueError naming the file and, where it applies, the row and the
-    column: a missing column, a cell that is not a number, a NaN or infinite value, time
-    not increasing, fewer than one row.
+    (comma-separated); units missing from the header may come from a ``<stem>.units.json``
+    beside it (``{"column": "unit"}``, what ``atvsim run`` writes beside results.csv).
+    Parquet: the columns by name, the unit in each field's metadata (``unit``). Raises
+    ValueError naming the file and, where it applies, the row and the column: a missing
+    column, a cell that is not a number, a NaN or infinite value, time not increasing,
+    fewer than one row.
     """
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
@@ -228,6 +230,15 @@ def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray
         header = [_split_unit(h) for h in rows[0]]
         index = {name: i for i, (name, _) in enumerate(header)}
         units = {name: unit for name, unit in header}
+        sidecar = path.with_suffix(".units.json")  # atvsim's results.csv keeps its units there
+        if sidecar.is_file():
+            import json
+
+            try:
+                declared = json.loads(sidecar.read_text())
+            except (OSError, ValueError) as err:
+                raise ValueError(f"{sidecar}: not a JSON object of column units ({err})") from err
+            units = {n: u if u is not None else declared.get(n) for n, u in units.items()}
         columns = {}
         for name in (time_column, column):
             if name not in index:

@@ -137,6 +137,11 @@ class Recorder:
             (execution.slaves[c].accessor([v for _, v in items]), [i for i, _ in items])
             for c, items in by_comp.items()
         ]
+        #: column -> the unit its FMU declares (None: undeclared); time is in s
+        self.units: dict[str, str | None] = {"time": "s"}
+        for ref in self.names:
+            comp, var = split_ref(ref)
+            self.units[ref] = execution.slaves[comp].package.variables[var].unit
         self._execution = execution
         self._sample(0, execution.time)
 
@@ -177,10 +182,20 @@ class Recorder:
             w = csv.writer(f)
             w.writerow(["time", *self.names])
             w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
-        table = pa.table({name: pa.array(values) for name, values in self.columns().items()})
+        units = getattr(self, "units", {})
+        fields, arrays = [], []
+        for name, values in self.columns().items():
+            array = pa.array(values)
+            unit = units.get(name)
+            fields.append(pa.field(name, array.type, metadata={"unit": unit} if unit else None))
+            arrays.append(array)
+        table = pa.Table.from_arrays(arrays, schema=pa.schema(fields))
         with atomic_write(pq_path, "wb") as f:
             pq.write_table(table, f)
-        return {"csv": csv_path, "parquet": pq_path}
+        units_path = outdir / "results.units.json"  # the CSV's units, beside it (its header stays FMPy's)
+        with atomic_write(units_path) as f:
+            json.dump({name: units.get(name) for name in ["time", *self.names]}, f, indent=1)
+        return {"csv": csv_path, "parquet": pq_path, "units": units_path}
 
 
 class Progress:

@@ -110,3 +110,32 @@ def test_a_logged_ride_drives_the_plant(tmp_path):
     late = t > 5.0
     assert np.abs(r["plant.speed"][late] - np.interp(t[late], t_log, v_log)).max() < 0.3
     assert r["plant.LLT"].max() > 0.8
+
+
+def test_results_carry_their_units_and_replay_as_a_measured_input(tmp_path):
+    """A run's results.parquet has each field's unit (the FMUs' declared ones) in its
+    metadata, results.units.json the CSV's; a file profile reads results.csv back with
+    those units (rad/s here, SI: unchanged)."""
+    import json
+
+    from cosim import ComponentSpec, RecordSpec, SimulationSpec, SystemSpec, simulate
+    from fmus.wsm.build import build_wsm_fmu
+
+    fmu = build_wsm_fmu(tmp_path / "fmu")
+    spec = SystemSpec(
+        [ComponentSpec("wsm", fmu, start={"v": 5.0, "delta": 0.05})],
+        SimulationSpec(step=0.02, stop=0.2),
+        [],
+        record=RecordSpec(("wsm.yaw_rate", "wsm.llt", "wsm.alarm"), 0.02),
+    )
+    simulate(spec, tmp_path / "run")
+    schema = pq.read_schema(tmp_path / "run" / "results.parquet")
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
+    assert units == {"time": "s", "wsm.yaw_rate": "rad/s", "wsm.llt": "1", "wsm.alarm": ""}, units
+    sidecar = json.loads((tmp_path / "run" / "results.units.json").read_text())
+    assert sidecar == {"time": "s", "wsm.yaw_rate": "rad/s", "wsm.llt": "1", "wsm.alarm": None}
+    path = scenario(tmp_path, 'kind = "file"\npath = "run/results.csv"\ncolumn = "wsm.yaw_rate"')
+    times, values, _ = steering_table(path)
+    recorded = pq.read_table(tmp_path / "run" / "results.parquet")
+    assert times == tuple(recorded.column("time").to_pylist())
+    assert values == tuple(recorded.column("wsm.yaw_rate").to_pylist())
