@@ -11,6 +11,7 @@ Call order: ``build_table_fmu(model, starts, dest)`` → the ``.fmu`` path.
 
 from __future__ import annotations
 
+import math
 import tempfile
 import uuid
 from collections.abc import Mapping, Sequence
@@ -183,6 +184,27 @@ def _text(value: float | int | bool, typ: str) -> str:
     return ("true" if value else "false") if typ == "Boolean" else repr(value)
 
 
+#: Each unit our FMUs declare: its SI base-unit exponents (FMI's <BaseUnit>, kg m s A K
+#: mol cd rad) and display units with their factors (value in display = factor x value),
+#: so that FMPy, OMSimulator and other tools can convert and show degrees.
+BASE_UNITS: dict[str, tuple[dict[str, int], tuple[tuple[str, float], ...]]] = {
+    "1": ({}, ()),
+    "s": ({"s": 1}, ()),
+    "s/m": ({"s": 1, "m": -1}, ()),
+    "m": ({"m": 1}, ()),
+    "m/s": ({"m": 1, "s": -1}, (("km/h", 3.6),)),
+    "m/s2": ({"m": 1, "s": -2}, ()),
+    "kg": ({"kg": 1}, ()),
+    "kg.m2": ({"kg": 1, "m": 2}, ()),
+    "rad": ({"rad": 1}, (("deg", 180.0 / math.pi),)),
+    "rad/s": ({"rad": 1, "s": -1}, (("deg/s", 180.0 / math.pi),)),
+    "rad2/s2": ({"rad": 2, "s": -2}, ()),
+    "N/rad": ({"kg": 1, "m": 1, "s": -2, "rad": -1}, ()),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, ()),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, ()),
+}
+
+
 def _document(
     model: TableModel, version: str, identity: dict[str, str], state: str, categories: Sequence[str]
 ) -> tuple[etree._Element, etree._Element]:
@@ -210,7 +232,16 @@ def _document(
     if units:
         definitions = etree.SubElement(root, "UnitDefinitions")
         for unit in units:
-            etree.SubElement(definitions, "Unit", name=unit)
+            element = etree.SubElement(definitions, "Unit", name=unit)
+            if unit not in BASE_UNITS:
+                raise ValueError(
+                    f"{model.identifier}: unit {unit!r} has no entry in fmus/ctable.py BASE_UNITS "
+                    f"(known: {', '.join(BASE_UNITS)}); add its SI base-unit exponents there"
+                )
+            base, displays = BASE_UNITS[unit]
+            etree.SubElement(element, "BaseUnit", {k: str(v) for k, v in base.items()})
+            for name, factor in displays:
+                etree.SubElement(element, "DisplayUnit", name=name, factor=repr(factor))
     logs = etree.SubElement(root, "LogCategories")
     for category in categories:
         etree.SubElement(logs, "Category", name=category)

@@ -82,3 +82,28 @@ def test_every_category_a_native_fmu_declares_it_accepts(tmp_path, version):
     assert declared == ["logStatusError", "logFmiCalls"]
     for category in declared:
         simulate(system(fmu), tmp_path / category, log_categories=(category,))
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_the_native_fmus_declare_base_and_display_units(tmp_path, version):
+    """issue 14 §1: each declared unit has its SI <BaseUnit>, angles a "deg" display unit,
+    and FMPy reads and validates the descriptions."""
+    import math
+
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from fmus.controller.build import build_controller_fmu
+    from fmus.wsm.build import build_wsm_fmu
+
+    for fmu in (
+        build_wsm_fmu(tmp_path / "w", fmi_version=version),
+        build_controller_fmu(tmp_path / "c", fmi_version=version),
+    ):
+        assert validate_fmu(str(fmu)) == [], fmu
+        units = {u.name: u for u in read_model_description(str(fmu)).unitDefinitions}
+        rad = units["rad"]
+        assert rad.baseUnit.rad == 1 and rad.baseUnit.m == 0
+        (deg,) = rad.displayUnits
+        assert deg.name == "deg" and deg.factor == pytest.approx(180.0 / math.pi, rel=1e-15)
+        assert units["m/s"].baseUnit.m == 1 and units["m/s"].baseUnit.s == -1
