@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
 import json
 import logging
 import platform
@@ -327,7 +326,7 @@ class Execution:
             "rows": len(self.recorder.rows),
             "files": {k: p.name for k, p in result.files.items()},
             "notes": result.notes,
-            "provenance": provenance(self.spec, self.metadata),
+            "provenance": provenance(self.resolved, self.metadata),
         }
         with atomic_write(self.outdir / "summary.json") as f:
             json.dump(summary, f, indent=2)
@@ -424,15 +423,6 @@ def _source_commit() -> str | None:
         return None
 
 
-@functools.lru_cache(maxsize=64)
-def _sha256(path: str, size: int, mtime_ns: int) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _jsonable(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {str(k): _jsonable(v) for k, v in value.items() if not str(k).startswith("__")}
@@ -443,19 +433,19 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-def provenance(spec: SystemSpec, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def provenance(resolved: ResolvedSystem, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """What made a run, for ``summary.json``: the atvsim version, the source commit when
-    there is one, Python and the key packages' versions, each FMU's path, SHA-256 and
-    parameters (and start values), and ``metadata`` (the caller's: the resolved scenario)."""
+    there is one, Python and the key packages' versions, each FMU's path, SHA-256 (the
+    one its validation hashed it by) and parameters (and start values), and ``metadata``
+    (the caller's: the resolved scenario)."""
     fmus = []
-    for c in spec.components:
-        path = Path(c.fmu).resolve()
-        stat = path.stat()
+    for c in resolved.spec.components:
+        package = resolved.packages[c.name]
         fmus.append(
             {
                 "component": c.name,
-                "path": str(path),
-                "sha256": _sha256(str(path), stat.st_size, stat.st_mtime_ns),
+                "path": str(Path(package.path).resolve()),
+                "sha256": package.sha256,
                 "parameters": _jsonable(dict(c.parameters)),
                 "start": _jsonable(dict(c.start)),
             }

@@ -89,6 +89,7 @@ class FmuPackage:
         variables: name -> :class:`Variable`.
         feedthrough: output name -> names of the inputs it depends on directly
             (all inputs where the FMU does not declare its dependencies).
+        sha256: the archive's SHA-256 (hex), which its extraction is cached by.
     """
 
     path: Path
@@ -96,6 +97,7 @@ class FmuPackage:
     model_description: ModelDescription
     variables: dict[str, Variable]
     feedthrough: dict[str, frozenset[str]] = field(default_factory=dict)
+    sha256: str = ""
 
     @property
     def fmi_major(self) -> int:
@@ -169,21 +171,21 @@ def extract_archive(path: Path, target: Path) -> str | None:
     return None
 
 
-def _extract(path: Path, where: str) -> tuple[Path | None, list[Problem]]:
-    """Extract ``path`` once per content hash; return the folder and any problems."""
+def _extract(path: Path, where: str) -> tuple[Path | None, str, list[Problem]]:
+    """Extract ``path`` once per content hash; return the folder, the hash and any problems."""
     if not path.is_file():
-        return None, [Problem(where, f"FMU file '{path}' does not exist (expected a .fmu file)")]
+        return None, "", [Problem(where, f"FMU file '{path}' does not exist (expected a .fmu file)")]
     if not zipfile.is_zipfile(path):
-        return None, [Problem(where, f"'{path}' is not a zip archive: an FMU is a zip file")]
+        return None, "", [Problem(where, f"'{path}' is not a zip archive: an FMU is a zip file")]
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     if digest in _EXTRACTED:
-        return _EXTRACTED[digest], []
+        return _EXTRACTED[digest], digest, []
     target = _tmp_root() / digest[:16]
     why = extract_archive(path, target)
     if why is not None:
-        return None, [Problem(where, why)]
+        return None, digest, [Problem(where, why)]
     _EXTRACTED[digest] = target
-    return target, []
+    return target, digest, []
 
 
 def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str) -> Problem | None:
@@ -218,7 +220,7 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
     """Open and check ``path``; return the package (None if unusable) and all problems."""
     path = Path(path)
     where = where or str(path)
-    unzip_dir, problems = _extract(path, where)
+    unzip_dir, digest, problems = _extract(path, where)
     if unzip_dir is None:
         return None, problems
     xml_path = unzip_dir / "modelDescription.xml"
@@ -250,7 +252,7 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
     if binary is not None:
         return None, [binary]
     variables = {v.name: Variable.from_fmpy(v, md) for v in md.modelVariables}
-    return FmuPackage(path, unzip_dir, md, variables, _feedthrough(md)), []
+    return FmuPackage(path, unzip_dir, md, variables, _feedthrough(md), digest), []
 
 
 def open_fmu(path: Path | str, where: str | None = None) -> FmuPackage:
