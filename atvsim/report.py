@@ -119,38 +119,26 @@ def value(run: CampaignRun, metric: str) -> float:
     return run.metrics.get(metric, math.nan)
 
 
+def _read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file of the store (its copies of the campaign file and the base scenario),
+    or {} when it is missing or unreadable (a store written before the copy existed)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
 def _declared_order(root: Path) -> dict[str, list]:
     """Each swept key's values in the campaign file's order (its copy in the store): the
     first declared value is the nominal configuration."""
-    import tomllib
-
-    path = root / "campaign.toml"
-    if not path.is_file():
-        return {}
-    doc = tomllib.loads(path.read_text(encoding="utf-8"))
     order: dict[str, list] = {}
-    for sweep in doc.get("sweep", []):
+    for sweep in _read_toml(root / "campaign.toml").get("sweep", []):
         for key, values in sweep.items():
             if key not in ("kind", "samples", "seed") and isinstance(values, list):
                 order.setdefault(key, []).extend(v for v in values if v not in order.get(key, []))
     return order
-
-
-def _base_document(root: Path) -> dict[str, Any]:
-    """The campaign's base scenario document (for the units of its profiles), or {}."""
-    import tomllib
-
-    path = root / "campaign.toml"
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        # the store keeps a copy of the campaign file; its base is relative to the original
-        source = doc.get("base")
-        for candidate in (Path(str(source)), root / str(source), root.parent / str(source)):
-            if candidate.is_file():
-                return tomllib.loads(candidate.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        pass
-    return {}
 
 
 def _label(run: CampaignRun, config_keys: list[str]) -> str:
@@ -309,7 +297,7 @@ def write_report(
         f"{sum(r.sim_status == 'terminated' for r in done)} ended by the plant (rollover).",
         "",
     ]
-    base = _base_document(root)
+    base = _read_toml(root / "base.toml")  # the base scenario as run: its profiles' units
     if x and y:
         png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png", base)
         lines += [

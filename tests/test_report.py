@@ -52,6 +52,9 @@ seconds = 1.0
     md = (out / "report" / "report.md").read_text()
     assert "8 runs: 8 done, 0 failed" in md
     assert "| morphology=ISM |" in md and "| morphology=SISM |" in md
+    assert (out / "base.toml").read_text() == (
+        ROOT / "scenarios" / "paper" / "fig16_morphology.toml"
+    ).read_text()
     for png in ("camp_llt_ss.png", "camp_time.png"):
         assert (out / "report" / png).read_bytes()[:4] == b"\x89PNG"
 
@@ -67,6 +70,7 @@ def _store(root: Path, points: list[dict], metric) -> None:
     base = ROOT / "scenarios" / "paper" / "fig16_morphology.toml"
     root.mkdir(parents=True)
     (root / "campaign.toml").write_text(f'name = "x"\nbase = "{base.as_posix()}"\n')
+    (root / "base.toml").write_text(base.read_text())  # as the runner copies it
     store = CampaignStore(root)
     runs = [RunSpec(f"{i:064x}", p, {}) for i, p in enumerate(points)]
     store.plan(runs)

@@ -281,9 +281,12 @@ def _prepare(
         check_runs(spec, runs, _scenario_parse)
     outdir = Path(outdir) if outdir is not None else Path("out") / spec.source.stem
     store = CampaignStore(outdir)
-    tmp = outdir / ".campaign.toml.tmp"
-    shutil.copyfile(spec.source, tmp)
-    os.replace(tmp, outdir / "campaign.toml")
+    # the campaign file and its base scenario, as run (the copy's relative base no
+    # longer points anywhere; a report reads the base's profile units from base.toml)
+    for source, name in ((spec.source, "campaign.toml"), (spec.base, "base.toml")):
+        tmp = outdir / f".{name}.tmp"
+        shutil.copyfile(source, tmp)
+        os.replace(tmp, outdir / name)
     store.plan(runs)
     return spec, runs, store
 

@@ -8,6 +8,7 @@ Layout of a campaign directory::
     DIR/runs/<id>.parquet     the run's recorded time series ("time" first), with the run's
                               id, parameters, status and events in the schema metadata
     DIR/campaign.toml         a copy of the campaign file (provenance)
+    DIR/base.toml             a copy of its base scenario (provenance; a report's units)
 
 Call order (driver side only; the driver is the only writer)::
 
