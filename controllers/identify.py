@@ -50,7 +50,7 @@ def nsm_simulate(rec: PlantRecord, p: wsm.WsmParams) -> tuple[np.ndarray, np.nda
 
     The RK4 substeps keep the roll frame's fastest rate (its linearised frequency
     sqrt(k_r / (m h²)) plus its damping rate b_r / (m h²)) within RK4's stability: a fit
-    may try a stiff, light frame. Past PHI_MAX the frame is held, as ``wsm.rk4_step`` does.
+    may try a stiff, light frame. Past PHI_MAX the frame is held (``wsm.hold_at_stop``).
     """
     L = p.a + p.b
     r = rec.v * np.tan(rec.delta) / L
@@ -63,10 +63,7 @@ def nsm_simulate(rec: PlantRecord, p: wsm.WsmParams) -> tuple[np.ndarray, np.nda
     h = rec.dt / n
 
     def f(phi_: float, phi_dot_: float, k: int) -> tuple[float, float]:
-        phi_ddot_ = wsm.roll_acceleration(phi_, phi_dot_, r[k], a_y[k], p)
-        if abs(phi_) >= wsm.PHI_MAX and phi_ * phi_dot_ >= 0 and phi_ * phi_ddot_ > 0:
-            return 0.0, 0.0  # tipped over: the frame stops at PHI_MAX (wsm.derivatives)
-        return phi_dot_, phi_ddot_
+        return wsm.roll_rates(phi_, phi_dot_, r[k], a_y[k], p)
 
     for k in range(len(rec.v)):
         for _ in range(n if k > 0 else 0):  # the inputs of sample k held over the step to it
@@ -81,10 +78,7 @@ def nsm_simulate(rec: PlantRecord, p: wsm.WsmParams) -> tuple[np.ndarray, np.nda
                 phi_dot = math.nan
             if not (math.isfinite(phi) and math.isfinite(phi_dot)):  # it tips over, to the turn's side
                 phi, phi_dot = math.copysign(wsm.PHI_MAX, a_y[k]), 0.0
-            if abs(phi) >= wsm.PHI_MAX:  # tipped over: held at the stop
-                phi = math.copysign(wsm.PHI_MAX, phi)
-                if phi * phi_dot > 0:
-                    phi_dot = 0.0
+            phi, phi_dot = wsm.hold_at_stop(phi, phi_dot)
         phi_ddot = wsm.roll_acceleration(phi, phi_dot, r[k], a_y[k], p)
         fn1, fn2 = wsm.normal_forces(phi, phi_dot, phi_ddot, r[k], a_y[k], p)
         llt[k], roll[k] = wsm.roll_load_transfer(phi, fn1, fn2), phi

@@ -275,10 +275,27 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> tuple[n
     v, v_dot, delta = u[0], u[1], u[2]
     bank = float(u[3]) if len(u) > 3 else 0.0
     beta_dot, r_dot, a_y = yaw_derivatives(beta, r, v, v_dot, delta, p, bank)
-    phi_ddot = roll_acceleration(phi, phi_dot, r, specific_force(a_y, bank), p)
-    if abs(phi) >= PHI_MAX and phi * phi_dot >= 0 and phi * phi_ddot > 0:
-        phi_dot = phi_ddot = 0.0  # tipped over: the roll frame stops at PHI_MAX
+    phi_dot, phi_ddot = roll_rates(phi, phi_dot, r, specific_force(a_y, bank), p)
     return np.array([beta_dot, r_dot, phi_dot, phi_ddot]), a_y
+
+
+def roll_rates(phi: float, phi_dot: float, r: float, s: float, p: WsmParams) -> tuple[float, float]:
+    """(φ̇, φ̈) of the roll frame under the lateral specific force ``s`` (eq. 8); both 0
+    once it has tipped over and is still pushed on (the frame stops at PHI_MAX)."""
+    phi_ddot = roll_acceleration(phi, phi_dot, r, s, p)
+    if abs(phi) >= PHI_MAX and phi * phi_dot >= 0 and phi * phi_ddot > 0:
+        return 0.0, 0.0
+    return phi_dot, phi_ddot
+
+
+def hold_at_stop(phi: float, phi_dot: float) -> tuple[float, float]:
+    """(φ, φ̇) after an integration step: past PHI_MAX the frame is held at its stop, and
+    its roll rate away from upright dropped."""
+    if abs(phi) >= PHI_MAX:
+        phi = math.copysign(PHI_MAX, phi)
+        if phi * phi_dot > 0:
+            phi_dot = 0.0
+    return phi, phi_dot
 
 
 def outputs(t: float, x: np.ndarray, u: np.ndarray, p: WsmParams) -> dict[str, float]:
@@ -311,10 +328,7 @@ def rk4_step(
         k3, _ = derivatives(ti + h / 2, x + h / 2 * k2, u, p)
         k4, _ = derivatives(ti + h, x + h * k3, u, p)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if abs(x[2]) >= PHI_MAX:  # tipped over: hold the roll frame at its stop
-            x[2] = math.copysign(PHI_MAX, x[2])
-            if x[2] * x[3] > 0:
-                x[3] = 0.0
+        x[2], x[3] = hold_at_stop(float(x[2]), float(x[3]))  # tipped over: held at its stop
     return x
 
 

@@ -127,6 +127,8 @@ class Recorder:
         self._readers: list[tuple[Any, list[int]]] = []
         self._last_k = -1
         self.files: dict[str, Path] = {}
+        #: column -> the unit its FMU declares (None: undeclared), known at :meth:`start`
+        self.units: dict[str, str | None] = {"time": "s"}
 
     def start(self, execution: Execution) -> None:
         by_comp: dict[str, list[tuple[int, str]]] = {}
@@ -137,8 +139,6 @@ class Recorder:
             (execution.slaves[c].accessor([v for _, v in items]), [i for i, _ in items])
             for c, items in by_comp.items()
         ]
-        #: column -> the unit its FMU declares (None: undeclared); time is in s
-        self.units: dict[str, str | None] = {"time": "s"}
         for ref in self.names:
             comp, var = split_ref(ref)
             self.units[ref] = execution.slaves[comp].package.variables[var].unit
@@ -182,7 +182,7 @@ class Recorder:
             w = csv.writer(f)
             w.writerow(["time", *self.names])
             w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
-        units = getattr(self, "units", {})
+        units = self.units
         fields, arrays = [], []
         for name, values in self.columns().items():
             array = pa.array(values)

@@ -244,6 +244,7 @@ class FmuSlave:
         except Exception as err:
             raise FmuCallError(name, "load shared library", None, None, detail=str(err)) from err
         self.handle: Any = None
+        self._tracer: Callable[[str], None] | None = None  #: see :meth:`trace`
         self._instantiated = False
         #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
         #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
@@ -253,8 +254,7 @@ class FmuSlave:
         """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers;
         wrapped to log each call once :meth:`trace` is on."""
         raw = self.fmu._functions[name]
-        tracer = getattr(self, "_tracer", None)
-        if tracer is None:
+        if self._tracer is None:
             return raw
 
         def traced(*args: Any) -> Any:
