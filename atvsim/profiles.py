@@ -175,7 +175,6 @@ FILE_UNITS = {
     "deg/s": math.pi / 180.0,
     "km/h": 1.0 / 3.6,
 }
-INTERPOLATIONS = {"linear": Interpolation.LINEAR, "previous": Interpolation.PREVIOUS}
 
 
 def _split_unit(name: str) -> tuple[str, str | None]:
@@ -205,17 +204,12 @@ def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray
             table = pq.read_table(path)
         except Exception as err:
             raise ValueError(f"{path}: not a readable Parquet file ({err})") from err
-        names = {n: (n, None) for n in table.column_names}
-        for f in table.schema:
-            meta = f.metadata or {}
-            if b"unit" in meta:
-                names[f.name] = (f.name, meta[b"unit"].decode())
+        units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() or None for f in table.schema}
         columns = {
             n: np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float)
             for n in table.column_names
             if n in (time_column, column)
         }
-        units = {n: u for n, (_, u) in names.items()}
         first_row = 0
     else:
         import csv
@@ -300,7 +294,7 @@ class Measured(Profile):
         before = len(problems)
         problems.keys(table, {"kind", "unit", "path", "column", "time", "interpolation"}, key)
         problems.choice(table, "unit", key, UNITS)
-        problems.choice(table, "interpolation", key, tuple(INTERPOLATIONS))
+        problems.choice(table, "interpolation", key, tuple(i.value for i in Interpolation))
         names = {}
         for k, required in (("path", True), ("column", True), ("time", False)):
             value = table.get(k)
@@ -345,7 +339,7 @@ class Measured(Profile):
 
     def table(self, stop: float, dt: float) -> Table:
         scale = self.scale
-        return self.times, tuple(x * scale for x in self.values), INTERPOLATIONS[self.interpolation]
+        return self.times, tuple(x * scale for x in self.values), Interpolation(self.interpolation)
 
 
 #: kind -> its record; the order is the order in messages
