@@ -208,7 +208,8 @@ class Execution:
             if self.log_categories.get(comp.name):
                 slave.set_log_categories(self.log_categories[comp.name])
             slave.setup(self.t0, sim.stop)
-            values = {**comp.parameters, **comp.start}
+            # whole arrays (FMI 3.0) are given as lists: set element by element
+            values = self.resolved.packages[comp.name].scalar_values({**comp.parameters, **comp.start})
             if values:
                 slave.accessor(list(values)).set(list(values.values()))
             slave.enter_initialization()

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import atexit
 import hashlib
+import itertools
+import math
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from typing import Any, Literal
 from xml.etree import ElementTree
@@ -43,10 +45,17 @@ TYPE_KINDS: dict[str, ValueKind] = {
 
 @dataclass(frozen=True)
 class Variable:
-    """One scalar variable of an FMU, as the master needs it.
+    """One scalar variable of an FMU, as the master needs it: a scalar variable, or one
+    element of an FMI 3.0 array variable.
 
     ``type`` is the FMI type name (``Real``, ``Float64``, ``Integer``...), ``kind`` the
     value kind the master moves, ``unit`` the declared unit or None.
+
+    An array element is named ``name[i]`` or ``name[i,j]`` (1-based, as Modelica and
+    the scalarised FMI 2.0 names write them); it keeps the array's value reference, and
+    ``index`` is its position in the array's row-major (C) order, ``size`` the array's
+    number of elements. FMI 3.0 moves an array whole, so the slave reads and writes all
+    ``size`` values of that reference (``cosim.slave``).
     """
 
     name: str
@@ -58,6 +67,13 @@ class Variable:
     initial: str | None
     unit: str | None
     start: object
+    index: int = -1  #: row-major position in its array; -1 for a scalar
+    size: int = 1  #: number of elements of its array; 1 for a scalar
+    array: str | None = None  #: the array variable's name, for an element
+
+    @property
+    def is_element(self) -> bool:
+        return self.index >= 0
 
     @staticmethod
     def from_fmpy(v: ModelVariable, md: ModelDescription) -> Variable:
@@ -77,6 +93,32 @@ class Variable:
             start=v.start,
         )
 
+    def elements(self, shape: tuple[int, ...]) -> list[Variable]:
+        """The scalar elements of this array variable of ``shape``, in row-major order,
+        each with its own start value (FMI 3.0 writes an array's start values
+        space-separated, row-major)."""
+        size = math.prod(shape)
+        starts = str(self.start).split() if self.start is not None else []
+        if len(starts) == 1 and size > 1:  # one start value for all elements
+            starts = starts * size
+        return [
+            replace(
+                self,
+                name=name,
+                start=starts[k] if k < len(starts) else None,
+                index=k,
+                size=size,
+                array=self.name,
+            )
+            for k, name in enumerate(element_names(self.name, shape))
+        ]
+
+
+def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """``name[1]``, ``name[2]``... or ``name[1,1]``, ``name[1,2]``...: the elements of an
+    array of ``shape`` in row-major order, indices 1-based."""
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]" for idx in itertools.product(*map(range, shape))]
+
 
 @dataclass
 class FmuPackage:
@@ -90,6 +132,10 @@ class FmuPackage:
         feedthrough: output name -> names of the inputs it depends on directly
             (all inputs where the FMU does not declare its dependencies).
         sha256: the archive's SHA-256 (hex), which its extraction is cached by.
+        arrays: array variable name -> its shape (at the start values of the
+            structural parameters its dimensions refer to); its elements are in
+            ``variables`` as ``name[i]``.
+        structural: names of the structural parameters array dimensions refer to.
     """
 
     path: Path
@@ -98,6 +144,8 @@ class FmuPackage:
     variables: dict[str, Variable]
     feedthrough: dict[str, frozenset[str]] = field(default_factory=dict)
     sha256: str = ""
+    arrays: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    structural: frozenset[str] = frozenset()
 
     @property
     def fmi_major(self) -> int:
@@ -123,6 +171,42 @@ class FmuPackage:
 
     def outputs(self) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == "output"]
+
+    def scalar_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """``values`` with every whole-array entry (``A = [[1, 0], [0, 1]]`` or a flat
+        list in row-major order) replaced by one entry per element (``A[1,1]``...).
+
+        Raises ValueError naming the array and its shape when the value does not fit.
+        """
+        out: dict[str, Any] = {}
+        for name, value in values.items():
+            if name not in self.arrays:
+                out[name] = value
+                continue
+            shape = self.arrays[name]
+            flat = _flatten(value)
+            if flat is None or len(flat) != math.prod(shape):
+                raise ValueError(
+                    f"'{name}' is an array of shape {shape}: give {math.prod(shape)} values, "
+                    f"as a nested or a flat list in row-major order, not {value!r}"
+                )
+            out.update(zip(element_names(name, shape), flat, strict=True))
+        return out
+
+
+def _flatten(value: Any) -> list | None:
+    if not isinstance(value, list | tuple):
+        return None
+    flat: list = []
+    for item in value:
+        if isinstance(item, list | tuple):
+            inner = _flatten(item)
+            if inner is None:
+                return None
+            flat.extend(inner)
+        else:
+            flat.append(item)
+    return flat
 
 
 _EXTRACTED: dict[str, Path] = {}
@@ -201,18 +285,24 @@ def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str) -> Proble
     )
 
 
-def _feedthrough(md: ModelDescription) -> dict[str, frozenset[str]]:
-    inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
+def _feedthrough(md: ModelDescription, arrays: dict[str, tuple[int, ...]]) -> dict[str, frozenset[str]]:
+    """Output -> the inputs it depends on directly, by scalar name: an array output or
+    input stands for all its elements (FMI 3.0 declares dependencies per variable)."""
+
+    def scalars(name: str) -> list[str]:
+        return element_names(name, arrays[name]) if name in arrays else [name]
+
+    inputs = frozenset(s for v in md.modelVariables if v.causality == "input" for s in scalars(v.name))
     result = {}
     for unknown in md.outputs:
         deps = unknown.dependencies
-        if deps is None:
-            result[unknown.variable.name] = inputs
-        else:
-            result[unknown.variable.name] = frozenset(d.name for d in deps if d.name in inputs)
+        ins = inputs if deps is None else frozenset(s for d in deps for s in scalars(d.name) if s in inputs)
+        for name in scalars(unknown.variable.name):
+            result[name] = ins
     for v in md.modelVariables:  # outputs missing from ModelStructure: assume all inputs
-        if v.causality == "output" and v.name not in result:
-            result[v.name] = inputs
+        if v.causality == "output":
+            for name in scalars(v.name):
+                result.setdefault(name, inputs)
     return result
 
 
@@ -251,8 +341,31 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
     binary = _binary_problem(md, unzip_dir, where)
     if binary is not None:
         return None, [binary]
-    variables = {v.name: Variable.from_fmpy(v, md) for v in md.modelVariables}
-    return FmuPackage(path, unzip_dir, md, variables, _feedthrough(md), digest), []
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock" and v.causality == "input"]
+    if clocks:
+        return None, [
+            Problem(
+                where,
+                f"input clocks ({', '.join(clocks[:5])}) must be ticked by the importer in event "
+                "mode, which atvsim's master does not drive; FMUs without input clocks run "
+                "(arrays, all FMI 3.0 number types, Boolean and String included)",
+            )
+        ]
+    variables: dict[str, Variable] = {}
+    arrays: dict[str, tuple[int, ...]] = {}
+    structural: set[str] = set()
+    for v in md.modelVariables:
+        var = Variable.from_fmpy(v, md)
+        if not v.dimensions:
+            variables[var.name] = var
+            continue
+        arrays[var.name] = tuple(v.shape)
+        structural.update(d.variable.name for d in v.dimensions if d.variable is not None)
+        variables.update((e.name, e) for e in var.elements(arrays[var.name]))
+    package = FmuPackage(
+        path, unzip_dir, md, variables, _feedthrough(md, arrays), digest, arrays, frozenset(structural)
+    )
+    return package, []
 
 
 def open_fmu(path: Path | str, where: str | None = None) -> FmuPackage:

@@ -50,9 +50,17 @@ class StepResult(IntEnum):
 
 
 class _Group:
-    """The variables of one FMI type within an accessor."""
+    """The variables of one FMI type within an accessor.
 
-    __slots__ = ("convert_in", "convert_out", "getter", "n", "name", "positions", "setter", "values", "vrs")
+    ``values`` holds one slot per scalar and one run of ``size`` slots per FMI 3.0 array
+    (an array moves whole); ``slots[j]`` is where the accessor's ``positions[j]``-th value
+    lives. ``arrays`` lists each array's (value reference, first slot, size).
+    """
+
+    __slots__ = (
+        "arrays", "convert_in", "convert_out", "getter", "n", "name",
+        "positions", "setter", "slots", "values", "vrs",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -63,11 +71,15 @@ class _Group:
         convert_out: Callable | None,
         convert_in: Callable | None,
         name: str,
+        slots: list[int] | None = None,
+        arrays: list[tuple[int, int, int]] = (),  # type: ignore[assignment]
     ) -> None:
         self.getter, self.setter = fns
         self.n = len(vrs)
         self.vrs = (ctypes.c_uint32 * self.n)(*vrs)
-        self.values = (ctype * self.n)()
+        self.slots = list(range(self.n)) if slots is None else slots
+        self.arrays = list(arrays)
+        self.values = (ctype * (self.n + sum(size - 1 for _, _, size in self.arrays)))()
         self.positions = positions
         self.convert_out = convert_out
         self.convert_in = convert_in
@@ -84,7 +96,8 @@ class Accessor:
         self.slave = slave
         self.names = [v.name for v in variables]
         self.groups = slave.groups(variables)
-        self._plain = len(self.groups) == 1 and self.groups[0].positions == list(range(len(variables)))
+        g = self.groups[0] if len(self.groups) == 1 else None
+        self._plain = g is not None and not g.arrays and g.positions == list(range(len(variables)))
         self._out: list[Any] = [None] * len(variables)
         if self._plain and self.groups[0].convert_out is None:
             self.get, self.set = self._fast_plain(self.groups[0])  # type: ignore[method-assign]
@@ -114,13 +127,15 @@ class Accessor:
             status = g.getter(slave.handle, g.vrs, g.n, g.values)
             if status:
                 slave.check(status, g.name.replace("X", "Get"))
+            if g.arrays:
+                slave.remember_arrays(g)
         if self._plain and self.groups[0].convert_out is None:
             return self.groups[0].values[:]
         out = self._out
         for g in self.groups:
             vals, conv = g.values, g.convert_out
-            for j, pos in enumerate(g.positions):
-                out[pos] = vals[j] if conv is None else conv(vals[j])
+            for slot, pos in zip(g.slots, g.positions, strict=True):
+                out[pos] = vals[slot] if conv is None else conv(vals[slot])
         return list(out)
 
     def set(self, values: Sequence[Any]) -> None:
@@ -129,12 +144,27 @@ class Accessor:
             if self._plain and g.convert_in is None:
                 g.values[:] = values
             else:
+                if g.arrays:  # the elements not set here keep their last known values
+                    slave.recall_arrays(g)
                 conv = g.convert_in
-                for j, pos in enumerate(g.positions):
-                    g.values[j] = values[pos] if conv is None else conv(values[pos])
+                for slot, pos in zip(g.slots, g.positions, strict=True):
+                    g.values[slot] = values[pos] if conv is None else conv(values[pos])
             status = g.setter(slave.handle, g.vrs, g.n, g.values)
             if status:
                 slave.check(status, g.name.replace("X", "Set"))
+            if g.arrays:
+                slave.remember_arrays(g)
+
+
+def _parse_start(text: str, kind: str | None) -> Any:
+    """A start value as the model description writes it, as a Python value of ``kind``."""
+    if kind == "real":
+        return float(text)
+    if kind == "int":
+        return int(text)
+    if kind == "bool":
+        return text in ("true", "1")
+    return text
 
 
 def _encode(s: Any) -> bytes:
@@ -244,6 +274,8 @@ class FmuSlave:
         except Exception as err:
             raise FmuCallError(name, "load shared library", None, None, detail=str(err)) from err
         self.handle: Any = None
+        #: value reference -> the array's last known values (FMI 3.0 sets arrays whole)
+        self._arrays: dict[int, list[Any]] = {}
         self._tracer: Callable[[str], None] | None = None  #: see :meth:`trace`
         self._instantiated = False
         #: set once a call returned Fatal: FMI 2.0 then forbids any further call on
@@ -322,27 +354,64 @@ class FmuSlave:
     def _type_key(self, variable: Variable) -> str:
         raise NotImplementedError
 
-    def _raw(self, function: Any) -> Callable:
-        """A getter or setter called as ``f(handle, vrs, n, values)``."""
+    def _raw(self, function: Any, n_values: int) -> Callable:
+        """A getter or setter called as ``f(handle, vrs, n, values)``; ``n_values`` is
+        the length of ``values`` (more than ``n`` when arrays are among the vrs)."""
         return function
 
     def groups(self, variables: Sequence[Variable]) -> list[_Group]:
-        """The variables split by FMI type, each with its raw get and set function."""
-        table: dict[str, list[tuple[int, int]]] = {}
+        """The variables split by FMI type, each with its raw get and set function.
+
+        An array element brings its whole array into the group, once however many of
+        its elements are named."""
+        table: dict[str, list[tuple[Variable, int]]] = {}
         for pos, v in enumerate(variables):
-            table.setdefault(self._type_key(v), []).append((v.value_reference, pos))
+            table.setdefault(self._type_key(v), []).append((v, pos))
         groups = []
         for key, items in table.items():
             suffix, ctype, out, conv_in = self.TYPES[key]
+            vrs, slots, arrays, first = [], [], {}, 0
+            for v, _ in items:
+                if not v.is_element:
+                    vrs.append(v.value_reference)
+                    slots.append(first)
+                    first += 1
+                    continue
+                if v.value_reference not in arrays:
+                    arrays[v.value_reference] = (first, v)
+                    vrs.append(v.value_reference)
+                    first += v.size
+                slots.append(arrays[v.value_reference][0] + v.index)
             fns = (
-                self._raw(self.function(f"{self.PREFIX}Get{suffix}")),
-                self._raw(self.function(f"{self.PREFIX}Set{suffix}")),
+                self._raw(self.function(f"{self.PREFIX}Get{suffix}"), first),
+                self._raw(self.function(f"{self.PREFIX}Set{suffix}"), first),
             )
             name = f"{self.PREFIX}X{suffix}"
-            groups.append(
-                _Group(fns, ctype, [vr for vr, _ in items], [p for _, p in items], out, conv_in, name)
-            )
+            runs = [(vr, at, v.size) for vr, (at, v) in arrays.items()]
+            groups.append(_Group(fns, ctype, vrs, [p for _, p in items], out, conv_in, name, slots, runs))
+            for vr, (_, v) in arrays.items():
+                if vr not in self._arrays:
+                    self._arrays[vr] = self._array_start(v, conv_in)
         return groups
+
+    def _array_start(self, element: Variable, conv_in: Callable | None) -> list[Any]:
+        """The start values of ``element``'s array (zeros where none is declared)."""
+        starts = [
+            e.start for e in self.package.variables.values() if e.array == element.array and e.is_element
+        ]
+        zero = b"" if element.kind == "string" else False if element.kind == "bool" else 0
+        values = [zero if s is None else _parse_start(s, element.kind) for s in starts]
+        return [v if conv_in is None else conv_in(v) for v in values]
+
+    def remember_arrays(self, g: _Group) -> None:
+        """Keep the arrays of ``g`` as last read or written, for partial sets."""
+        for vr, at, size in g.arrays:
+            self._arrays[vr] = g.values[at : at + size]
+
+    def recall_arrays(self, g: _Group) -> None:
+        """Fill the arrays of ``g`` with their last known values."""
+        for vr, at, size in g.arrays:
+            g.values[at : at + size] = self._arrays[vr]
 
     def terminate_requested(self) -> bool:
         return False
@@ -450,9 +519,9 @@ class Fmi3Slave(FmuSlave):
     def _type_key(self, variable: Variable) -> str:
         return variable.type
 
-    def _raw(self, function: Any) -> Callable:
-        # FMI 3.0 getters and setters also take nValues (arrays); for scalars it is n
-        return lambda handle, vrs, n, values: function(handle, vrs, n, values, n)
+    def _raw(self, function: Any, n_values: int) -> Callable:
+        # FMI 3.0 getters and setters also take nValues: the values' count, arrays included
+        return lambda handle, vrs, n, values: function(handle, vrs, n, values, n_values)
 
     def _fmi3_logger(self, env, status, category, message) -> None:
         self._logger(status, _decode(category), _decode(message))

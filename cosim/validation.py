@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .conditions import Condition
 from .errors import ConditionError, Problems
-from .fmu import FmuPackage, Variable, check_fmu
+from .fmu import FmuPackage, Variable, check_fmu, element_names
 from .graph import algebraic_loops, stable_topological_order
 from .system import Connection, SystemSpec, split_ref
 
@@ -79,6 +79,14 @@ class _Checker(Problems):
                 self.add(where, f"component '{comp}' does not exist (components: {', '.join(sorted(known))})")
             return None  # an unusable FMU was reported already
         variables = self.packages[comp].variables
+        shape = self.packages[comp].arrays.get(var)
+        if shape is not None:
+            self.add(
+                where,
+                f"'{ref}' is an array of shape {shape}; connect, drive or watch its elements "
+                f"'{var}[1]'...'{element_names(var, shape)[-1]}' one by one",
+            )
+            return None
         if var not in variables:
             close = fnmatch.filter(variables, f"*{var[:3]}*")[:5]
             hint = f"; similar: {', '.join(close)}" if close else ""
@@ -110,25 +118,45 @@ class _Checker(Problems):
         table = "parameters" if parameters else "start"
         for name, value in values.items():
             where = f"component '{comp}', {table}.{name}"
-            var = package.variables.get(name)
-            if var is None:
-                self.add(where, f"the FMU '{package.path.name}' has no variable '{name}'")
+            try:
+                scalars = package.scalar_values({name: value})
+            except ValueError as err:
+                self.add(where, str(err))
                 continue
-            if not _value_fits(var, value):
-                self.add(where, f"{value!r} does not fit the variable's type {var.type}")
-            if parameters and var.causality != "parameter":
-                self.add(
-                    where,
-                    f"'{name}' has causality '{var.causality}', not 'parameter'; "
-                    "set it under 'start' if it is settable",
-                )
-            elif not parameters and not _start_settable(var):
-                self.add(
-                    where,
-                    f"'{name}' (causality '{var.causality}', variability "
-                    f"'{var.variability}', initial '{var.initial}') cannot be given a "
-                    "start value; settable are inputs and variables with initial exact or approx",
-                )
+            for element, element_value in scalars.items():
+                self.start_value(package, element, element_value, parameters, where)
+
+    def start_value(
+        self, package: FmuPackage, name: str, value: object, parameters: bool, where: str
+    ) -> None:
+        """Check one scalar start value (an array's elements one by one)."""
+        if name in package.structural:
+            self.add(
+                where,
+                f"'{name}' is a structural parameter that array sizes depend on; atvsim runs "
+                "an FMU at its declared sizes (it does not use FMI 3.0 configuration mode), "
+                "so leave it at its start value",
+            )
+            return
+        var = package.variables.get(name)
+        if var is None:
+            self.add(where, f"the FMU '{package.path.name}' has no variable '{name}'")
+            return
+        if not _value_fits(var, value):
+            self.add(where, f"{value!r} does not fit the variable's type {var.type}")
+        if parameters and var.causality not in ("parameter", "structuralParameter"):
+            self.add(
+                where,
+                f"'{name}' has causality '{var.causality}', not 'parameter'; "
+                "set it under 'start' if it is settable",
+            )
+        elif not parameters and not _start_settable(var):
+            self.add(
+                where,
+                f"'{name}' (causality '{var.causality}', variability "
+                f"'{var.variability}', initial '{var.initial}') cannot be given a "
+                "start value; settable are inputs and variables with initial exact or approx",
+            )
 
     # ----------------------------------------------------------------- simulation
     def simulation(self) -> tuple[int, int]:
