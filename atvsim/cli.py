@@ -118,10 +118,11 @@ def load_any(path: Path):
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.ssp import export_ssp
+    from fmus.signals import build_signals_fmu
 
     system = Path(args.system)
     dest = Path(args.output) if args.output else Path(system.stem + ".ssp")
-    export_ssp(load_any(system), dest)
+    export_ssp(load_any(system), dest, signals=build_signals_fmu)
     print(f"wrote {dest}")
     return EXIT_OK
 

@@ -25,12 +25,13 @@ import json
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .errors import Problems, SystemFileError
-from .fmu import extract_archive
+from .fmu import extract_archive, open_fmu
 from .system import (
     Algorithm,
     ComponentSpec,
@@ -98,9 +99,10 @@ def _parameter_set(name: str, values: Mapping[str, StartValue]):
     return ps
 
 
-def _settings(spec: SystemSpec) -> dict[str, Any]:
+def _settings(spec: SystemSpec, signals: str | None = None) -> dict[str, Any]:
     sim = spec.simulation
     return {
+        "signals": signals,
         "simulation": {
             "step": sim.step,
             "algorithm": str(sim.algorithm),
@@ -122,14 +124,37 @@ def _settings(spec: SystemSpec) -> dict[str, Any]:
     }
 
 
-def ssd_document(spec: SystemSpec, resources: Mapping[str, str], name: str = "atvsim"):
+PARAMETERS_SSV = "resources/parameters.ssv"
+
+
+def system_parameters(spec: SystemSpec) -> dict[str, StartValue]:
+    """Every component's parameters and start values, by qualified name (``plant.mu``)."""
+    return {f"{c.name}.{k}": v for c in spec.components for k, v in {**c.parameters, **c.start}.items()}
+
+
+def ssd_document(
+    spec: SystemSpec, resources: Mapping[str, str], name: str = "atvsim", signals: str | None = None
+):
     """The ``SystemStructure.ssd`` tree of ``spec``; ``resources`` maps component names to
-    their FMU's path inside the archive."""
+    their FMU's path inside the archive; ``signals`` names the component that plays the
+    input profiles for other tools (see :func:`export_ssp`), if there is one.
+
+    A component's connectors are its FMU's outputs and parameters, and the inputs that
+    are connected or driven: SSP runners (FMPy's) set every input connector at every
+    step, which would overwrite an unconnected input's start value. Every parameter and
+    start value is also in ``resources/parameters.ssv`` under its qualified name
+    (``plant.mu``), bound to the system, for runners that take one parameter set for
+    the whole system (FMPy's ``simulate_ssp(..., parameter_set=read_ssv(...))``)."""
     from fmpy import read_model_description
     from lxml import etree
 
+    driven = {c.target for c in spec.connections} | {p.target for p in spec.inputs}
+
     root = etree.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name, nsmap=NS)
     system = etree.SubElement(root, _q("ssd", "System"), name=name)
+    if system_parameters(spec):
+        bindings = etree.SubElement(system, _q("ssd", "ParameterBindings"))
+        etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=PARAMETERS_SSV)
     elements = etree.SubElement(system, _q("ssd", "Elements"))
     for comp in spec.components:
         el = etree.SubElement(
@@ -144,6 +169,8 @@ def ssd_document(spec: SystemSpec, resources: Mapping[str, str], name: str = "at
         for v in md.modelVariables:
             kind = _KINDS.get(v.causality)
             if kind is None:
+                continue
+            if kind == "input" and f"{comp.name}.{v.name}" not in driven:
                 continue
             c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=kind)
             if v.type in _SSC_TYPES:
@@ -180,43 +207,88 @@ def ssd_document(spec: SystemSpec, resources: Mapping[str, str], name: str = "at
     notes = etree.SubElement(root, _q("ssd", "Annotations"))
     note = etree.SubElement(notes, _q("ssc", "Annotation"), type=ANNOTATION)
     etree.SubElement(note, "{urn:atvsim}settings", nsmap={"atvsim": "urn:atvsim"}).text = json.dumps(
-        _settings(spec), indent=1
+        _settings(spec, signals), indent=1
     )
     return root
 
 
-def export_ssp(spec: SystemSpec, dest: Path | str, name: str | None = None) -> Path:
-    """Write ``spec`` as the SSP archive ``dest`` with its FMUs inside; returns ``dest``."""
+#: builds the signal-table FMU of some profiles: (profiles, folder, target -> unit) -> FMU
+SignalsBuilder = Callable[[Sequence[InputProfile], Path, Mapping[str, str]], Path]
+
+
+def export_ssp(
+    spec: SystemSpec, dest: Path | str, name: str | None = None, signals: SignalsBuilder | None = None
+) -> Path:
+    """Write ``spec`` as the SSP archive ``dest`` with its FMUs inside; returns ``dest``.
+
+    With ``signals`` (atvsim passes ``fmus.signals``'s builder) and input profiles, the
+    profiles also become a component, ``inputs``, whose FMU outputs them and is connected
+    to their targets, so that SSP runners that know nothing of atvsim's annotation drive
+    the system as ``atvsim run`` does. :func:`load_ssp` drops that component again and
+    replays the profiles from the annotation, exactly as before.
+    """
     from fmpy.ssp.ssd import validate_tree
     from lxml import etree
 
     dest = Path(dest)
-    resources: dict[str, str] = {}
-    files: dict[str, Path] = {}
-    for comp in spec.components:
-        fmu = Path(comp.fmu)
-        if not fmu.is_file():
-            raise SystemFileError(f"component {comp.name!r}: FMU {fmu} does not exist; build it first")
-        arc = next((a for a, p in files.items() if p.resolve() == fmu.resolve()), None)
-        if arc is None:
-            arc = f"resources/{fmu.stem}.fmu"
-            while arc in files:
-                arc = arc.removesuffix(".fmu") + "_.fmu"
-            files[arc] = fmu
-        resources[comp.name] = arc
-    root = ssd_document(spec, resources, name or dest.stem)
-    validate_tree(root, "SystemStructureDescription.xsd")  # ours must be valid: a bug if not
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(dest.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(
-            "SystemStructure.ssd",
-            etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8"),
-        )
-        for arc, fmu in files.items():
-            zf.write(fmu, arc)
-    tmp.replace(dest)
+    with tempfile.TemporaryDirectory(prefix="atvsim-ssp-export-") as tmp:
+        spec, signal_name = _with_signals(spec, signals, Path(tmp))
+        resources: dict[str, str] = {}
+        files: dict[str, Path] = {}
+        for comp in spec.components:
+            fmu = Path(comp.fmu)
+            if not fmu.is_file():
+                raise SystemFileError(f"component {comp.name!r}: FMU {fmu} does not exist; build it first")
+            arc = next((a for a, p in files.items() if p.resolve() == fmu.resolve()), None)
+            if arc is None:
+                arc = f"resources/{fmu.stem}.fmu"
+                while arc in files:
+                    arc = arc.removesuffix(".fmu") + "_.fmu"
+                files[arc] = fmu
+            resources[comp.name] = arc
+        root = ssd_document(spec, resources, name or dest.stem, signal_name)
+        validate_tree(root, "SystemStructureDescription.xsd")  # ours must be valid: a bug if not
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp_archive = dest.with_name(dest.name + ".part")
+        with zipfile.ZipFile(tmp_archive, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(
+                "SystemStructure.ssd",
+                etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8"),
+            )
+            for arc, fmu in files.items():
+                zf.write(fmu, arc)
+            if system_parameters(spec):
+                ssv = _parameter_set("atvsim.parameters", system_parameters(spec))
+                zf.writestr(
+                    PARAMETERS_SSV,
+                    etree.tostring(ssv, pretty_print=True, xml_declaration=True, encoding="UTF-8"),
+                )
+        tmp_archive.replace(dest)
     return dest
+
+
+def _with_signals(
+    spec: SystemSpec, signals: SignalsBuilder | None, folder: Path
+) -> tuple[SystemSpec, str | None]:
+    """``spec`` with its profiles as a signal-table component (named ``inputs``, or
+    ``inputs_``... if taken) connected to their targets, and that component's name."""
+    if signals is None or not spec.inputs:
+        return spec, None
+    taken = {c.name for c in spec.components}
+    name = "inputs"
+    while name in taken:
+        name += "_"
+    units: dict[str, str] = {}
+    for profile in spec.inputs:
+        comp, var = split_ref(profile.target)
+        variable = open_fmu(spec.component(comp).fmu).variables.get(var)
+        if variable is not None and variable.unit:
+            units[profile.target] = variable.unit
+    fmu = signals(spec.inputs, folder, units)
+    links = [Connection(f"{name}.{p.target}", p.target) for p in spec.inputs]
+    return replace(
+        spec, components=[*spec.components, ComponentSpec(name, fmu)], connections=[*spec.connections, *links]
+    ), name
 
 
 def _extract(archive: Path) -> Path:
@@ -276,9 +348,12 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
             f"atvsim runs flat systems of FMU components; unsupported: {', '.join(unsupported)}",
         )
     steps = settings.get("steps", {})
+    signals = settings.get("signals")  # the profiles as a component, for other tools
     components = []
     for el in system.iterfind("ssd:Elements/ssd:Component", NS):
         name, source = el.get("name"), el.get("source")
+        if name == signals:
+            continue
         where = f"component {name!r}"
         kind = el.get("type", "application/x-fmu-sharedlibrary")
         if kind != "application/x-fmu-sharedlibrary":
@@ -318,6 +393,8 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
     delays = {tuple(d) for d in settings.get("delays", [])}
     connections = []
     for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
+        if signals is not None and c.get("startElement") == signals:
+            continue
         if not c.get("startElement") or not c.get("endElement"):
             p.add(
                 f"connection {c.get('startConnector')!r} -> {c.get('endConnector')!r}",

@@ -1,7 +1,9 @@
 """SSP 1.0 export and import (cosim/ssp.py): our three standard systems round-trip
 TOML -> SSP -> run with identical results; the SSD validates against the SSP 1.0 schema
-and FMPy's SSP reader reads it; a partner-style SSP (no atvsim annotation, an .ssv
-parameter file, a linear transformation) runs; bad SSP files are clear errors."""
+and FMPy's SSP reader reads it; FMPy's own SSP simulation of the exported Fig. 6 archive,
+driven by its signal-table component, rolls over at atvsim's time to within one step; a
+partner-style SSP (no atvsim annotation, an .ssv parameter file, a linear
+transformation) runs; bad SSP files are clear errors."""
 
 from __future__ import annotations
 
@@ -14,20 +16,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.ssp.ssd import read_ssd
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import Parameter, read_ssd, read_ssv
 
 from atvsim.scenario import load_scenario, scenario_system
 from cosim import (
     ComponentSpec,
     Connection,
+    InputProfile,
+    Interpolation,
     InvalidSystemError,
     RecordSpec,
+    RunStatus,
     SimulationSpec,
     SystemFileError,
     SystemSpec,
     simulate,
 )
-from cosim.ssp import export_ssp, load_ssp
+from cosim.manipulators import ProfileDriver
+from cosim.ssp import PARAMETERS_SSV, export_ssp, load_ssp
+from fmus.signals import build_signals_fmu
 
 ROOT = Path(__file__).resolve().parents[1]
 STANDARD = {
@@ -45,7 +53,8 @@ def _spec(path, stop=2.0):
 def test_standard_system_round_trips_with_identical_results(system, tmp_path):
     spec = _spec(STANDARD[system])
     assert {c.name for c in spec.components} == set(system.split("+"))
-    back = load_ssp(export_ssp(spec, tmp_path / "x.ssp"))
+    back = load_ssp(export_ssp(spec, tmp_path / "x.ssp", signals=build_signals_fmu))
+    # the signal-table component is for other tools: atvsim replays the profiles themselves
     for a, b in zip(spec.components, back.components, strict=True):
         assert dataclasses.replace(a, fmu="") == dataclasses.replace(b, fmu="")
     assert list(spec.connections) == list(back.connections)
@@ -61,17 +70,73 @@ def test_standard_system_round_trips_with_identical_results(system, tmp_path):
 
 def test_exported_ssd_is_read_by_fmpy(tmp_path):
     spec = _spec(STANDARD["plant+wsm+controller"], stop=0.1)
-    ssp = export_ssp(spec, tmp_path / "closed.ssp")
+    ssp = export_ssp(spec, tmp_path / "closed.ssp", signals=build_signals_fmu)
     ssd = read_ssd(str(ssp), validate=True)  # validates against the SSP 1.0 schema
-    assert [c.name for c in ssd.system.elements] == ["plant", "wsm", "controller"]
-    assert len(ssd.system.connections) == len(spec.connections)
+    assert [c.name for c in ssd.system.elements] == ["plant", "wsm", "controller", "inputs"]
+    assert len(ssd.system.connections) == len(spec.connections) + len(spec.inputs)
     with zipfile.ZipFile(ssp) as zf:
-        assert {"resources/atvsim_plant.fmu", "resources/atvsim_wsm.fmu"} <= set(zf.namelist())
+        members = set(zf.namelist())
+    assert {f"resources/atvsim_{n}.fmu" for n in ("plant", "wsm", "signals")} <= members
     plant = ssd.system.elements[0]
     names = {
         p.name: p.value for b in plant.parameterBindings for s in b.parameterValues for p in s.parameters
     }
     assert float(names["mu"]) == spec.components[0].parameters["mu"]
+    # the same values, qualified, in one parameter set for the whole system
+    qualified = {p.name: p.value for p in read_ssv(str(ssp), PARAMETERS_SSV).parameters}
+    assert float(qualified["plant.mu"]) == spec.components[0].parameters["mu"]
+    # an input nothing drives has no connector (FMPy would set it to 0 every step)
+    driven = {c.target for c in spec.connections} | {p.target for p in spec.inputs}
+    inputs = {f"plant.{c.name}" for c in plant.connectors if c.kind == "input"}
+    assert inputs and inputs <= driven
+
+
+def test_signal_table_fmu_plays_profiles_as_the_master_does(tmp_path):
+    """The signal-table FMU alone in our master: each output equals the master's own
+    profile evaluation at every communication point, linear and previous, before the
+    first and after the last point (1e-12: the FMU's t + h against the master's t0 + k h)."""
+    profiles = [
+        InputProfile("a.x", (1.0, 3.0, 7.5), (2.0, -1.0, 7.0)),
+        InputProfile("a.mode", (0.0, 1.0, 1.0, 2.5), (1.0, 2.0, 5.0, 3.0), Interpolation.PREVIOUS),
+        InputProfile("b.y", (0.0,), (4.0,)),
+    ]
+    fmu = build_signals_fmu(profiles, tmp_path, {"a.x": "m/s"})
+    r = simulate(SystemSpec([ComponentSpec("sig", fmu)], SimulationSpec(step=0.01, stop=9.0)))
+    assert r.status is RunStatus.COMPLETED
+    for profile in profiles:
+        expected = [ProfileDriver(profile).value(t) for t in r["time"]]
+        np.testing.assert_allclose(r[f"sig.{profile.target}"], expected, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="no input profiles"):
+        build_signals_fmu([], tmp_path)
+
+
+def test_fmpy_replays_the_exported_fig06_archive(tmp_path):
+    """FMPy's own SSP simulation of the exported Fig. 6 archive rolls the ISM over at the
+    time ``atvsim run`` finds, to within one step. FMPy knows nothing of atvsim's
+    annotation: the signal-table component drives the speed and the steering, and the
+    archive's system-wide parameter set gives the plant its parameters. The plant's
+    request to stop at rollover (a Discard) makes FMPy's runner raise, so it is asked
+    not to stop, and the rollover is read from its results."""
+    ssp = tmp_path / "fig06.ssp"
+    out = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "export-ssp", STANDARD["plant"], "-o", str(ssp)],
+        capture_output=True, text=True, cwd=ROOT,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    ours = simulate(load_ssp(ssp))
+    assert ours.status is RunStatus.TERMINATED and 14.0 < ours.end_time < 15.5, ours.reason
+    h = 0.01
+    parameters = read_ssv(str(ssp), PARAMETERS_SSV)
+    for par in parameters.parameters:  # FMPy 0.3 sets a Boolean from its text: "false" would be True
+        if par.type == "Boolean":
+            par.value = par.value in ("true", "1")
+    parameters.parameters.append(Parameter(name="plant.stop_on_rollover", type="Boolean", value=False))
+    theirs = simulate_ssp(str(ssp), stop_time=15.5, step_size=h, parameter_set=parameters)
+    rolled = np.flatnonzero(theirs["plant.rollover"])
+    assert rolled.size, f"FMPy's run did not roll over (max |LLT| {np.max(np.abs(theirs['plant.LLT'])):.3f})"
+    # FMPy's row at time t holds the outputs after the step from t to t + h
+    t_fmpy = theirs["time"][rolled[0]] + h
+    assert abs(t_fmpy - ours.end_time) <= h + 1e-9, (t_fmpy, ours.end_time)
 
 
 SSD_PARTNER = """<?xml version="1.0" encoding="UTF-8"?>

@@ -12,7 +12,8 @@ size_t model_size(void) { return sizeof(CtlData); }
 
 void model_reset_hook(void *model) { (void)model; }
 
-AtvStatus model_initialize(void *model, const char **message) {
+AtvStatus model_initialize(void *model, fmi2Real t0, const char **message) {
+    (void)t0;
     CtlData *m = (CtlData *)model;
     if (limiter_check(&m->p, m->message, (int)sizeof(m->message))) {
         *message = m->message;

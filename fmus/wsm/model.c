@@ -16,7 +16,8 @@ void model_reset_hook(void *model) {
     indicator_init(&m->s, &m->p);
 }
 
-AtvStatus model_initialize(void *model, const char **message) {
+AtvStatus model_initialize(void *model, fmi2Real t0, const char **message) {
+    (void)t0;
     WsmData *m = (WsmData *)model;
     if (indicator_check(&m->p, m->message, (int)sizeof(m->message))) {
         *message = m->message;

@@ -95,7 +95,8 @@ AtvStatus model_set_boolean(void *model, fmi2ValueReference vr, fmi2Boolean valu
     return ATV_UNKNOWN_VR;
 }
 
-AtvStatus model_initialize(void *model, const char **message) {
+AtvStatus model_initialize(void *model, fmi2Real t0, const char **message) {
+    (void)t0;
     BlockData *m = (BlockData *)model;
     if (!(m->T > 0.0)) {
         *message = "time constant T must be > 0";

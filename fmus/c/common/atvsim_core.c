@@ -101,7 +101,7 @@ void atv_reset(AtvCore *core, unsigned instantiated) {
 
 int atv_initialize(AtvCore *core, unsigned ok, unsigned failed, const char *function) {
     const char *message = "model_initialize failed";
-    if (model_initialize(core->model, &message) != ATV_OK) {
+    if (model_initialize(core->model, core->time, &message) != ATV_OK) {
         atv_log(core, ATV_LOG_ERROR, "%s: %s", function, message);
         core->state = failed;
         return 0;

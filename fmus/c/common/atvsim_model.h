@@ -10,7 +10,7 @@
  * Call order, as seen by a model:
  *   model_reset()                 at fmi2Instantiate and fmi2Reset
  *   model_set_real()/get_real()   any time the FMI state machine allows it
- *   model_initialize()            at fmi2ExitInitializationMode
+ *   model_initialize(t0)          at fmi2ExitInitializationMode
  *   model_do_step()               at each fmi2DoStep
  */
 #ifndef ATVSIM_MODEL_H
@@ -58,8 +58,9 @@ AtvStatus model_set_integer(void *model, fmi2ValueReference vr, fmi2Integer valu
 AtvStatus model_get_boolean(const void *model, fmi2ValueReference vr, fmi2Boolean *value);
 AtvStatus model_set_boolean(void *model, fmi2ValueReference vr, fmi2Boolean value, AtvPhase phase);
 
-/* Check parameters and compute initial values; on failure set *message. */
-AtvStatus model_initialize(void *model, const char **message);
+/* Check parameters and compute initial values at the start time t0 [s]; on
+ * failure set *message. */
+AtvStatus model_initialize(void *model, fmi2Real t0, const char **message);
 
 /* Advance the model from time t by h seconds (h > 0); on failure set *message. */
 AtvStatus model_do_step(void *model, fmi2Real t, fmi2Real h, const char **message);
