@@ -58,6 +58,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "trace_fmi": (lambda line: print(line, file=sys.stderr)) if args.log_fmi else None,
         "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
     }
+    angle_unit = None  # plots show angles in the unit the scenario was written in
     try:
         if system.suffix.lower() in (".ssp", ".ssd"):
             from cosim.ssp import load_ssp
@@ -69,6 +70,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from .scenario import load_scenario, run_scenario
 
             scenario = load_scenario(system)
+            angle_unit = scenario.angle_unit
             result = run_scenario(scenario, outdir, progress=not args.no_progress, **logging_options)
         else:
             result = simulate(system, outdir, progress=not args.no_progress, **logging_options)
@@ -91,7 +93,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         try:
             result.files["plot"] = plot_results(
-                result.data, args.plot, outdir / "plot.png", title=system.stem
+                result.data, args.plot, outdir / "plot.png", system.stem, result.units, angle_unit
             )
         except KeyError as err:
             print(f"atvsim: cannot plot: {err.args[0]}", file=sys.stderr)

@@ -1,7 +1,9 @@
 """Plots of recorded results (matplotlib, no display needed).
 
-Call: ``plot_results(data, names, path)`` with ``data`` as in ``RunResult.data``; one
-panel per name, against time. The PNG is written atomically.
+Call: ``plot_results(data, names, path, units=result.units, angle_unit="deg")`` with
+``data`` as in ``RunResult.data``; one panel per name, against time, each y axis labelled
+with its unit, angles shown in ``angle_unit`` (the unit the scenario was written in). The
+PNG is written atomically.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.observers import atomic_write
+from cosim.units import display
 
 
 def pyplot():
@@ -33,11 +36,26 @@ def save_png(fig, path: Path | str, dpi: int = 110) -> Path:
     return path
 
 
+def shown_as(name: str, units: Mapping[str, str | None] | None, angle_unit: str | None) -> tuple[str, float]:
+    """The y label of ``name`` with the unit it is shown in, and the factor from its
+    recorded unit: ``("plant.roll [deg]", 57.29...)`` with ``angle_unit="deg"``; a
+    dimensionless or undeclared quantity is ``"plant.LLT [-]"``."""
+    unit, factor = display((units or {}).get(name), angle_unit)
+    return f"{name} [{'-' if unit in (None, '', '1') else unit}]", factor
+
+
 def plot_results(
-    data: Mapping[str, np.ndarray], names: Sequence[str], path: Path | str, title: str = ""
+    data: Mapping[str, np.ndarray],
+    names: Sequence[str],
+    path: Path | str,
+    title: str = "",
+    units: Mapping[str, str | None] | None = None,
+    angle_unit: str | None = None,
 ) -> Path:
     """Write a PNG with one panel per recorded name (``component.variable``) against time.
 
+    ``units`` maps names to their units (``RunResult.units``); with ``angle_unit``
+    (``"deg"``), values in rad, rad/s and rad/s2 are shown in deg, deg/s and deg/s2.
     Raises KeyError naming the variables that were not recorded, and the ones that were.
     """
     missing = [n for n in names if n not in data]
@@ -48,8 +66,9 @@ def plot_results(
     fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 1.8 + 1.6 * len(names)), squeeze=False)
     t = np.asarray(data["time"], dtype=float)
     for ax, name in zip(axes[:, 0], names, strict=True):
-        ax.plot(t, np.asarray(data[name], dtype=float), lw=1.2)
-        ax.set_ylabel(name)
+        label, factor = shown_as(name, units, angle_unit)
+        ax.plot(t, factor * np.asarray(data[name], dtype=float), lw=1.2)
+        ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     if title:

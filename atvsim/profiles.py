@@ -22,6 +22,7 @@ import numpy as np
 
 from cosim.errors import Problems
 from cosim.system import Interpolation
+from cosim.units import KNOWN, unit_of
 
 Table = tuple[tuple[float, ...], tuple[float, ...], Interpolation]
 UNITS = ("si", "deg")
@@ -157,24 +158,6 @@ class Sine(Profile):
             2 * np.pi * self.frequency * np.maximum(t - self.start, 0)
         )
         return tuple(t), tuple(wave * self.scale), Interpolation.LINEAR
-
-
-#: Units a measured input's column may declare (its header's ``name [unit]``, or a Parquet
-#: field's ``unit`` metadata), each with its factor to SI. FMI's and the ISO names both.
-FILE_UNITS = {
-    "": 1.0,
-    "1": 1.0,
-    "s": 1.0,
-    "m": 1.0,
-    "rad": 1.0,
-    "m/s": 1.0,
-    "rad/s": 1.0,
-    "m/s2": 1.0,
-    "m/s^2": 1.0,
-    "deg": math.pi / 180.0,
-    "deg/s": math.pi / 180.0,
-    "km/h": 1.0 / 3.6,
-}
 
 
 def _split_unit(name: str) -> tuple[str, str | None]:
@@ -317,15 +300,16 @@ class Measured(Profile):
             problems.add(Problems.join(key, "path"), str(err))
             return None
         unit = table.get("unit", "si")
-        if file_unit is not None:
-            if file_unit not in FILE_UNITS:
+        if file_unit:  # to SI, as the FMUs take them (cosim.units: FMI's unit model)
+            known = unit_of(file_unit)
+            if known is None:
                 problems.add(
                     Problems.join(key, "column"),
                     f"{path}: column '{names['column']}' has the unit {file_unit!r}; known units: "
-                    + ", ".join(repr(u) for u in FILE_UNITS if u),
+                    + ", ".join(repr(u) for u in KNOWN),
                 )
                 return None
-            v = v * FILE_UNITS[file_unit]
+            v = v * known.factor + known.offset
             unit = "si"
         return cls(
             names["path"],

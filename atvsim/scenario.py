@@ -176,6 +176,12 @@ class Scenario:
     document: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
+    def angle_unit(self) -> str:
+        """``"deg"`` when an input profile is written in degrees, else ``"rad"``: the
+        unit plots show angles in."""
+        return "deg" if any(p.unit == "deg" for p in self.inputs.values()) else "rad"
+
+    @property
     def standard(self) -> bool:
         """Whether the system is one of :data:`STANDARD_SYSTEMS` (not a system file)."""
         return self.system in STANDARD_SYSTEMS

@@ -58,7 +58,7 @@ def make_algorithm(resolved: ResolvedSystem, use_kernel: bool = True) -> Algorit
     is available, else the Python one; logs which and why (``atvsim --debug`` shows it)."""
     sim = resolved.spec.simulation
     gauss_seidel = sim.algorithm == Scheme.GAUSS_SEIDEL
-    misfit = kernel.unsupported(resolved.packages, resolved.spec.connections, sim.extrapolation)
+    misfit = kernel.unsupported(resolved.packages, resolved.connections, sim.extrapolation)
     if not use_kernel:
         why = "the caller asked for the Python algorithm"
     elif misfit is not None:
@@ -85,7 +85,8 @@ class RunStatus(StrEnum):
 
 @dataclass
 class RunResult:
-    """The outcome of a run. ``data`` maps ``time`` and each recorded name to an array."""
+    """The outcome of a run. ``data`` maps ``time`` and each recorded name to an array,
+    ``units`` each of them to the unit its FMU declares (None: none declared)."""
 
     status: RunStatus
     end_time: float
@@ -96,6 +97,7 @@ class RunResult:
     files: dict[str, Path] = field(default_factory=dict)
     wall_time: float = 0.0
     notes: list[str] = field(default_factory=list)
+    units: dict[str, str | None] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
@@ -217,7 +219,7 @@ class Execution:
             Coupling(
                 slaves=[self.slaves[n] for n in self.resolved.order],
                 factors=self.resolved.factors,
-                connections=self.spec.connections,
+                connections=self.resolved.connections,
                 t0=self.t0,
                 h=self.h,
                 extrapolation=sim.extrapolation,
@@ -295,6 +297,7 @@ class Execution:
         finally:
             self._free()
         result.data = self.recorder.columns() if self._started else {}
+        result.units = dict(self.recorder.units)
         result.files = dict(self.recorder.files)
         result.events = list(self.events.events)
         result.wall_time = time.monotonic() - self._wall0

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import fnmatch
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .conditions import Condition
@@ -18,6 +18,7 @@ from .errors import ConditionError, Problems
 from .fmu import FmuPackage, Variable, check_fmu, element_names
 from .graph import algebraic_loops, stable_topological_order
 from .system import Connection, SystemSpec, split_ref
+from .units import conversion, unit_of
 
 _STEP_TOL = 1e-9
 
@@ -44,6 +45,9 @@ class ResolvedSystem:
     order: list[str]
     recorded: list[str]
     conditions: list[Condition] = field(default_factory=list)
+    #: the spec's connections, those between convertible units with the conversion as
+    #: their gain and offset: what the algorithms move values along
+    connections: list[Connection] = field(default_factory=list)
 
     def variable(self, ref: str) -> Variable:
         comp, var = split_ref(ref)
@@ -57,6 +61,8 @@ class _Checker(Problems):
         super().__init__(spec.source or "<system>")
         self.spec = spec
         self.packages: dict[str, FmuPackage] = {}
+        #: (source, target) -> (gain, offset) converting the source's unit to the target's
+        self.conversions: dict[tuple[str, str], tuple[float, float]] = {}
 
     def multiple(self, value: float, what: str, where: str) -> int:
         base = self.spec.simulation.step
@@ -179,6 +185,8 @@ class _Checker(Problems):
             sources[conn.target].append(f"connection '{conn}'")
             if src is not None and dst is not None:
                 self.connection_types(conn, src[1], dst[1], where)
+                if not conn.has_transform and src[1].unit != dst[1].unit and src[1].unit and dst[1].unit:
+                    self.unit_conversion(conn, src, dst, where)
         for i, profile in enumerate(self.spec.inputs):
             where = f"inputs[{i}] '{profile.target}'"
             dst = self.resolve(profile.target, where)
@@ -228,12 +236,27 @@ class _Checker(Problems):
                     f"type mismatch: {src.type} -> {dst.type}; connect equal types "
                     "or add a gain to convert a number to Real",
                 )
-            if src.unit and dst.unit and src.unit != dst.unit:
-                self.add(
-                    where,
-                    f"unit mismatch: '{src.unit}' -> '{dst.unit}'; add gain/offset "
-                    "to convert (any transform accepts the units as given)",
-                )
+
+    def unit_conversion(
+        self, conn: Connection, src: tuple[str, Variable], dst: tuple[str, Variable], where: str
+    ) -> None:
+        """A connection between differing units: converted when they measure the same
+        quantity (FMI BaseUnits, or cosim.units.KNOWN), else refused."""
+        a, b = unit_of(src[1].unit, self.packages[src[0]]), unit_of(dst[1].unit, self.packages[dst[0]])
+        factors = None if a is None or b is None else conversion(a, b)
+        if factors is not None:
+            self.conversions[(conn.source, conn.target)] = factors
+            return
+        if a is None or b is None:
+            unknown = " and ".join(f"'{n}'" for u, n in ((a, src[1].unit), (b, dst[1].unit)) if u is None)
+            why = f"{unknown} has no BaseUnit in its FMU and is not one atvsim knows (cosim/units.py)"
+        else:
+            why = f"'{a.name}' is {a.dimension()} and '{b.name}' is {b.dimension()}"
+        self.add(
+            where,
+            f"unit mismatch: '{src[1].unit}' -> '{dst[1].unit}' cannot be converted ({why}); "
+            "add gain/offset to convert (any transform accepts the units as given)",
+        )
 
     # ----------------------------------------------------------------- structure
     def loops_and_order(self) -> list[str]:
@@ -332,4 +355,12 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
     recorded = checker.recorded()
     conditions = checker.conditions()
     checker.raise_if_any()
-    return ResolvedSystem(spec, checker.packages, factors, n_steps, every, order, recorded, conditions)
+    connections = []
+    for c in spec.connections:  # a unit conversion becomes the connection's gain and offset
+        gain_offset = checker.conversions.get((c.source, c.target))
+        connections.append(
+            c if gain_offset is None else replace(c, gain=gain_offset[0], offset=gain_offset[1])
+        )
+    return ResolvedSystem(
+        spec, checker.packages, factors, n_steps, every, order, recorded, conditions, connections
+    )

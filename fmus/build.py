@@ -29,6 +29,8 @@ from xml.etree import ElementTree as ET
 from pythonfmu import Fmi2Slave
 from pythonfmu.builder import FmuBuilder
 
+from fmus.ctable import fill_unit_definitions
+
 EXAMPLES_DIR = Path(__file__).parent / "examples"
 #: The example FMUs used by the demo system and the test suite.
 EXAMPLE_SCRIPTS = (
@@ -84,8 +86,12 @@ def annotate_model_description(
         typ.set("unit", unit)
     if units:
         unit_defs = ET.Element("UnitDefinitions")
-        for unit in sorted(set(units.values())):
-            ET.SubElement(unit_defs, "Unit", name=unit)
+        try:  # each unit with its SI base units and display units (deg for rad), as ctable's FMUs
+            fill_unit_definitions(
+                unit_defs, sorted(set(units.values())), root.get("modelName", "FMU"), ET.SubElement
+            )
+        except ValueError as err:
+            raise FmuBuildError(str(err)) from err
         pos = list(root).index(root.find("CoSimulation")) + 1
         root.insert(pos, unit_defs)
     outputs = root.find("ModelStructure/Outputs")

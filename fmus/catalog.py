@@ -30,6 +30,7 @@ def _sources(name: str) -> list[Path]:
         return [
             HERE / "plant" / "atvsim_plant.py",
             HERE / "build.py",
+            HERE / "ctable.py",  # the unit definitions
             *sorted((ROOT / "plant_exudyn").glob("*.py")),
         ]
     if name == "wsm":

@@ -14,9 +14,10 @@ from __future__ import annotations
 import math
 import tempfile
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from lxml import etree
 
@@ -199,10 +200,35 @@ BASE_UNITS: dict[str, tuple[dict[str, int], tuple[tuple[str, float], ...]]] = {
     "rad": ({"rad": 1}, (("deg", 180.0 / math.pi),)),
     "rad/s": ({"rad": 1, "s": -1}, (("deg/s", 180.0 / math.pi),)),
     "rad2/s2": ({"rad": 2, "s": -2}, ()),
+    "N": ({"kg": 1, "m": 1, "s": -2}, ()),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, ()),
+    "N.s": ({"kg": 1, "m": 1, "s": -1}, ()),
+    "N/m": ({"kg": 1, "s": -2}, ()),
+    "N.s/m": ({"kg": 1, "s": -1}, ()),
     "N/rad": ({"kg": 1, "m": 1, "s": -2, "rad": -1}, ()),
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, ()),
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, ()),
 }
+
+
+def fill_unit_definitions(
+    definitions: Any, units: Sequence[str], owner: str, sub_element: Callable = etree.SubElement
+) -> None:
+    """Append a ``<Unit>`` with its ``<BaseUnit>`` and ``<DisplayUnit>``s (deg for
+    angles) to the ``<UnitDefinitions>`` element ``definitions``, for each of ``units``.
+    ``sub_element`` is lxml's or ElementTree's ``SubElement`` (the same signature).
+    Raises ValueError naming ``owner`` for a unit :data:`BASE_UNITS` does not have."""
+    for unit in units:
+        if unit not in BASE_UNITS:
+            raise ValueError(
+                f"{owner}: unit {unit!r} has no entry in fmus/ctable.py BASE_UNITS "
+                f"(known: {', '.join(BASE_UNITS)}); add its SI base-unit exponents there"
+            )
+        element = sub_element(definitions, "Unit", name=unit)
+        base, displays = BASE_UNITS[unit]
+        sub_element(element, "BaseUnit", {k: str(v) for k, v in base.items()})
+        for name, factor in displays:
+            sub_element(element, "DisplayUnit", name=name, factor=repr(factor))
 
 
 def _document(
@@ -230,18 +256,7 @@ def _document(
     )
     units = sorted({v.unit for v in model.variables if v.unit})
     if units:
-        definitions = etree.SubElement(root, "UnitDefinitions")
-        for unit in units:
-            element = etree.SubElement(definitions, "Unit", name=unit)
-            if unit not in BASE_UNITS:
-                raise ValueError(
-                    f"{model.identifier}: unit {unit!r} has no entry in fmus/ctable.py BASE_UNITS "
-                    f"(known: {', '.join(BASE_UNITS)}); add its SI base-unit exponents there"
-                )
-            base, displays = BASE_UNITS[unit]
-            etree.SubElement(element, "BaseUnit", {k: str(v) for k, v in base.items()})
-            for name, factor in displays:
-                etree.SubElement(element, "DisplayUnit", name=name, factor=repr(factor))
+        fill_unit_definitions(etree.SubElement(root, "UnitDefinitions"), units, model.identifier)
     logs = etree.SubElement(root, "LogCategories")
     for category in categories:
         etree.SubElement(logs, "Category", name=category)
@@ -307,9 +322,7 @@ def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int],
 def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
     """The FMI 2.0 ``modelDescription.xml`` of ``model``."""
     refs = value_references(model.variables)
-    root, variables = _document(
-        model, "2.0", {"guid": guid}, "FMUstate", ("logStatusError", "logFmiCalls")
-    )
+    root, variables = _document(model, "2.0", {"guid": guid}, "FMUstate", ("logStatusError", "logFmiCalls"))
     outputs = []
     for i, var in enumerate(model.variables, start=1):
         attrs, type_attrs = _attributes(var, refs[var.name], starts)
