@@ -291,8 +291,12 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmus.wsm.build import build_wsm_fmu
 
     dest = Path(args.output)
-    if args.fmi_version == "3.0":  # the native FMUs; the plant and examples are pythonfmu (FMI 2.0)
-        built = [build_wsm_fmu(dest, fmi_version="3.0"), build_controller_fmu(dest, fmi_version="3.0")]
+    if args.fmi_version == "3.0":  # the examples are pythonfmu (FMI 2.0) only
+        built = [
+            build_wsm_fmu(dest, fmi_version="3.0"),
+            build_controller_fmu(dest, fmi_version="3.0"),
+            build_plant_fmu(dest, "3.0"),
+        ]
     else:
         native = [build_wsm_fmu(dest), build_controller_fmu(dest)]
         built = [*build_examples(dest), *native, build_plant_fmu(dest)]
@@ -373,7 +377,7 @@ def _parser() -> argparse.ArgumentParser:
         "--fmi-version",
         choices=("2.0", "3.0"),
         default="2.0",
-        help="3.0: the WSM and controller FMUs in their FMI 3.0 variant (default 2.0: every FMU)",
+        help="3.0: the WSM, controller and plant FMUs in FMI 3.0 (default 2.0: every FMU and the examples)",
     )
     build.set_defaults(func=_cmd_build_fmus)
     from .campaign.cli import add_parser as add_campaign_parser

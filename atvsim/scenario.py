@@ -164,6 +164,8 @@ class Scenario:
     description: str = ""
     step: float = 0.01
     algorithm: Algorithm = Algorithm.GAUSS_SEIDEL
+    #: of the standard systems' FMUs: "2.0", or "3.0" for the all-FMI-3.0 system
+    fmi_version: str = "2.0"
     stop_when: tuple[str, ...] = ()
     vehicle: Vehicle = Vehicle()
     ground: Ground = Ground()
@@ -208,6 +210,7 @@ _TOP = {
     "wsm",
     "controller",
     "algorithm",
+    "fmi_version",
     "__source__",
 }
 
@@ -353,6 +356,7 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
         description=description if isinstance(description, str) else "",
         step=p.number(doc, "step", "", _DEFAULT.step, lo=1e-6, hi=1.0),
         algorithm=p.enum(doc, "algorithm", "", Algorithm, _DEFAULT.algorithm),
+        fmi_version=p.choice(doc, "fmi_version", "", ("2.0", "3.0"), _DEFAULT.fmi_version),
         stop_when=p.strings(doc, "stop_when", "", _DEFAULT.stop_when),
         vehicle=_parse_vehicle(p, doc),
         ground=_parse_ground(p, doc),
@@ -511,7 +515,8 @@ def _standard_system(scenario: Scenario) -> SystemSpec:
     from fmus.catalog import standard_fmu
 
     dt, system = scenario.step, scenario.system
-    comps = [ComponentSpec("plant", standard_fmu("plant"), parameters=_plant_parameters(scenario))]
+    version = scenario.fmi_version
+    comps = [ComponentSpec("plant", standard_fmu("plant", version), parameters=_plant_parameters(scenario))]
     conns: list[Connection] = []
     if system in ("plant+wsm", "plant+wsm+controller"):
         learnt = _learnt_parameters(scenario.vehicle)
@@ -521,7 +526,7 @@ def _standard_system(scenario: Scenario) -> SystemSpec:
             comps.append(
                 ComponentSpec(
                     name,
-                    standard_fmu(name),
+                    standard_fmu(name, version),
                     step=settings.step if settings.step is not None else 2 * dt,
                     parameters={**learnt[name], **settings.parameters},
                 )

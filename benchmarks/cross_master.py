@@ -7,7 +7,8 @@ the largest output differences against atvsim's master are tabulated.
 
 Cases: the WSM FMU on shared test vector 0, the controller FMU on its vector 0, the
 plant FMU (pythonfmu, Exudyn) for 5 s of the Fig. 6 inputs, and the FMI 3.0 variants of
-the WSM and controller (libcosim does not load FMI 3.0: its process crashes). An input
+the WSM, the controller and the plant (pythonfmu3; libcosim does not load FMI 3.0: its
+process crashes). An input
 of step k is set before the step from t_k; the outputs after it are compared. A master
 that cannot run a case is reported with its reason. The pass mark is 1e-9 (absolute,
 on outputs of order 1 to 1e4).
@@ -242,8 +243,9 @@ def cases(build: Path) -> list[Case]:
         comp, var = prof.target.split(".", 1)
         if comp == "plant":
             p_in[var] = np.interp(t, prof.times, prof.values)
-    plant = build_plant_fmu(build / "2")
-    out.append(Case("plant (FMI 2.0, pythonfmu)", plant, dt, p_in, ("LLT", "speed", "yaw_rate", "roll")))
+    plant_outputs = ("LLT", "speed", "yaw_rate", "roll")
+    out.append(Case("plant (FMI 2.0, pythonfmu)", build_plant_fmu(build / "2"), dt, p_in, plant_outputs))
+    out.append(Case("plant (FMI 3.0, pythonfmu3)", build_plant_fmu(build / "3", "3.0"), dt, p_in, plant_outputs))
     return out
 
 

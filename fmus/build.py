@@ -11,7 +11,9 @@ build time and ignored at run time:
   the inputs it depends on directly (``[]`` for none).
 
 Call order: ``build_python_fmu(script, dest_dir) -> Path`` of the ``.fmu`` written
-(atomically) into ``dest_dir``.
+(atomically) into ``dest_dir``. A script whose class derives from pythonfmu3's
+``Fmi3Slave`` is built with pythonfmu3 as an FMI 3.0 FMU, annotated the same way (FMI 3.0
+names dependencies by value reference, not by index).
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from xml.etree import ElementTree as ET
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.builder import FmuBuilder
+from pythonfmu3 import Fmi3Slave
+from pythonfmu3.builder import FmuBuilder as Fmu3Builder
 
 from fmus.ctable import fill_unit_definitions
 
@@ -45,8 +49,9 @@ class FmuBuildError(RuntimeError):
     """An FMU could not be built; the message names the script and the cause."""
 
 
-def _slave_class(script: Path) -> type[Fmi2Slave]:
-    """Import ``script`` under a private module name and return its Fmi2Slave class."""
+def _slave_class(script: Path) -> type[Fmi2Slave] | type[Fmi3Slave]:
+    """Import ``script`` under a private module name and return its Fmi2Slave or
+    Fmi3Slave class."""
     spec = importlib.util.spec_from_file_location(f"_atvsim_build_{script.stem}", script)
     if spec is None or spec.loader is None:
         raise FmuBuildError(f"{script}: not an importable Python file")
@@ -59,9 +64,13 @@ def _slave_class(script: Path) -> type[Fmi2Slave]:
     finally:
         sys.path.remove(str(script.parent))
     for obj in vars(module).values():
-        if inspect.isclass(obj) and issubclass(obj, Fmi2Slave) and obj is not Fmi2Slave:
+        if (
+            inspect.isclass(obj)
+            and issubclass(obj, Fmi2Slave | Fmi3Slave)
+            and obj not in (Fmi2Slave, Fmi3Slave)
+        ):
             return obj
-    raise FmuBuildError(f"{script}: no subclass of pythonfmu.Fmi2Slave found")
+    raise FmuBuildError(f"{script}: no subclass of pythonfmu.Fmi2Slave or pythonfmu3.Fmi3Slave found")
 
 
 def annotate_model_description(
@@ -69,8 +78,10 @@ def annotate_model_description(
     units: Mapping[str, str],
     dependencies: Mapping[str, Sequence[str]],
 ) -> bytes:
-    """Return ``xml_text`` with units and output dependencies added (FMI 2.0)."""
+    """Return ``xml_text`` with units (and their BaseUnit and DisplayUnit definitions)
+    and output dependencies added; FMI 2.0 or 3.0, as the text declares."""
     root = ET.fromstring(xml_text)
+    fmi3 = root.get("fmiVersion", "").startswith("3")
     variables = root.find("ModelVariables")
     if variables is None:
         raise FmuBuildError("modelDescription.xml has no ModelVariables")
@@ -80,8 +91,9 @@ def annotate_model_description(
     if unknown:
         raise FmuBuildError(f"annotations name unknown variables: {', '.join(unknown)}")
     for name, unit in units.items():
-        typ = svs[index[name] - 1].find("Real")
-        if typ is None:
+        sv = svs[index[name] - 1]
+        typ = sv if fmi3 else sv.find("Real")
+        if typ is None or typ.tag not in ("Real", "Float64"):
             raise FmuBuildError(f"variable '{name}' has a unit but is not Real")
         typ.set("unit", unit)
     if units:
@@ -92,16 +104,28 @@ def annotate_model_description(
             )
         except ValueError as err:
             raise FmuBuildError(str(err)) from err
+        for old in root.findall("UnitDefinitions"):
+            root.remove(old)
         pos = list(root).index(root.find("CoSimulation")) + 1
         root.insert(pos, unit_defs)
-    outputs = root.find("ModelStructure/Outputs")
-    for unknown_el in [] if outputs is None else outputs:
-        name = svs[int(unknown_el.get("index")) - 1].get("name")
+    if fmi3:  # <Output valueReference=...>; dependencies are value references
+        vrs = {sv.get("name"): sv.get("valueReference") for sv in svs}
+        names = {vr: name for name, vr in vrs.items()}
+        outputs = [(el, names.get(el.get("valueReference"))) for el in root.iterfind("ModelStructure/Output")]
+        ref = vrs
+    else:  # <Outputs><Unknown index=...>; dependencies are indices
+        outputs = [
+            (el, svs[int(el.get("index")) - 1].get("name"))
+            for el in root.iterfind("ModelStructure/Outputs/Unknown")
+        ]
+        ref = {name: str(i) for name, i in index.items()}
+    for element, name in outputs:
         if name in dependencies:
-            deps = [str(index[d]) for d in dependencies[name]]
-            unknown_el.set("dependencies", " ".join(deps))
-            unknown_el.set("dependenciesKind", " ".join("dependent" for _ in deps))
-    _add_initial_unknowns(root, svs)
+            deps = [ref[d] for d in dependencies[name]]
+            element.set("dependencies", " ".join(deps))
+            element.set("dependenciesKind", " ".join("dependent" for _ in deps))
+    if not fmi3:
+        _add_initial_unknowns(root, svs)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)
 
 
@@ -159,10 +183,14 @@ def build_python_fmu(
     cls = _slave_class(script)
     units = getattr(cls, "atvsim_units", {})
     dependencies = getattr(cls, "atvsim_output_dependencies", {})
-    options = {"canGetAndSetFMUstate": True} if handle_state else {}
+    fmi3 = issubclass(cls, Fmi3Slave)
+    builder = Fmu3Builder if fmi3 else FmuBuilder
+    options = {("canGetAndSetFMUState" if fmi3 else "canGetAndSetFMUstate"): True} if handle_state else {}
+    if fmi3:  # pythonfmu3's default is false; the slaves take any step, as pythonfmu's do
+        options["canHandleVariableCommunicationStepSize"] = True
     with tempfile.TemporaryDirectory(prefix="atvsim_fmu_") as tmp:
         try:
-            built = FmuBuilder.build_FMU(script, dest=tmp, project_files=set(project_files), **options)
+            built = builder.build_FMU(script, dest=tmp, project_files=set(project_files), **options)
         except Exception as err:
             raise FmuBuildError(f"{script}: pythonfmu build failed: {err}") from err
         built = Path(built)

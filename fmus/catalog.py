@@ -1,7 +1,8 @@
 """atvsim's own FMUs, built on demand into a cache keyed by their sources.
 
 ``standard_fmu("plant")`` returns the path of the plant FMU, building it first if no FMU
-of the current sources exists yet. Scenarios use this, so a scenario runs on a fresh
+of the current sources exists yet; ``standard_fmu("plant", "3.0")`` its FMI 3.0 twin
+(each of the three has one). Scenarios use this, so a scenario runs on a fresh
 machine (or a Dask worker) without a separate build step. The cache is
 ``$ATVSIM_FMU_CACHE`` or ``$XDG_CACHE_HOME/atvsim/fmus`` (default ``~/.cache/atvsim/fmus``),
 one folder per source hash; builds are atomic, so concurrent processes may race safely.
@@ -29,6 +30,8 @@ def _sources(name: str) -> list[Path]:
     if name == "plant":
         return [
             HERE / "plant" / "atvsim_plant.py",
+            HERE / "plant" / "atvsim_plant3.py",
+            HERE / "plant" / "__init__.py",
             HERE / "build.py",
             HERE / "ctable.py",  # the unit definitions
             *sorted((ROOT / "plant_exudyn").glob("*.py")),
@@ -46,7 +49,8 @@ def _sources(name: str) -> list[Path]:
     raise KeyError(name)
 
 
-def _builder(name: str) -> Callable[[Path], Path]:
+def _builder(name: str) -> Callable[[Path, str], Path]:
+    """``build(dest, fmi_version)`` of the FMU ``name``."""
     if name == "plant":
         from fmus.plant import build_plant_fmu
 
@@ -54,14 +58,17 @@ def _builder(name: str) -> Callable[[Path], Path]:
     if name == "controller":
         from fmus.controller.build import build_controller_fmu
 
-        return build_controller_fmu
+        return lambda dest, version: build_controller_fmu(dest, fmi_version=version)
     from fmus.wsm.build import build_wsm_fmu
 
-    return build_wsm_fmu
+    return lambda dest, version: build_wsm_fmu(dest, fmi_version=version)
 
 
 STANDARD = ("plant", "wsm", "controller")
+FMI_VERSIONS = ("2.0", "3.0")
 IDENTIFIERS = {"plant": "atvsim_plant", "wsm": "atvsim_wsm", "controller": "atvsim_controller"}
+#: the FMI 3.0 plant is a second pythonfmu script, so a second model identifier
+IDENTIFIERS_3 = {**IDENTIFIERS, "plant": "atvsim_plant3"}
 
 
 def cache_dir() -> Path:
@@ -96,16 +103,19 @@ def is_complete(fmu: Path) -> bool:
     )
 
 
-def standard_fmu(name: str) -> Path:
-    """The path of atvsim's FMU ``name`` (one of STANDARD), built if needed, and rebuilt if
-    the cached one is not :func:`is_complete`."""
+def standard_fmu(name: str, fmi_version: str = "2.0") -> Path:
+    """The path of atvsim's FMU ``name`` (one of STANDARD) for ``fmi_version`` (one of
+    FMI_VERSIONS), built if needed, and rebuilt if the cached one is not :func:`is_complete`."""
     if name not in STANDARD:
         raise KeyError(f"no standard FMU '{name}'; valid: {', '.join(STANDARD)}")
-    folder = cache_dir() / f"{name}-{source_hash(name)}"
-    identifier = IDENTIFIERS[name]
+    if fmi_version not in FMI_VERSIONS:
+        raise KeyError(f"no FMI version {fmi_version!r}; valid: {', '.join(FMI_VERSIONS)}")
+    fmi3 = fmi_version == "3.0"
+    folder = cache_dir() / f"{name}{'-fmi3' if fmi3 else ''}-{source_hash(name)}"
+    identifier = (IDENTIFIERS_3 if fmi3 else IDENTIFIERS)[name]
     fmu = folder / f"{identifier}.fmu"
     if not (fmu.is_file() and is_complete(fmu)):
         folder.mkdir(parents=True, exist_ok=True)
-        built = _builder(name)(folder)
+        built = _builder(name)(folder, fmi_version)
         assert built == fmu, (built, fmu)
     return fmu

@@ -40,7 +40,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if summary.failures:
         print(
             f"  every failed run's reason: sqlite3 {index} "
-            '"select id, error from runs where status = \'failed\'"',
+            "\"select id, error from runs where status = 'failed'\"",
             file=sys.stderr,
         )
     print(f"  index    {index}")

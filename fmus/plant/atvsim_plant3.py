@@ -1,0 +1,89 @@
+"""The quad-bike plant as an FMI 3.0 co-simulation FMU (pythonfmu3) over ``plant_exudyn``.
+
+The twin of ``atvsim_plant.py`` (FMI 2.0): the same flat variables
+(``plant_exudyn.interface``), registered with pythonfmu3's types, and the same
+:class:`~plant_exudyn.interface.FlatPlant` behind them, so that an all-FMI-3.0 system
+(with the FMI 3.0 WSM and controller) runs. A rollover ends the step with FMI 3.0's
+``terminateSimulation`` flag. Value references, names, units and output dependencies
+equal the FMI 2.0 FMU's, plus the independent variable ``time`` FMI 3.0 requires.
+
+The module name is unique to this FMU (pythonfmu issue #228).
+"""
+
+from __future__ import annotations
+
+from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32
+from pythonfmu3.fmi3slave import Fmi3StepResult
+
+from plant_exudyn.interface import (
+    BOOLEAN_PARAMETERS,
+    INPUTS,
+    INTEGER_PARAMETERS,
+    OUTPUT_DEPENDENCIES,
+    OUTPUTS_BOOL,
+    OUTPUTS_REAL,
+    PATCH_PARAMETERS,
+    REAL_PARAMETERS,
+    FlatPlant,
+    units,
+)
+
+
+class atvsim_plant3(FlatPlant, Fmi3Slave):
+    author = "atvsim"
+    description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
+    atvsim_units = units()
+    atvsim_output_dependencies = OUTPUT_DEPENDENCIES
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.init_variables()
+        self.time = 0.0
+        fixed = {"causality": Fmi3Causality.parameter, "variability": Fmi3Variability.fixed}
+        for name in (*REAL_PARAMETERS, *PATCH_PARAMETERS):
+            self.register_variable(Float64(name, **fixed))
+        for name, description in INTEGER_PARAMETERS.items():
+            self.register_variable(Int32(name, description=description, **fixed))
+        for name, description in BOOLEAN_PARAMETERS.items():
+            self.register_variable(Boolean(name, description=description, **fixed))
+        for name in INPUTS:
+            self.register_variable(Float64(name, causality=Fmi3Causality.input))
+        self.register_variable(
+            Boolean("speed_control", causality=Fmi3Causality.input, variability=Fmi3Variability.discrete)
+        )
+        for name in OUTPUTS_REAL:
+            self.register_variable(Float64(name, causality=Fmi3Causality.output))
+        self.register_variable(
+            Float64(
+                "steering_angle",
+                causality=Fmi3Causality.output,
+                description="steering angle sensor: the steering input applied",
+                getter=lambda: self.steering,
+            )
+        )
+        for name in OUTPUTS_BOOL:
+            self.register_variable(
+                Boolean(name, causality=Fmi3Causality.output, variability=Fmi3Variability.discrete)
+            )
+        self.register_variable(
+            Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous)
+        )
+
+    def exit_initialization_mode(self):
+        self.start_model()
+
+    def do_step(self, current_time, step_size):
+        stop = self.step_model(current_time, step_size)
+        self.time = current_time + step_size
+        if stop:
+            self.log(self.rollover_message(current_time, step_size), Fmi3Status.warning)
+        return Fmi3StepResult(terminateSimulation=stop)
+
+    def terminate(self):
+        self.close_model()
+
+    def _get_fmu_state(self):
+        return self.save_model()
+
+    def _set_fmu_state(self, state):
+        self.restore_model(state)

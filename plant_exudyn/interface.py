@@ -1,0 +1,218 @@
+"""The plant as a flat set of named variables: what an FMU of it exposes, and the code
+that maps those variables onto the stepping API (``QuadBikeModel``).
+
+This module knows nothing of FMI: the FMU scripts (``fmus/plant/atvsim_plant.py`` on
+pythonfmu for FMI 2.0, ``atvsim_plant3.py`` on pythonfmu3 for FMI 3.0) register these
+names with their library's variable types and inherit :class:`FlatPlant` for the rest,
+so both FMUs are the same plant by construction.
+
+Call order (the FMU's, on an object whose attributes are the variables)::
+
+    self.init_variables()        # every variable at its start value
+    ... the importer sets parameters and inputs as attributes ...
+    self.start_model()           # builds and initialises the Exudyn model
+    rolled = self.step_model(t, h)   # True when the vehicle has rolled over and stops
+    self.close_model()
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from .model import build_quad_bike
+from .outputs import OUTPUT_UNITS, PlantInputs
+from .params import Drive, GripPatch, Morphology, default_params
+
+# name -> (path in QuadBikeParams, unit, description): the Real parameters exposed.
+REAL_PARAMETERS = {
+    "mu": ("tire.mu", "1", "Coulomb friction coefficient of the ground"),
+    "bank_angle": ("ground.bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
+    "vehicle_mass": ("masses.vehicle_mass", "kg", "vehicle mass without pilot"),
+    "wheelbase": ("geometry.wheelbase", "m", "wheelbase L"),
+    "track": ("geometry.track", "m", "track c"),
+    "cg_height": ("geometry.cg_height", "m", "CG height at rest, without pilot"),
+    "cg_ahead_of_rear_axle": ("geometry.cg_ahead_of_rear_axle", "m", "CG ahead of the rear axle"),
+    "wheel_radius_front": ("geometry.wheel_radius_front", "m", "front wheel radius"),
+    "wheel_radius_rear": ("geometry.wheel_radius_rear", "m", "rear wheel radius"),
+    "front_stiffness": ("suspension.front_stiffness", "N/m", "front wheel rate"),
+    "rear_stiffness": ("suspension.rear_stiffness", "N/m", "rear wheel rate"),
+    "front_damping": ("suspension.front_damping", "N.s/m", "front strut damping"),
+    "rear_damping": ("suspension.rear_damping", "N.s/m", "rear strut damping"),
+    "front_arb_rate": (
+        "suspension.front_arb_rate",
+        "N/m",
+        "front anti-roll bar rate, 0: none, -1: the morphology's (ISM 8000, SISM none)",
+    ),
+    "rear_arb_rate": (
+        "suspension.rear_arb_rate",
+        "N/m",
+        "rear anti-roll bar rate, 0: none, -1: the morphology's (ISM 8000; the SISM has none)",
+    ),
+    "max_drive_torque": ("drivetrain.max_drive_torque", "N.m", "drive torque limit"),
+    "speed_kp": ("drivetrain.speed_kp", "N.s", "PI driver proportional gain"),
+    "speed_ki": ("drivetrain.speed_ki", "N", "PI driver integral gain"),
+    "internal_step": ("solver.step_size", "s", "Exudyn's internal step; 0: the morphology's"),
+}
+
+#: Parameters whose start value (here) means the morphology's own default (default_params):
+#: the paper's ISM has two anti-roll bars, the SISM none, so a SISM that was not given a
+#: bar rate must not inherit the ISM's.
+MORPHOLOGY_DEFAULT = {"internal_step": 0.0, "front_arb_rate": -1.0, "rear_arb_rate": -1.0}
+
+
+def _get(obj, path: str):
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _set(obj, path: str, value):
+    head, _, rest = path.partition(".")
+    if not rest:
+        return replace(obj, **{head: value})
+    return replace(obj, **{head: _set(getattr(obj, head), rest, value)})
+
+
+#: The Real inputs (PlantInputs' fields of the same names).
+INPUTS = ("steering", "speed_ref", "drive_torque", "brake", "lean_lateral", "lean_fore_aft", "ground_tilt")
+
+# PlantOutputs.flat() names that the FMU spells otherwise ("drive_torque" is an input here)
+FMU_NAME = {
+    "a_y": "lateral_acceleration",
+    "a_y_cg": "lateral_acceleration_cg",
+    "drive_torque": "drive_torque_applied",
+}
+
+
+def units() -> dict[str, str]:
+    units = {name: unit for name, (_, unit, _) in REAL_PARAMETERS.items()}
+    units.update(
+        {
+            "steering": "rad",
+            "speed_ref": "m/s",
+            "drive_torque": "N.m",
+            "brake": "1",
+            "lean_lateral": "rad",
+            "lean_fore_aft": "rad",
+            "ground_tilt": "rad",
+            "steering_angle": "rad",
+            "patch_x_min": "m",
+            "patch_x_max": "m",
+            "patch_mu": "1",
+        }
+    )
+    units.update({FMU_NAME.get(n, n): u for n, u in OUTPUT_UNITS.items() if u})  # booleans have none
+    return units
+
+
+# The outputs: every name of PlantOutputs.flat() (as the FMU spells it), Boolean where it
+# has no unit
+OUTPUTS_REAL = tuple(FMU_NAME.get(n, n) for n, unit in OUTPUT_UNITS.items() if unit)
+OUTPUTS_BOOL = tuple(FMU_NAME.get(n, n) for n, unit in OUTPUT_UNITS.items() if not unit)
+
+
+#: Every output is a function of the state (no direct feedthrough) but the steering
+#: sensor, which reads the steering input.
+OUTPUT_DEPENDENCIES = {
+    **{name: [] for name in (*OUTPUTS_REAL, *OUTPUTS_BOOL)},
+    "steering_angle": ["steering"],
+}
+
+#: Integer and Boolean parameters: name -> description.
+INTEGER_PARAMETERS = {"morphology": "0: ISM, 1: SISM", "drive": "driven wheels: 2 (rear) or 4"}
+BOOLEAN_PARAMETERS = {"pilot": "pilot on board", "stop_on_rollover": "request termination at rollover"}
+PATCH_PARAMETERS = ("patch_x_min", "patch_x_max", "patch_mu")
+
+
+class FlatPlant:
+    """The plant behind flat variables (attributes named as in the tables above)."""
+
+    def init_variables(self) -> None:
+        """Set every variable to its start value."""
+        defaults = default_params()
+        self.model = None
+        self.morphology = 0
+        self.drive = 2
+        self.pilot = False
+        self.stop_on_rollover = True
+        self.patch_x_min = 0.0
+        self.patch_x_max = 0.0
+        self.patch_mu = 1.0
+        for name, (path, _, _) in REAL_PARAMETERS.items():
+            setattr(self, name, MORPHOLOGY_DEFAULT.get(name, float(_get(defaults, path))))
+        self.speed_control = True
+        for name in INPUTS:
+            setattr(self, name, 0.0)
+        for name in OUTPUTS_REAL:
+            setattr(self, name, 0.0)
+        for name in OUTPUTS_BOOL:
+            setattr(self, name, False)
+
+    def params(self):
+        """The QuadBikeParams described by the parameters."""
+        if self.morphology not in (0, 1) or self.drive not in (2, 4):
+            raise ValueError(
+                f"morphology must be 0 (ISM) or 1 (SISM), drive 2 or 4; got {self.morphology}, {self.drive}"
+            )
+        p = default_params(Morphology.ISM if self.morphology == 0 else Morphology.SISM)
+        for name, (path, _, _) in REAL_PARAMETERS.items():
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise ValueError(f"parameter {name} = {value} is not finite")
+            if name in MORPHOLOGY_DEFAULT and value == MORPHOLOGY_DEFAULT[name]:
+                continue  # the morphology's own default (default_params)
+            if name.endswith("_arb_rate") and value < 0.0:
+                raise ValueError(
+                    f"parameter {name} = {value} N/m: valid are >= 0, or -1 for the morphology's"
+                )
+            p = _set(p, path, value)
+        p = _set(p, "drivetrain.drive", Drive.RWD if self.drive == 2 else Drive.AWD)
+        p = _set(p, "pilot.enabled", bool(self.pilot))
+        if self.patch_x_max > self.patch_x_min:
+            patch = GripPatch(self.patch_x_min, self.patch_x_max, -1e9, 1e9, float(self.patch_mu))
+            p = _set(p, "ground.patches", (patch,))
+        return p
+
+    def start_model(self) -> None:
+        """Build the model from the parameters in force and compute its outputs."""
+        self.model = build_quad_bike(self.params())
+        self.model.initialize()
+        self._copy_outputs(self.model.outputs())
+
+    def _copy_outputs(self, out) -> None:
+        for name, value in out.flat().items():
+            name = FMU_NAME.get(name, name)
+            setattr(self, name, bool(value) if name in OUTPUTS_BOOL else value)
+
+    def step_model(self, current_time: float, step_size: float) -> bool:
+        """One step with the inputs in force; True when the vehicle rolled over and the
+        run should stop (``stop_on_rollover``)."""
+        self.model.set_inputs(
+            PlantInputs(
+                steering=self.steering,
+                speed_ref=self.speed_ref,
+                drive_torque=self.drive_torque,
+                speed_control=bool(self.speed_control),
+                brake=self.brake,
+                lean_lateral=self.lean_lateral,
+                lean_fore_aft=self.lean_fore_aft,
+                ground_tilt=self.ground_tilt,
+            )
+        )
+        self._copy_outputs(self.model.step(current_time, step_size))
+        return bool(self.rollover and self.stop_on_rollover)
+
+    def rollover_message(self, current_time: float, step_size: float) -> str:
+        return f"rollover at t = {current_time + step_size:.4f} s (LLT = {self.LLT:.3f})"
+
+    def close_model(self) -> None:
+        if self.model is not None:
+            self.model.close()
+
+    def save_model(self) -> dict:
+        return {"plant": self.model.save_state(), "rollover": self.rollover}
+
+    def restore_model(self, state: dict) -> None:
+        self.model.restore_state(state["plant"])
+        self._copy_outputs(self.model.outputs())
