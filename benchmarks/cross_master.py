@@ -245,7 +245,9 @@ def cases(build: Path) -> list[Case]:
             p_in[var] = np.interp(t, prof.times, prof.values)
     plant_outputs = ("LLT", "speed", "yaw_rate", "roll")
     out.append(Case("plant (FMI 2.0, pythonfmu)", build_plant_fmu(build / "2"), dt, p_in, plant_outputs))
-    out.append(Case("plant (FMI 3.0, pythonfmu3)", build_plant_fmu(build / "3", "3.0"), dt, p_in, plant_outputs))
+    out.append(
+        Case("plant (FMI 3.0, pythonfmu3)", build_plant_fmu(build / "3", "3.0"), dt, p_in, plant_outputs)
+    )
     return out
 
 

@@ -269,4 +269,3 @@ def main() -> int:
         return 1
     print(f"C kernel ready: {library_path()}")
     return 0
-

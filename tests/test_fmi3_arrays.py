@@ -83,12 +83,14 @@ def test_state_space_equals_fmpy_and_the_reference_result(state_space):
     with open(REF / "StateSpace" / "StateSpace_out.csv", newline="") as f:
         rows = {float(t): [float(v) for v in y.split()] for t, y in list(csv.reader(f))[1:]}
     for t, y in rows.items():
-        k = int(round(t / 0.5))
+        k = round(t / 0.5)
         np.testing.assert_allclose([r[f"ss.y[{i}]"][k] for i in (1, 2, 3)], y, rtol=1e-12)
     # independently: with A = B = C = D = I and u = (1, 2, 3), Euler's x_k = ((1+h)^k - 1) u
     # so y(10) = (1+h)^(10/h) u
     growth = (1 + H_SOLVER) ** round(10.0 / H_SOLVER)
-    np.testing.assert_allclose([r[f"ss.y[{i}]"][-1] for i in (1, 2, 3)], growth * np.array([1, 2, 3]), rtol=1e-9)
+    np.testing.assert_allclose(
+        [r[f"ss.y[{i}]"][-1] for i in (1, 2, 3)], growth * np.array([1, 2, 3]), rtol=1e-9
+    )
 
 
 def test_whole_arrays_and_single_elements_as_start_values(state_space):
@@ -128,7 +130,11 @@ def test_elements_connect_one_by_one(state_space, algorithm, lag):
 
 def test_arrays_the_master_cannot_take_are_refused_before_running(state_space):
     spec = SystemSpec(
-        [ComponentSpec("ss", state_space, parameters={"n": 2, "B": [1.0, 2.0]}, start={"u": [1.0, 2.0, 3.0]})],
+        [
+            ComponentSpec(
+                "ss", state_space, parameters={"n": 2, "B": [1.0, 2.0]}, start={"u": [1.0, 2.0, 3.0]}
+            )
+        ],
         SimulationSpec(step=1.0, stop=1.0),
         connections=[Connection("ss.y", "ss.u[1]", delay=True)],
     )
