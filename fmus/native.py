@@ -251,7 +251,8 @@ def build_bench_block(dest: Path) -> Path:
     model_dir = C_DIR / "atvsim_bench_block"
     return build_c_fmu(
         "atvsim_bench_block",
-        [C_DIR / "common" / "fmi2_cs.c", C_DIR / "common" / "atvsim_core.c", model_dir / "model.c"],
+        [C_DIR / "common" / f for f in ("fmi2_cs.c", "atvsim_core.c", "real_only.c")]
+        + [model_dir / "model.c"],
         model_dir / "modelDescription.xml",
         dest,
         include_dirs=[C_DIR / "common"],

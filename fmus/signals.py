@@ -126,7 +126,7 @@ def build_signals_fmu(
         header.write_text(signals_header(profiles, guid), encoding="utf-8")
         return build_c_fmu(
             MODEL_IDENTIFIER,
-            [common / "fmi2_cs.c", common / "atvsim_core.c", MODEL_DIR / "model.c"],
+            [common / "fmi2_cs.c", common / "atvsim_core.c", common / "real_only.c", MODEL_DIR / "model.c"],
             model_description(profiles, guid, units or {}),
             Path(dest),
             include_dirs=[common, Path(tmp)],

@@ -125,6 +125,28 @@ BOOLEAN_PARAMETERS = {"pilot": "pilot on board", "stop_on_rollover": "request te
 PATCH_PARAMETERS = ("patch_x_min", "patch_x_max", "patch_mu")
 
 
+def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
+    """Every variable as ``(type, name, causality, variability, extra)``, in value-reference
+    order: type ``Real``, ``Integer`` or ``Boolean``; causality ``parameter``, ``input`` or
+    ``output``; variability ``fixed``, ``discrete`` or None (the FMI default); ``extra``
+    the description and, for the steering sensor, the getter reading ``plant``'s input.
+    An FMU script maps these onto its library's variable classes."""
+    out: list[tuple[str, str, str, str | None, dict]] = []
+    out += [("Real", n, "parameter", "fixed", {}) for n in (*REAL_PARAMETERS, *PATCH_PARAMETERS)]
+    out += [("Integer", n, "parameter", "fixed", {"description": d}) for n, d in INTEGER_PARAMETERS.items()]
+    out += [("Boolean", n, "parameter", "fixed", {"description": d}) for n, d in BOOLEAN_PARAMETERS.items()]
+    out += [("Real", n, "input", None, {}) for n in INPUTS]
+    out.append(("Boolean", "speed_control", "input", "discrete", {}))
+    out += [("Real", n, "output", None, {}) for n in OUTPUTS_REAL]
+    sensor = {
+        "description": "steering angle sensor: the steering input applied",
+        "getter": lambda: plant.steering,
+    }
+    out.append(("Real", "steering_angle", "output", None, sensor))
+    out += [("Boolean", n, "output", "discrete", {}) for n in OUTPUTS_BOOL]
+    return out
+
+
 class FlatPlant:
     """The plant behind flat variables (attributes named as in the tables above)."""
 

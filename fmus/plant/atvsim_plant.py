@@ -18,18 +18,9 @@ from __future__ import annotations
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-from plant_exudyn.interface import (
-    BOOLEAN_PARAMETERS,
-    INPUTS,
-    INTEGER_PARAMETERS,
-    OUTPUT_DEPENDENCIES,
-    OUTPUTS_BOOL,
-    OUTPUTS_REAL,
-    PATCH_PARAMETERS,
-    REAL_PARAMETERS,
-    FlatPlant,
-    units,
-)
+from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
+
+TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 
 
 class atvsim_plant(FlatPlant, Fmi2Slave):
@@ -41,32 +32,11 @@ class atvsim_plant(FlatPlant, Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
-        fixed = {"causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed}
-        for name in (*REAL_PARAMETERS, *PATCH_PARAMETERS):
-            self.register_variable(Real(name, **fixed))
-        for name, description in INTEGER_PARAMETERS.items():
-            self.register_variable(Integer(name, description=description, **fixed))
-        for name, description in BOOLEAN_PARAMETERS.items():
-            self.register_variable(Boolean(name, description=description, **fixed))
-        for name in INPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.input))
-        self.register_variable(
-            Boolean("speed_control", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete)
-        )
-        for name in OUTPUTS_REAL:
-            self.register_variable(Real(name, causality=Fmi2Causality.output))
-        self.register_variable(
-            Real(
-                "steering_angle",
-                causality=Fmi2Causality.output,
-                description="steering angle sensor: the steering input applied",
-                getter=lambda: self.steering,
-            )
-        )
-        for name in OUTPUTS_BOOL:
-            self.register_variable(
-                Boolean(name, causality=Fmi2Causality.output, variability=Fmi2Variability.discrete)
-            )
+        for typ, name, causality, variability, extra in variables(self):
+            kinds = {"causality": Fmi2Causality[causality]}
+            if variability is not None:
+                kinds["variability"] = Fmi2Variability[variability]
+            self.register_variable(TYPES[typ](name, **kinds, **extra))
 
     def exit_initialization_mode(self):
         self.start_model()

@@ -15,18 +15,9 @@ from __future__ import annotations
 from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
-from plant_exudyn.interface import (
-    BOOLEAN_PARAMETERS,
-    INPUTS,
-    INTEGER_PARAMETERS,
-    OUTPUT_DEPENDENCIES,
-    OUTPUTS_BOOL,
-    OUTPUTS_REAL,
-    PATCH_PARAMETERS,
-    REAL_PARAMETERS,
-    FlatPlant,
-    units,
-)
+from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
+
+TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
 
 
 class atvsim_plant3(FlatPlant, Fmi3Slave):
@@ -39,32 +30,11 @@ class atvsim_plant3(FlatPlant, Fmi3Slave):
         super().__init__(**kwargs)
         self.init_variables()
         self.time = 0.0
-        fixed = {"causality": Fmi3Causality.parameter, "variability": Fmi3Variability.fixed}
-        for name in (*REAL_PARAMETERS, *PATCH_PARAMETERS):
-            self.register_variable(Float64(name, **fixed))
-        for name, description in INTEGER_PARAMETERS.items():
-            self.register_variable(Int32(name, description=description, **fixed))
-        for name, description in BOOLEAN_PARAMETERS.items():
-            self.register_variable(Boolean(name, description=description, **fixed))
-        for name in INPUTS:
-            self.register_variable(Float64(name, causality=Fmi3Causality.input))
-        self.register_variable(
-            Boolean("speed_control", causality=Fmi3Causality.input, variability=Fmi3Variability.discrete)
-        )
-        for name in OUTPUTS_REAL:
-            self.register_variable(Float64(name, causality=Fmi3Causality.output))
-        self.register_variable(
-            Float64(
-                "steering_angle",
-                causality=Fmi3Causality.output,
-                description="steering angle sensor: the steering input applied",
-                getter=lambda: self.steering,
-            )
-        )
-        for name in OUTPUTS_BOOL:
-            self.register_variable(
-                Boolean(name, causality=Fmi3Causality.output, variability=Fmi3Variability.discrete)
-            )
+        for typ, name, causality, variability, extra in variables(self):
+            kinds = {"causality": Fmi3Causality[causality]}
+            if variability is not None:
+                kinds["variability"] = Fmi3Variability[variability]
+            self.register_variable(TYPES[typ](name, **kinds, **extra))
         self.register_variable(
             Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous)
         )

@@ -73,22 +73,7 @@ AtvStatus model_set_real(void *model, fmi2ValueReference vr, fmi2Real value, Atv
     return vr < SIGNALS_N ? ATV_NOT_SETTABLE : ATV_UNKNOWN_VR; /* outputs only */
 }
 
-AtvStatus model_get_integer(const void *model, fmi2ValueReference vr, fmi2Integer *value) {
-    (void)model, (void)vr, (void)value;
-    return ATV_UNKNOWN_VR;
-}
-AtvStatus model_set_integer(void *model, fmi2ValueReference vr, fmi2Integer value, AtvPhase phase) {
-    (void)model, (void)vr, (void)value, (void)phase;
-    return ATV_UNKNOWN_VR;
-}
-AtvStatus model_get_boolean(const void *model, fmi2ValueReference vr, fmi2Boolean *value) {
-    (void)model, (void)vr, (void)value;
-    return ATV_UNKNOWN_VR;
-}
-AtvStatus model_set_boolean(void *model, fmi2ValueReference vr, fmi2Boolean value, AtvPhase phase) {
-    (void)model, (void)vr, (void)value, (void)phase;
-    return ATV_UNKNOWN_VR;
-}
+/* No Integer or Boolean variables: ../common/real_only.c. */
 
 AtvStatus model_initialize(void *model, fmi2Real t0, const char **message) {
     (void)message;
