@@ -3,7 +3,8 @@
 Commands::
 
     atvsim run SYSTEM.toml|SCENARIO.toml|X.ssp [-o OUTDIR] [--step H] [--no-progress] [--plot VAR ...]
-               [--log-fmi] [--log-categories CAT[,CAT]]
+               [--pose] [--log-fmi] [--log-categories CAT[,CAT]]
+    atvsim replay RUN_DIR [-o FILE.html] [--fps N] [--screenshot T ...] [--video F.mp4]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml|SCENARIO.toml|X.ssp ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
@@ -59,6 +60,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
     }
     angle_unit = None  # plots show angles in the unit the scenario was written in
+    if args.pose and not is_scenario_file(system):
+        print(
+            f"atvsim: --pose needs a scenario file; {system} is a system or SSP file: record the "
+            "plant's pose_* variables by name under [record] instead",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     try:
         if system.suffix.lower() in (".ssp", ".ssd"):
             from cosim.ssp import load_ssp
@@ -70,6 +78,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from .scenario import load_scenario, run_scenario
 
             scenario = load_scenario(system)
+            if args.pose:
+                import dataclasses
+
+                scenario = dataclasses.replace(
+                    scenario, outputs=dataclasses.replace(scenario.outputs, pose=True)
+                )
             angle_unit = scenario.angle_unit
             result = run_scenario(scenario, outdir, progress=not args.no_progress, **logging_options)
         else:
@@ -100,6 +114,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return EXIT_INVALID
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
+    return EXIT_OK
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .replay import ReplayError, load_run, screenshots, write_html, write_video
+
+    try:
+        run = load_run(args.run_dir)
+        if not args.fps > 0:
+            raise ReplayError(f"--fps {args.fps} must be > 0")
+        dest = write_html(run, args.output, fps=args.fps)
+        print(f"wrote {dest} ({dest.stat().st_size / 1e6:.1f} MB)")
+        for shot in screenshots(dest, args.screenshot, run.directory) if args.screenshot else []:
+            print(f"wrote {shot}")
+        if args.video:
+            video = write_video(dest, args.video, fps=min(args.fps, 30.0), start=args.start, end=args.end)
+            print(f"wrote {video} ({video.stat().st_size / 1e6:.1f} MB)")
+    except ReplayError as err:
+        print(f"atvsim: {err}", file=sys.stderr)
+        return EXIT_INVALID
     return EXIT_OK
 
 
@@ -330,7 +364,27 @@ def _parser() -> argparse.ArgumentParser:
         metavar="VAR",
         help="plot a recorded variable against time into OUTDIR/plot.png (repeatable)",
     )
+    run.add_argument(
+        "--pose",
+        action="store_true",
+        help="also record the plant's poses (pose_* variables), for `atvsim replay`",
+    )
     run.set_defaults(func=_cmd_run)
+    rep = sub.add_parser("replay", help="a 3D replay of a run (recorded with --pose): an offline HTML file")
+    rep.add_argument("run_dir", metavar="RUN_DIR", help="the output folder of `atvsim run --pose`")
+    rep.add_argument("-o", "--output", help="the HTML file (default: RUN_DIR/replay.html)")
+    rep.add_argument("--fps", type=float, default=25.0, help="frames per second of the replay (default 25)")
+    rep.add_argument(
+        "--screenshot",
+        type=float,
+        action="append",
+        metavar="T",
+        help="also write RUN_DIR/replay_<T>s.png, the view at T s (repeatable; needs Chromium)",
+    )
+    rep.add_argument("--video", metavar="FILE.mp4", help="also render an MP4 of the replay (needs Chromium)")
+    rep.add_argument("--start", type=float, default=0.0, help="the video's first time [s] (default 0)")
+    rep.add_argument("--end", type=float, help="the video's last time [s] (default: the run's end)")
+    rep.set_defaults(func=_cmd_replay)
     exp = sub.add_parser("export-ssp", help="write a system or scenario as an SSP 1.0 archive with its FMUs")
     exp.add_argument("system", help="the scenario or system TOML file")
     exp.add_argument("-o", "--output", help="the .ssp file (default: <system name>.ssp)")

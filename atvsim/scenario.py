@@ -142,10 +142,12 @@ class Event:
 @dataclass(frozen=True)
 class Outputs:
     """``[outputs]``: glob patterns of the recorded variables, and the interval [s] (None:
-    two base steps)."""
+    two base steps); ``pose = true`` also records the plant's ``pose_*`` variables, what
+    ``atvsim replay`` draws (off by default: campaigns stay lean)."""
 
     variables: tuple[str, ...] = ("*",)
     interval: float | None = None
+    pose: bool = False
 
 
 @dataclass(frozen=True)
@@ -320,10 +322,12 @@ def _parse_settings(p: Problems, doc: Mapping[str, Any], name: str) -> Settings:
 
 def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
     out = p.table(doc, "outputs")
-    p.keys(out, {"variables", "interval"}, "outputs")
+    p.keys(out, {"variables", "interval", "pose"}, "outputs")
     d = _DEFAULT.outputs
     return Outputs(
-        p.strings(out, "variables", "outputs", d.variables), p.number(out, "interval", "outputs", lo=1e-6)
+        p.strings(out, "variables", "outputs", d.variables),
+        p.number(out, "interval", "outputs", lo=1e-6),
+        p.choice(out, "pose", "outputs", (True, False), d.pose),
     )
 
 
@@ -563,6 +567,10 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
         stop_when = (ROLLOVER_STOP, *stop_when)
     names = list(scenario.outputs.variables)
     names += [n for n in variables_needed(scenario.expect) if n not in names]
+    if scenario.outputs.pose and any(c.name == "plant" for c in base.components):
+        from plant_exudyn.outputs import POSE_UNITS
+
+        names += [f"plant.{n}" for n in POSE_UNITS]  # locals: named exactly, "*" leaves them out
     interval = scenario.outputs.interval
     record = RecordSpec(tuple(names), interval if interval is not None else 2 * dt)
     sim = SimulationSpec(step=dt, stop=stop, start=0.0, algorithm=scenario.algorithm, stop_when=stop_when)

@@ -21,7 +21,7 @@ import math
 from dataclasses import replace
 
 from .model import build_quad_bike
-from .outputs import OUTPUT_UNITS, PlantInputs
+from .outputs import OUTPUT_UNITS, POSE_UNITS, PlantInputs
 from .params import Drive, GripPatch, Morphology, default_params
 
 # name -> (path in QuadBikeParams, unit, description): the Real parameters exposed.
@@ -103,6 +103,7 @@ def units() -> dict[str, str]:
         }
     )
     units.update({FMU_NAME.get(n, n): u for n, u in OUTPUT_UNITS.items() if u})  # booleans have none
+    units.update(POSE_UNITS)
     return units
 
 
@@ -144,6 +145,9 @@ def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
     }
     out.append(("Real", "steering_angle", "output", None, sensor))
     out += [("Boolean", n, "output", "discrete", {}) for n in OUTPUTS_BOOL]
+    # the poses for a replay: locals, read on demand, so that "*" (every output) leaves
+    # them out and only a run that asks for them pays for them
+    out += [("Real", n, "local", None, {"getter": lambda n=n: plant.pose_value(n)}) for n in POSE_UNITS]
     return out
 
 
@@ -154,6 +158,7 @@ class FlatPlant:
         """Set every variable to its start value."""
         defaults = default_params()
         self.model = None
+        self._pose_flat: tuple[float, dict[str, float]] | None = None
         self.morphology = 0
         self.drive = 2
         self.pilot = False
@@ -224,6 +229,14 @@ class FlatPlant:
         )
         self._copy_outputs(self.model.step(current_time, step_size))
         return bool(self.rollover and self.stop_on_rollover)
+
+    def pose_value(self, name: str) -> float:
+        """One ``pose_*`` value at the model's time (0 before the model is built)."""
+        if self.model is None:  # built and initialised together, in start_model
+            return 0.0
+        if self._pose_flat is None or self._pose_flat[0] != self.model.time:
+            self._pose_flat = (self.model.time, self.model.pose().flat())
+        return self._pose_flat[1][name]
 
     def rollover_message(self, current_time: float, step_size: float) -> str:
         return f"rollover at t = {current_time + step_size:.4f} s (LLT = {self.LLT:.3f})"

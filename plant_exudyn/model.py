@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import exudyn as exu
 import numpy as np
+from exudyn.rigidBodyUtilities import RotationMatrix2EulerParameters
 
 from plant_exudyn.assembly import (
     Assembly,
@@ -34,6 +35,7 @@ from plant_exudyn.errors import PlantDivergedError, PlantEquilibriumError, Plant
 from plant_exudyn.outputs import (
     PlantInputs,
     PlantOutputs,
+    PlantPose,
     ackermann_angles,
     bump_height,
     lateral_load_transfer,
@@ -186,6 +188,8 @@ class QuadBikeModel:
         self._mu = (params.tire.mu,) * 4
         self._drive_torque = 0.0
         self._outputs: PlantOutputs | None = None
+        self._pose: PlantPose | None = None
+        self._rest_rise: list[float] = [0.0] * 4
         self._driven = (0, 1, 2, 3) if params.drivetrain.drive is Drive.AWD else (2, 3)
         self._bank = params.ground.bank_angle  # the ground's bank now [rad]
         self._omega_prev: tuple[float, np.ndarray] = (0.0, np.zeros(3))
@@ -244,6 +248,7 @@ class QuadBikeModel:
         if self._solver is not None:
             raise PlantUsageError("initialize() called twice")
         self._static_equilibrium()
+        self._rest_rise = self._wheel_rises()  # the suspension travel's zero
         self._mbs.SetPreStepUserFunction(self._pre_step)
         self._solver = exu.MainSolverImplicitSecondOrder()
         self._solver.InitializeSolver(self._mbs, self._settings)
@@ -281,6 +286,59 @@ class QuadBikeModel:
             )
         self._outputs = self._compute_outputs()
         return self._outputs
+
+    def pose(self) -> PlantPose:
+        """The bodies' poses at :attr:`time`, for a replay (computed on demand, cached)."""
+        self._require_solver()
+        if self._pose is not None and self._pose.time == self.time:
+            return self._pose
+        a, mbs = self._a, self._mbs
+
+        def frame(node: int) -> tuple[np.ndarray, np.ndarray]:
+            rot = np.asarray(mbs.GetNodeOutput(node, _OUT.RotationMatrix)).reshape(3, 3)
+            return np.asarray(mbs.GetNodeOutput(node, _OUT.Position)), rot
+
+        def quat(rot: np.ndarray) -> tuple[float, float, float, float]:
+            return tuple(float(q) for q in RotationMatrix2EulerParameters(rot))  # type: ignore[return-value]
+
+        chassis, chassis_rot = frame(a.chassis_node)
+        centres, rotations, travel, contacts = [], [], [], []
+        for i, (node, contact, wheel) in enumerate(zip(a.wheel_nodes, a.contacts, a.layout, strict=True)):
+            centre, rot = frame(node)
+            axis = rot[:, 1]  # the wheel's spin axis: its second column
+            normal = np.asarray(mbs.GetObjectParameter(contact, "planeNormal"), dtype=float)
+            down = normal - float(normal @ axis) * axis  # in the disc's plane, towards the ground normal
+            contacts.append(tuple(centre - wheel.radius * down / max(float(np.linalg.norm(down)), 1e-12)))
+            rise = float((chassis_rot.T @ (centre - chassis))[2])
+            travel.append(rise - self._rest_rise[i])
+            centres.append(tuple(float(c) for c in centre))
+            rotations.append(quat(rot))
+        torso, torso_q = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+        if int(a.torso_node) >= 0:
+            position, rot = frame(a.torso_node)
+            torso, torso_q = tuple(float(c) for c in position), quat(rot)
+        self._pose = PlantPose(
+            time=self.time,
+            chassis_position=tuple(float(c) for c in chassis),  # type: ignore[arg-type]
+            chassis_rotation=quat(chassis_rot),
+            wheel_centres=tuple(centres),  # type: ignore[arg-type]
+            wheel_rotations=tuple(rotations),  # type: ignore[arg-type]
+            suspension_travel=tuple(travel),  # type: ignore[arg-type]
+            contact_points=tuple(tuple(float(c) for c in p) for p in contacts),  # type: ignore[arg-type]
+            torso_position=torso,  # type: ignore[arg-type]
+            torso_rotation=torso_q,  # type: ignore[arg-type]
+        )
+        return self._pose
+
+    def _wheel_rises(self) -> list[float]:
+        """Each wheel centre's height along the chassis z axis above the chassis node [m]."""
+        a, mbs = self._a, self._mbs
+        chassis = np.asarray(mbs.GetNodeOutput(a.chassis_node, _OUT.Position))
+        rot = np.asarray(mbs.GetNodeOutput(a.chassis_node, _OUT.RotationMatrix)).reshape(3, 3)
+        return [
+            float((rot.T @ (np.asarray(mbs.GetNodeOutput(n, _OUT.Position)) - chassis))[2])
+            for n in a.wheel_nodes
+        ]
 
     def outputs(self) -> PlantOutputs:
         """Step 5: the outputs at :attr:`time`."""

@@ -158,6 +158,69 @@ def _output_units() -> dict[str, str]:
 OUTPUT_UNITS: dict[str, str] = _output_units()
 """Unit of each name of :meth:`PlantOutputs.flat` ("" for booleans)."""
 
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class PlantPose:
+    """What a 3D replay needs at one instant, in the ground frame (x forward at t = 0, z up;
+    the ground plane is z = 0 but for bumps, and a bank turns gravity, not the ground).
+
+    Rotations are Euler parameters (w, x, y, z) of the body-to-ground rotation. Per-wheel
+    tuples are ordered FL, FR, RL, RR.
+
+    Attributes:
+        time: simulation time [s].
+        chassis_position: the chassis body's reference point, its CG at t = 0 [m].
+        chassis_rotation: the chassis rotation.
+        wheel_centres, wheel_rotations: each wheel's centre [m] and rotation (steer and spin).
+        suspension_travel: each wheel centre's rise along the chassis z axis since the
+            static equilibrium (> 0: the wheel moved up, the spring compressed) [m].
+        contact_points: each disc's lowest point against its contact plane [m].
+        torso_position, torso_rotation: the pilot's torso node (its centre) and rotation;
+            zeros without a pilot.
+    """
+
+    time: float
+    chassis_position: Vec3
+    chassis_rotation: Quat
+    wheel_centres: tuple[Vec3, Vec3, Vec3, Vec3]
+    wheel_rotations: tuple[Quat, Quat, Quat, Quat]
+    suspension_travel: tuple[float, float, float, float]
+    contact_points: tuple[Vec3, Vec3, Vec3, Vec3]
+    torso_position: Vec3
+    torso_rotation: Quat
+
+    def flat(self) -> dict[str, float]:
+        """Scalars by name, all ``pose_*`` (units in :data:`POSE_UNITS`)."""
+        out: dict[str, float] = {}
+
+        def put(prefix: str, position: Vec3 | None, rotation: Quat | None) -> None:
+            for axis, v in zip("xyz", position or (), strict=False):
+                out[f"pose_{prefix}_{axis}"] = float(v)
+            for axis, v in zip(("qw", "qx", "qy", "qz"), rotation or (), strict=False):
+                out[f"pose_{prefix}_{axis}"] = float(v)
+
+        put("chassis", self.chassis_position, self.chassis_rotation)
+        for i, wheel in enumerate(WHEEL_NAMES):
+            put(f"wheel_{wheel}", self.wheel_centres[i], self.wheel_rotations[i])
+            out[f"pose_travel_{wheel}"] = float(self.suspension_travel[i])
+            put(f"contact_{wheel}", self.contact_points[i], None)
+        put("torso", self.torso_position, self.torso_rotation)
+        return out
+
+
+def _pose_units() -> dict[str, str]:
+    zero = (0.0, 0.0, 0.0)
+    quat = (1.0, 0.0, 0.0, 0.0)
+    names = PlantPose(0.0, zero, quat, (zero,) * 4, (quat,) * 4, (0.0,) * 4, (zero,) * 4, zero, quat).flat()
+    return {n: "1" if n[-2:] in ("qw", "qx", "qy", "qz") else "m" for n in names}
+
+
+POSE_UNITS: dict[str, str] = _pose_units()
+"""Unit of each name of :meth:`PlantPose.flat`, in its order."""
+
 
 def lateral_load_transfer(normal_forces: tuple[float, ...] | np.ndarray) -> float:
     """LLT (eq. 4) from four normal forces FL, FR, RL, RR [N], each clamped at >= 0.

@@ -1,0 +1,532 @@
+"""A 3D replay of a run: a self-contained MeshCat HTML file that opens offline.
+
+Call order::
+
+    run = load_run("out/fig06")               # results + summary.json of `atvsim run --pose`
+    write_html(run, "out/fig06/replay.html")  # MeshCat's viewer with the run as an animation
+
+The run must have recorded the plant's ``pose_*`` variables (``atvsim run --pose``, or
+``pose = true`` under a scenario's ``[outputs]``): the chassis, wheel and torso poses,
+the contact points and the suspension travel, which the plant computes from its Exudyn
+state (``plant_exudyn.outputs.PlantPose``). The geometry (wheelbase, track, wheel radii,
+pilot, bank, grip patches) comes from the plant's parameters in ``summary.json``.
+
+The HTML is MeshCat's static export (``meshcat-server``'s "get_scene" page): its viewer
+(``main.min.js``, three.js) inlined, then the scene as msgpack commands. We write the
+commands ourselves with meshcat's own command, geometry and animation classes instead of
+starting a ZMQ server to collect them. MeshCat's panel gives the timeline: play, pause,
+reset and a time scrubber. A small overlay of ours shows the time, the LLT, the normal
+forces, the WSM alarm and the controller's action when the run has them.
+
+The view follows the vehicle: the scene (ground included) is moved so that the chassis
+stays at the origin, and a bank tilts the scene (the plant turns gravity instead).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+WHEELS = ("FL", "FR", "RL", "RR")
+#: pixels are cheap, bytes are not: 25 frames a second keep a 20 s run near 1.5 MB
+DEFAULT_FPS = 25.0
+#: the height [m] of a wheel's normal-force bar at its static load (a quarter of the weight)
+FORCE_SCALE = 0.8
+
+
+class ReplayError(ValueError):
+    """The run directory cannot be replayed; the message says what is missing."""
+
+
+@dataclass
+class Run:
+    """A recorded run: ``data`` column -> array, ``summary`` its summary.json, ``params``
+    the plant's ``QuadBikeParams``."""
+
+    directory: Path
+    data: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    params: Any
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.data["time"]
+
+    def column(self, name: str) -> np.ndarray | None:
+        return self.data.get(name)
+
+
+def _read_results(directory: Path) -> dict[str, np.ndarray]:
+    parquet, csv = directory / "results.parquet", directory / "results.csv"
+    if parquet.is_file():
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(parquet)
+        return {
+            name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names
+        }
+    if csv.is_file():
+        import csv as csv_module
+
+        with open(csv, newline="") as f:
+            rows = list(csv_module.reader(f))
+        names = [n.strip('"') for n in rows[0]]
+        values = np.array(
+            [[float(x) if x not in ("True", "False") else x == "True" for x in r] for r in rows[1:]]
+        )
+        return {n: values[:, i] for i, n in enumerate(names)}
+    raise ReplayError(
+        f"{directory}: no results.parquet or results.csv (is it the output folder of `atvsim run`?)"
+    )
+
+
+def plant_params(parameters: dict[str, Any]) -> Any:
+    """The plant's ``QuadBikeParams`` for the FMU parameters of a run (its defaults where
+    the run set none), computed as the plant FMU does."""
+    from plant_exudyn.interface import FlatPlant
+
+    plant = FlatPlant()
+    plant.init_variables()
+    for name, value in parameters.items():
+        if hasattr(plant, name):
+            setattr(plant, name, value)
+    return plant.params()
+
+
+def load_run(directory: Path | str) -> Run:
+    """Read the results and summary of the run in ``directory``; raises ReplayError when
+    it has no poses or no plant."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise ReplayError(f"{directory}: not a folder (give the output folder of `atvsim run`)")
+    data = _read_results(directory)
+    summary_path = directory / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    if "plant.pose_chassis_x" not in data:
+        raise ReplayError(
+            f"{directory}: the run recorded no poses (plant.pose_*); rerun it with `atvsim run --pose`, "
+            "or `pose = true` under the scenario's [outputs]"
+        )
+    fmus = (summary.get("provenance") or {}).get("fmus") or []
+    parameters = next((f.get("parameters", {}) for f in fmus if f.get("component") == "plant"), {})
+    return Run(directory, data, summary, plant_params(parameters))
+
+
+# ----------------------------------------------------------------- the scene
+
+
+def _quat_xyzw(w: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.column_stack([x, y, z, w])
+
+
+def _rotate_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _matrix(rotation: np.ndarray | None = None, translation: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
+    m = np.eye(4)
+    if rotation is not None:
+        m[:3, :3] = rotation
+    m[:3, 3] = translation
+    return m
+
+
+def _quat_of_matrix(r: np.ndarray) -> list[float]:
+    from meshcat import transformations as tf
+
+    q = tf.quaternion_from_matrix(_matrix(r))  # (w, x, y, z)
+    return [float(q[1]), float(q[2]), float(q[3]), float(q[0])]
+
+
+def frames(run: Run, fps: float) -> np.ndarray:
+    """Row indices of the results sampled at ``fps`` (the nearest recorded row)."""
+    t = run.time
+    wanted = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
+    return np.unique(np.clip(np.searchsorted(t, wanted - 1e-9), 0, len(t) - 1))
+
+
+def scene_commands(run: Run, fps: float = DEFAULT_FPS) -> list[dict]:
+    """The MeshCat commands (lowered, ready for msgpack) drawing ``run``."""
+    from meshcat import geometry as g
+    from meshcat.animation import AnimationClip
+    from meshcat.commands import SetAnimation, SetObject, SetProperty, SetTransform
+    from meshcat.path import Path as MPath
+
+    p, d = run.params, run.data
+    geo = p.geometry
+    rows = frames(run, fps)
+    commands: list[Any] = []
+
+    def path(*parts: str) -> MPath:
+        return MPath(("atv", *parts))
+
+    def mesh(parts: tuple[str, ...], geometry: Any, color: int, opacity: float = 1.0, at: Any = None) -> None:
+        material = g.MeshLambertMaterial(color=color, opacity=opacity, transparent=opacity < 1.0)
+        commands.append(SetObject(geometry, material, path(*parts)))
+        if at is not None:
+            commands.append(SetTransform(at, path(*parts)))
+
+    # the ground, its grip patches, and a stripe each 5 m to see the motion
+    x, y = d["plant.pose_chassis_x"][rows], d["plant.pose_chassis_y"][rows]
+    lo, hi = np.array([x.min() - 15.0, y.min() - 15.0]), np.array([x.max() + 15.0, y.max() + 15.0])
+    size, centre = hi - lo, (hi + lo) / 2
+    mesh(("ground",), g.Box([size[0], size[1], 0.02]), 0x8A9A5B, at=_matrix(None, (*centre, -0.011)))
+    for k, patch in enumerate(p.ground.patches):
+        x0, x1 = max(patch.x_min, lo[0]), min(patch.x_max, hi[0])
+        y0, y1 = max(patch.y_min, lo[1]), min(patch.y_max, hi[1])
+        if x1 > x0 and y1 > y0:
+            color = 0x3A6EA5 if patch.mu < p.tire.mu else 0xB5651D
+            box = g.Box([x1 - x0, y1 - y0, 0.004])
+            mesh(("patch", str(k)), box, color, 0.8, _matrix(None, ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)))
+    for k, xs in enumerate(np.arange(math.floor(lo[0] / 5) * 5, hi[0], 5.0)):
+        mesh(
+            ("stripe", str(k)),
+            g.Box([0.08, size[1], 0.003]),
+            0xDDDDDD,
+            at=_matrix(None, (xs, centre[1], 0.001)),
+        )
+
+    # the chassis, in its body frame (the node is the CG at t = 0)
+    a, wheelbase = geo.cg_ahead_of_rear_axle, geo.wheelbase
+    r_rear = geo.wheel_radius_rear
+    body_z = r_rear + 0.12 - geo.cg_height
+    mesh(
+        ("chassis", "body"),
+        g.Box([wheelbase + 0.35, geo.track * 0.55, 0.26]),
+        0xC0392B,
+        at=_matrix(None, (wheelbase / 2 - a, 0.0, body_z)),
+    )
+    mesh(
+        ("chassis", "seat"),
+        g.Box([0.6, 0.32, 0.1]),
+        0x222222,
+        at=_matrix(None, (0.35 - a + 0.3, 0.0, body_z + 0.18)),
+    )
+    mesh(
+        ("chassis", "handlebar"),
+        g.Box([0.06, 0.75, 0.05]),
+        0x333333,
+        at=_matrix(None, (wheelbase - a - 0.25, 0.0, body_z + 0.42)),
+    )
+    for i, wheel in enumerate(WHEELS):
+        radius = geo.wheel_radius_front if i < 2 else geo.wheel_radius_rear
+        mesh(("wheel", wheel, "tire"), g.Cylinder(0.22, radius), 0x1B1B1B)
+        # a spoke, so that the spin shows
+        mesh(("wheel", wheel, "spoke"), g.Box([radius * 1.6, 0.23, 0.05]), 0xAAAAAA)
+        # the normal force: a bar of FORCE_SCALE per static load (one quarter of the weight)
+        mesh(
+            ("force", wheel, "bar"),
+            g.Cylinder(1.0, 0.035),
+            0xF1C40F,
+            at=_matrix(_rotate_x(math.pi / 2), (0, 0, 0.5)),
+        )
+    pilot = bool(p.pilot.enabled) and float(np.max(np.abs(d.get("plant.pose_torso_qw", np.zeros(1))))) > 0.0
+    if pilot:
+        mesh(("torso", "body"), g.Box([0.25, 0.38, 0.55]), 0x2E86C1)
+        mesh(("torso", "head"), g.Sphere(0.12), 0xF5CBA7, at=_matrix(None, (0.0, 0.0, 0.42)))
+
+    # the animation: the scene moves so that the chassis stays at the origin
+    bank = float(p.ground.bank_angle)
+    tilt = _rotate_x(bank)
+    tilt_q = _quat_of_matrix(tilt)
+    clips: dict[str, Any] = {}
+
+    def clip(name: MPath) -> Any:
+        return clips.setdefault(name.lower(), AnimationClip(fps=fps))
+
+    def track(name: MPath, prop: str, jstype: str, values: np.ndarray) -> None:
+        c = clip(name)
+        for k, value in enumerate(values):
+            c.set_property(k, prop, jstype, [float(v) for v in value])
+
+    centre_xy = np.column_stack([x, y, np.zeros_like(x)])
+    track(MPath(("atv",)), "position", "vector3", -(centre_xy @ tilt.T))
+    track(MPath(("atv",)), "quaternion", "quaternion", np.tile(tilt_q, (len(rows), 1)))
+
+    def pose(prefix: str) -> tuple[np.ndarray, np.ndarray]:
+        position = np.column_stack([d[f"plant.pose_{prefix}_{a}"][rows] for a in "xyz"])
+        q = [d[f"plant.pose_{prefix}_{a}"][rows] for a in ("qw", "qx", "qy", "qz")]
+        return position, _quat_xyzw(*q)
+
+    for prefix, parts in [("chassis", ("chassis",)), *[(f"wheel_{w}", ("wheel", w)) for w in WHEELS]]:
+        position, q = pose(prefix)
+        track(path(*parts), "position", "vector3", position)
+        track(path(*parts), "quaternion", "quaternion", q)
+    if pilot:
+        position, q = pose("torso")
+        track(path("torso"), "position", "vector3", position)
+        track(path("torso"), "quaternion", "quaternion", q)
+    static = p.masses.vehicle_mass * 9.81 / 4.0
+    for wheel in WHEELS:
+        contact = np.column_stack([d[f"plant.pose_contact_{wheel}_{a}"][rows] for a in "xyz"])
+        # beside the tire, outwards along its axis (the second column of its rotation)
+        qw, qx, qy, qz = (d[f"plant.pose_wheel_{wheel}_{a}"][rows] for a in ("qw", "qx", "qy", "qz"))
+        axis = np.column_stack(
+            [2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + qw * qx)]
+        )
+        outward = 1.0 if wheel in ("FL", "RL") else -1.0
+        fn = np.clip(np.asarray(d.get(f"plant.Fn_{wheel}", np.zeros(len(run.time))), float)[rows], 0.0, None)
+        height = np.maximum(fn / static * FORCE_SCALE, 1e-3)
+        track(path("force", wheel), "position", "vector3", contact + outward * 0.2 * axis)
+        track(
+            path("force", wheel), "scale", "vector3", np.column_stack([np.ones_like(height)] * 2 + [height])
+        )
+
+    from meshcat.animation import Animation
+
+    animation = Animation(default_framerate=fps)
+    for name, c in clips.items():
+        animation.clips[MPath(tuple(part for part in name.split("/") if part))] = c
+    commands.append(SetProperty("visible", False, MPath(("Grid",))))
+    commands.append(SetProperty("visible", False, MPath(("Axes",))))
+    commands.append(
+        SetProperty("position", [-3.5, 2.0, 3.0], MPath(("Cameras", "default", "rotated", "<object>")))
+    )
+    commands.append(SetAnimation(animation, play=False))
+    return [c.lower() for c in commands]
+
+
+def hud_data(run: Run, fps: float = DEFAULT_FPS) -> dict[str, Any]:
+    """The overlay's series at the animation's frames: LLT, normal forces, and the WSM's
+    and the controller's outputs when the run has them."""
+    rows = frames(run, fps)
+    out: dict[str, Any] = {
+        "fps": fps,
+        "t0": float(run.time[0]),
+        "time": [round(float(v), 4) for v in run.time[rows]],
+    }
+    series = {
+        "LLT": "plant.LLT",
+        "alarm": "wsm.alarm",
+        "llt_predicted": "wsm.llt_predicted",
+        "intervening": "controller.intervening",
+        "v_cmd": "controller.v_cmd",
+        "speed": "plant.speed",
+        **{f"Fn_{w}": f"plant.Fn_{w}" for w in WHEELS},
+    }
+    for key, name in series.items():
+        column = run.column(name)
+        if column is not None:
+            out[key] = [round(float(v), 4) for v in np.asarray(column, float)[rows]]
+    rolled = run.column("plant.rollover")
+    if rolled is not None and np.any(rolled):
+        out["rollover_time"] = float(run.time[int(np.argmax(np.asarray(rolled, bool)))])
+    return out
+
+
+_HUD_JS = """
+const HUD = %s;
+const hud = document.getElementById("atvsim-hud");
+function frameAt(t) { return Math.max(0, Math.min(HUD.time.length - 1, Math.round(t * HUD.fps))); }
+function fmt(v, n) { return v === undefined ? "" : Number(v).toFixed(n); }
+function drawHud() {
+  const t = viewer.animator.time || 0, k = frameAt(t);
+  let lines = ["t = " + fmt(HUD.time[k], 2) + " s"];
+  if (HUD.LLT) lines.push("LLT = " + fmt(HUD.LLT[k], 2));
+  if (HUD.speed) lines.push("speed = " + fmt(HUD.speed[k], 1) + " m/s");
+  if (HUD.Fn_FL) lines.push("Fn [N]: FL " + fmt(HUD.Fn_FL[k], 0) + "  FR " + fmt(HUD.Fn_FR[k], 0)
+                            + "  RL " + fmt(HUD.Fn_RL[k], 0) + "  RR " + fmt(HUD.Fn_RR[k], 0));
+  if (HUD.alarm) lines.push("WSM alarm: " + (HUD.alarm[k] ? "ON" : "off") + (HUD.llt_predicted
+                            ? " (predicted LLT " + fmt(HUD.llt_predicted[k], 2) + ")" : ""));
+  if (HUD.intervening) lines.push("controller: " + (HUD.intervening[k] ? "intervening" : "idle")
+                                  + (HUD.v_cmd ? ", v_cmd " + fmt(HUD.v_cmd[k], 1) + " m/s" : ""));
+  if (HUD.rollover_time !== undefined && HUD.time[k] >= HUD.rollover_time - 1e-9) lines.push("ROLLOVER");
+  hud.innerText = lines.join("\\n");
+  hud.style.borderColor = (HUD.LLT && Math.abs(HUD.LLT[k]) > 0.9) ? "#c0392b" : "#888";
+  requestAnimationFrame(drawHud);
+}
+/* for tests and scripts: show the scene at time t [s] (from the run's start); the
+   actions must have been started once for a seek to apply them (MeshCat's Animator) */
+function seek(t) {
+  const a = viewer.animator;
+  a.play(); a.pause(); a.seek(t); a.display_progress(t);
+}
+seek(0);
+window.atvsim = {
+  seek: seek,
+  duration: function () { return viewer.animator.duration; },
+  hud: HUD,
+};
+requestAnimationFrame(drawHud);
+"""
+
+
+def html_document(run: Run, fps: float = DEFAULT_FPS, title: str = "atvsim replay") -> str:
+    """The whole self-contained HTML page of the replay."""
+    import meshcat
+    import umsgpack
+
+    viewer_js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(
+        encoding="utf-8"
+    )
+    loads = []
+    for command in scene_commands(run, fps):
+        data = base64.b64encode(umsgpack.packb(command)).decode("ascii")
+        loads.append(f'"{data}"')
+    hud = json.dumps(hud_data(run, fps), separators=(",", ":"))
+    return f"""<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>{title}</title>
+<style>
+body {{ margin: 0; }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#atvsim-hud {{ position: absolute; left: 10px; top: 10px; padding: 8px 10px;
+  background: rgba(255,255,255,0.85); font: 13px/1.35 monospace; white-space: pre;
+  border: 2px solid #888; border-radius: 4px; }}
+</style></head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="atvsim-hud"></div>
+<script>{viewer_js}</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+const COMMANDS = [{",".join(loads)}];
+function bytes(b64) {{ const s = atob(b64); const a = new Uint8Array(s.length);
+  for (let i = 0; i < s.length; i++) a[i] = s.charCodeAt(i); return a; }}
+for (const c of COMMANDS) viewer.handle_command_bytearray(bytes(c));
+{_HUD_JS % hud}
+</script>
+</body>
+</html>
+"""
+
+
+def write_html(run: Run, dest: Path | str | None = None, fps: float = DEFAULT_FPS) -> Path:
+    """Write the replay of ``run`` to ``dest`` (default ``RUN_DIR/replay.html``), atomically."""
+    from cosim.observers import atomic_write
+
+    dest = Path(dest) if dest is not None else run.directory / "replay.html"
+    text = html_document(run, fps, title=f"atvsim replay: {run.directory.name}")
+    with atomic_write(dest) as f:
+        f.write(text)
+    return dest
+
+
+# ----------------------------------------------------------------- a real browser
+
+#: the browsers tried, in order (Debian's package is ``chromium``); ``$ATVSIM_BROWSER`` first
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+#: WebGL without a GPU: Chromium's software renderer
+BROWSER_ARGS = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox")
+
+
+def find_browser() -> str | None:
+    """The Chromium executable to drive: ``$ATVSIM_BROWSER``, else the first of
+    :data:`BROWSERS` on the PATH, else None."""
+    import os
+    import shutil
+
+    if os.environ.get("ATVSIM_BROWSER"):
+        return os.environ["ATVSIM_BROWSER"]
+    return next((found for name in BROWSERS if (found := shutil.which(name))), None)
+
+
+class ReplayPage:
+    """A replay page open in headless Chromium (Playwright driving the system browser).
+
+    Use as a context manager: ``with ReplayPage(html) as page: page.png(2.0)``.
+    """
+
+    def __init__(self, html: Path | str, size: tuple[int, int] = (1000, 700)) -> None:
+        self.html, self.size = Path(html).resolve(), size
+        self.errors: list[str] = []
+
+    def __enter__(self) -> ReplayPage:
+        executable = find_browser()
+        if executable is None:
+            raise ReplayError(
+                f"no Chromium found (tried $ATVSIM_BROWSER and {', '.join(BROWSERS)}); "
+                "install Debian's `chromium` package, or point ATVSIM_BROWSER at a Chromium"
+            )
+        try:
+            from playwright.sync_api import sync_playwright
+        except ImportError as err:  # a dependency, so only a broken install gets here
+            raise ReplayError(
+                f"playwright is not importable ({err}); reinstall atvsim's dependencies"
+            ) from err
+        self._pw = sync_playwright().start()
+        try:
+            self._browser = self._pw.chromium.launch(executable_path=executable, args=list(BROWSER_ARGS))
+            self.page = self._browser.new_page(viewport={"width": self.size[0], "height": self.size[1]})
+            self.page.on("pageerror", lambda err: self.errors.append(str(err)))
+            self.page.goto(self.html.as_uri())
+            self.page.wait_for_function("window.atvsim !== undefined && window.atvsim.duration() > 0")
+        except Exception:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        browser = getattr(self, "_browser", None)
+        if browser is not None:
+            browser.close()
+        self._pw.stop()
+
+    @property
+    def duration(self) -> float:
+        """The animation's length [s]."""
+        return float(self.page.evaluate("window.atvsim.duration()"))
+
+    def png(self, t: float) -> bytes:
+        """The page at time ``t`` [s] from the run's start, as PNG bytes."""
+        self.page.evaluate(f"window.atvsim.seek({float(t)!r})")
+        # two animation frames: the scene and the overlay are drawn on requestAnimationFrame
+        self.page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        return self.page.screenshot(type="png")
+
+
+def screenshots(html: Path | str, times: list[float], dest: Path | str, size=(1000, 700)) -> list[Path]:
+    """PNG screenshots of the replay ``html`` at ``times`` [s], as ``dest/replay_<t>s.png``."""
+    from cosim.observers import atomic_write
+
+    dest = Path(dest)
+    out = []
+    with ReplayPage(html, size) as page:
+        for t in times:
+            path = dest / f"replay_{t:g}s.png"
+            with atomic_write(path, "wb") as f:
+                f.write(page.png(t))
+            out.append(path)
+    return out
+
+
+def write_video(
+    html: Path | str,
+    dest: Path | str,
+    fps: float = 25.0,
+    size: tuple[int, int] = (800, 600),
+    start: float = 0.0,
+    end: float | None = None,
+) -> Path:
+    """An MP4 (H.264) of the replay from ``start`` to ``end`` [s] (default: its end), each
+    frame rendered by headless Chromium and encoded by imageio-ffmpeg's own ffmpeg."""
+    import io
+
+    import imageio_ffmpeg
+    from matplotlib import pyplot as plt
+
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_name(f".{dest.stem}.part{dest.suffix}")
+    with ReplayPage(html, size) as page:
+        stop = page.duration if end is None else min(end, page.duration)
+        times = np.arange(start, stop + 0.5 / fps, 1.0 / fps)
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=8
+        )
+        writer.send(None)  # start the encoder
+        try:
+            for t in times:
+                rgb = plt.imread(io.BytesIO(page.png(float(t))), format="png")[:, :, :3]
+                writer.send(np.ascontiguousarray((rgb * 255).astype(np.uint8)))
+        finally:
+            writer.close()
+    tmp.replace(dest)
+    return dest
