@@ -71,7 +71,8 @@ def demo() -> int:
         "plant.speed",
         "--plot",
         "plant.steering_angle",
-    )
+        "--pose",
+    ) or _run(atvsim, "replay", "out/fig06")  # out/fig06/replay.html: open it in a browser
 
 
 def test(pytest_args: list[str]) -> int:

@@ -197,6 +197,15 @@ class Scenario:
 
 
 _DEFAULT = Scenario(source="", stop=0.0)
+#: recorded with ``[outputs] pose = true`` beside the poses: what ``atvsim replay`` shows
+REPLAY_OUTPUTS = (
+    *(f"plant.{n}" for n in ("x", "y", "z", "roll", "pitch", "yaw", "LLT", "speed", "rollover")),
+    *(f"plant.Fn_{w}" for w in ("FL", "FR", "RL", "RR")),
+    "wsm.alarm",
+    "wsm.llt_predicted",
+    "controller.intervening",
+    "controller.v_cmd",
+)
 _TOP = {
     "description",
     "system",
@@ -570,7 +579,10 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
     if scenario.outputs.pose and any(c.name == "plant" for c in base.components):
         from plant_exudyn.outputs import POSE_UNITS
 
-        names += [f"plant.{n}" for n in POSE_UNITS]  # locals: named exactly, "*" leaves them out
+        # locals, named exactly ("*" leaves them out), and what the replay shows beside them
+        present = {c.name for c in base.components}
+        shown = [n for n in REPLAY_OUTPUTS if n.split(".")[0] in present]
+        names += [n for n in [*(f"plant.{n}" for n in POSE_UNITS), *shown] if n not in names]
     interval = scenario.outputs.interval
     record = RecordSpec(tuple(names), interval if interval is not None else 2 * dt)
     sim = SimulationSpec(step=dt, stop=stop, start=0.0, algorithm=scenario.algorithm, stop_when=stop_when)
