@@ -4,7 +4,7 @@ Commands::
 
     atvsim run SYSTEM.toml|SCENARIO.toml|X.ssp [-o OUTDIR] [--step H] [--no-progress] [--plot VAR ...]
                [--pose] [--log-fmi] [--log-categories CAT[,CAT]]
-    atvsim replay RUN_DIR [-o FILE.html] [--fps N] [--screenshot T ...] [--video F.mp4]
+    atvsim replay RUN_DIR [-o FILE.html] [--fps N] [--screenshot T ...] [--video F.mp4] [--exudyn]
     atvsim info FMU
     atvsim validate FMU|SYSTEM.toml|SCENARIO.toml|X.ssp ...
     atvsim check SCENARIO_OR_DIR ... [-o OUTDIR] [--junit FILE]
@@ -118,7 +118,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .replay import ReplayError, load_run, screenshots, write_html, write_video
+    from .replay import ReplayError, load_run, screenshots, write_exudyn_viewer, write_html, write_video
 
     try:
         run = load_run(args.run_dir)
@@ -131,6 +131,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         if args.video:
             video = write_video(dest, args.video, fps=min(args.fps, 30.0), start=args.start, end=args.end)
             print(f"wrote {video} ({video.stat().st_size / 1e6:.1f} MB)")
+        if args.exudyn:
+            solution, script = write_exudyn_viewer(run)
+            print(f"Exudyn solution {solution}; view it with: {sys.executable} {script}")
     except ReplayError as err:
         print(f"atvsim: {err}", file=sys.stderr)
         return EXIT_INVALID
@@ -382,6 +385,11 @@ def _parser() -> argparse.ArgumentParser:
         help="also write RUN_DIR/replay_<T>s.png, the view at T s (repeatable; needs Chromium)",
     )
     rep.add_argument("--video", metavar="FILE.mp4", help="also render an MP4 of the replay (needs Chromium)")
+    rep.add_argument(
+        "--exudyn",
+        action="store_true",
+        help="also write RUN_DIR/exudyn_view.py, which opens the run in Exudyn's SolutionViewer",
+    )
     rep.add_argument("--start", type=float, default=0.0, help="the video's first time [s] (default 0)")
     rep.add_argument("--end", type=float, help="the video's last time [s] (default: the run's end)")
     rep.set_defaults(func=_cmd_replay)

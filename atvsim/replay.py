@@ -409,6 +409,50 @@ def write_html(run: Run, dest: Path | str | None = None, fps: float = DEFAULT_FP
     return dest
 
 
+# ----------------------------------------------------------------- Exudyn's viewer
+
+#: written beside the results by a run with poses (atvsim.scenario.SOLUTION_FILE)
+EXUDYN_SOLUTION = "exudyn_solution.txt"
+
+_VIEW_SCRIPT = '''"""Open the run in this folder in Exudyn's SolutionViewer (needs OpenGL):
+
+    python exudyn_view.py
+
+Written by `atvsim replay --exudyn`: it rebuilds the plant of this run from its
+parameters and replays its Exudyn coordinates ({solution}) with the plant's own graphics.
+"""
+
+from pathlib import Path
+
+from atvsim.replay import plant_params
+from plant_exudyn.solution import view
+
+PARAMETERS = {parameters!r}
+
+view(plant_params(PARAMETERS), Path(__file__).with_name({solution!r}))
+'''
+
+
+def write_exudyn_viewer(run: Run) -> tuple[Path, Path]:
+    """The run's Exudyn solution file, and a script beside it (``exudyn_view.py``) that
+    opens it in Exudyn's SolutionViewer on the plant rebuilt from the run's parameters."""
+    from cosim.observers import atomic_write
+
+    solution = run.directory / EXUDYN_SOLUTION
+    if not solution.is_file():
+        raise ReplayError(
+            f"{run.directory}: no {EXUDYN_SOLUTION}: the plant writes it in a scenario run with poses "
+            "(`atvsim run SCENARIO --pose`), or when its parameter solution_file is set"
+        )
+    fmus = (run.summary.get("provenance") or {}).get("fmus") or []
+    parameters = next((f.get("parameters", {}) for f in fmus if f.get("component") == "plant"), {})
+    parameters = {k: v for k, v in parameters.items() if not k.startswith("solution_")}
+    script = run.directory / "exudyn_view.py"
+    with atomic_write(script) as f:
+        f.write(_VIEW_SCRIPT.format(parameters=parameters, solution=EXUDYN_SOLUTION))
+    return solution, script
+
+
 # ----------------------------------------------------------------- a real browser
 
 #: the browsers tried, in order (Debian's package is ``chromium``); ``$ATVSIM_BROWSER`` first

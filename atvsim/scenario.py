@@ -19,6 +19,7 @@ the defaults of the records below, and nowhere else.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import math
 from collections.abc import Mapping
@@ -197,6 +198,8 @@ class Scenario:
 
 
 _DEFAULT = Scenario(source="", stop=0.0)
+#: the Exudyn solution file a run with ``[outputs] pose = true`` writes into its folder
+SOLUTION_FILE = "exudyn_solution.txt"
 #: recorded with ``[outputs] pose = true`` beside the poses: what ``atvsim replay`` shows
 REPLAY_OUTPUTS = (
     *(f"plant.{n}" for n in ("x", "y", "z", "roll", "pitch", "yaw", "LLT", "speed", "rollover")),
@@ -606,8 +609,19 @@ def run_scenario(
         scenario = parse_scenario(scenario)
     # the scenario as resolved (a campaign's overrides applied), for summary.json's provenance
     metadata = {"scenario": {"source": scenario.source, "document": dict(scenario.document)}}
+    spec = scenario_system(scenario)
+    if scenario.outputs.pose and outdir is not None:
+        # the plant also writes its Exudyn coordinates beside the results (atvsim replay --exudyn)
+        solution = {"solution_file": str(Path(outdir).resolve() / SOLUTION_FILE)}
+        spec = dataclasses.replace(
+            spec,
+            components=[
+                dataclasses.replace(c, parameters={**c.parameters, **solution}) if c.name == "plant" else c
+                for c in spec.components
+            ],
+        )
     return simulate(
-        scenario_system(scenario),
+        spec,
         outdir,
         progress=progress,
         metadata=metadata,

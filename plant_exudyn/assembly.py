@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import exudyn as exu
+import exudyn.graphics as graphics
 import exudyn.itemInterface as eii
 import numpy as np
 
@@ -196,9 +197,15 @@ def wheel_layout(p: QuadBikeParams, total_mass: float, total_cg_x: float) -> tup
 
 
 def _add_body(
-    mbs: exu.MainSystem, point: _MassPoint, gravity: list[float], velocity: tuple[float, ...] = (0.0,) * 6
+    mbs: exu.MainSystem,
+    point: _MassPoint,
+    gravity: list[float],
+    velocity: tuple[float, ...] = (0.0,) * 6,
+    graphics: list | None = None,
 ) -> tuple[int, int, int]:
-    """Add a rigid body with a Lie-group node at ``point``; returns (node, body, CG marker)."""
+    """Add a rigid body with a Lie-group node at ``point``; returns (node, body, CG marker).
+    ``graphics`` (exudyn.graphics data in the body frame) is what Exudyn's viewers draw;
+    it takes no part in the dynamics."""
     node = mbs.AddNode(
         eii.NodeRigidBodyRotVecLG(
             referenceCoordinates=[*point.position.tolist(), 0.0, 0.0, 0.0],
@@ -206,7 +213,12 @@ def _add_body(
         )
     )
     body = mbs.AddObject(
-        eii.ObjectRigidBody(nodeNumber=node, mass=point.mass, inertia=_inertia6(point.inertia))
+        eii.ObjectRigidBody(
+            nodeNumber=node,
+            mass=point.mass,
+            inertia=_inertia6(point.inertia),
+            visualization=eii.VObjectRigidBody(graphicsData=graphics or []),
+        )
     )
     marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=body, localPosition=[0.0, 0.0, 0.0]))
     mass_marker = mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=body))
@@ -368,7 +380,11 @@ def _add_torso(
     """
     pl = p.pilot
     assert bodies.torso is not None
-    node, body, _ = _add_body(mbs, bodies.torso, grav)
+    torso_graphics = [
+        graphics.Brick(size=[0.25, 0.38, 0.55], color=[0.18, 0.53, 0.76, 1.0]),
+        graphics.Sphere(point=[0.0, 0.0, 0.42], radius=0.12, color=[0.96, 0.8, 0.65, 1.0]),
+    ]
+    node, body, _ = _add_body(mbs, bodies.torso, grav, graphics=torso_graphics)
     hip_on_chassis = _joint_frame(mbs, chassis_body, bodies.hip - bodies.chassis.position)
     hip_on_torso = _joint_frame(mbs, body, np.array([0.0, 0.0, -pl.torso_cg_above_hip]))
     mbs.AddObject(eii.ObjectJointGeneric(markerNumbers=[hip_on_chassis, hip_on_torso], constrainedAxes=_HIP))
@@ -397,7 +413,8 @@ def _add_swing_arm(
     """SISM rear swing arm: revolute pivot on the chassis and its own spring-damper."""
     assert bodies.arm is not None
     s, m_w = p.suspension, p.masses.wheel_mass
-    _, arm_body, _ = _add_body(mbs, bodies.arm, grav)
+    arm_graphics = [graphics.Brick(size=[0.5, 0.12, 0.08], color=[0.3, 0.3, 0.3, 1.0])]
+    _, arm_body, _ = _add_body(mbs, bodies.arm, grav, graphics=arm_graphics)
     z_axle = layout[2].position[2]
     pivot = np.array([s.arm_pivot_ahead, 0.0, z_axle + s.arm_pivot_height])
     markers = [
@@ -468,7 +485,14 @@ def _add_wheel(
     mbs, s = f.mbs, p.suspension
     pos = np.array(wheel.position)
     inertia = _wheel_inertia(p.masses.wheel_mass, wheel.radius, p.geometry.wheel_width)
-    node, body, marker = _add_body(mbs, _MassPoint(p.masses.wheel_mass, pos, inertia), f.gravity)
+    width = p.geometry.wheel_width
+    tire = graphics.Cylinder(
+        pAxis=[0.0, -width / 2, 0.0], vAxis=[0.0, width, 0.0], radius=wheel.radius, color=[0.1, 0.1, 0.1, 1.0]
+    )
+    spoke = graphics.Brick(size=[1.6 * wheel.radius, width * 1.05, 0.05], color=[0.7, 0.7, 0.7, 1.0])
+    node, body, marker = _add_body(
+        mbs, _MassPoint(p.masses.wheel_mass, pos, inertia), f.gravity, graphics=[tire, spoke]
+    )
     independent = wheel.front or p.morphology is Morphology.ISM
     carrier = f.chassis_body if independent else f.arm_body
     carrier_cg = bodies.chassis.position if independent else bodies.arm.position  # type: ignore[union-attr]
@@ -638,7 +662,15 @@ def assemble(p: QuadBikeParams) -> Assembly:
     grav = gravity_vector(p.ground.bank_angle)
     ground = mbs.AddObject(eii.ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
     ground_marker = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-    ch_node, ch_body, ch_marker = _add_body(mbs, bodies.chassis, grav)
+    g, (cx, _, cz) = p.geometry, bodies.chassis.position  # the box spans the wheelbase
+    chassis_graphics = [
+        graphics.Brick(
+            centerPoint=[g.wheelbase / 2 - cx, 0.0, g.wheel_radius_rear + 0.12 - cz],
+            size=[g.wheelbase + 0.35, g.track * 0.55, 0.26],
+            color=[0.75, 0.22, 0.17, 1.0],
+        )
+    ]
+    ch_node, ch_body, ch_marker = _add_body(mbs, bodies.chassis, grav, graphics=chassis_graphics)
     arm_body = -1
     if p.morphology is Morphology.SISM:
         arm_body = _add_swing_arm(mbs, p, bodies, layout, ch_body, grav)

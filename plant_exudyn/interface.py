@@ -23,6 +23,7 @@ from dataclasses import replace
 from .model import build_quad_bike
 from .outputs import OUTPUT_UNITS, POSE_UNITS, PlantInputs
 from .params import Drive, GripPatch, Morphology, default_params
+from .solution import SolutionRecorder
 
 # name -> (path in QuadBikeParams, unit, description): the Real parameters exposed.
 REAL_PARAMETERS = {
@@ -104,6 +105,7 @@ def units() -> dict[str, str]:
     )
     units.update({FMU_NAME.get(n, n): u for n, u in OUTPUT_UNITS.items() if u})  # booleans have none
     units.update(POSE_UNITS)
+    units["solution_interval"] = "s"
     return units
 
 
@@ -123,6 +125,12 @@ OUTPUT_DEPENDENCIES = {
 #: Integer and Boolean parameters: name -> description.
 INTEGER_PARAMETERS = {"morphology": "0: ISM, 1: SISM", "drive": "driven wheels: 2 (rear) or 4"}
 BOOLEAN_PARAMETERS = {"pilot": "pilot on board", "stop_on_rollover": "request termination at rollover"}
+#: the Exudyn solution file the plant writes when it stops (plant_exudyn/solution.py), and
+#: its interval; "" writes none
+SOLUTION_PARAMETERS = {
+    "solution_file": ("String", "", "write the Exudyn coordinates into this file (empty: none)"),
+    "solution_interval": ("Real", 0.02, "interval of the Exudyn solution file's rows [s]"),
+}
 PATCH_PARAMETERS = ("patch_x_min", "patch_x_max", "patch_mu")
 
 
@@ -148,6 +156,9 @@ def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
     # the poses for a replay: locals, read on demand, so that "*" (every output) leaves
     # them out and only a run that asks for them pays for them
     out += [("Real", n, "local", None, {"getter": lambda n=n: plant.pose_value(n)}) for n in POSE_UNITS]
+    out += [
+        (typ, n, "parameter", "fixed", {"description": d}) for n, (typ, _, d) in SOLUTION_PARAMETERS.items()
+    ]
     return out
 
 
@@ -166,6 +177,9 @@ class FlatPlant:
         self.patch_x_min = 0.0
         self.patch_x_max = 0.0
         self.patch_mu = 1.0
+        for name, (_, start, _) in SOLUTION_PARAMETERS.items():
+            setattr(self, name, start)
+        self._solution = None
         for name, (path, _, _) in REAL_PARAMETERS.items():
             setattr(self, name, MORPHOLOGY_DEFAULT.get(name, float(_get(defaults, path))))
         self.speed_control = True
@@ -206,6 +220,9 @@ class FlatPlant:
         self.model = build_quad_bike(self.params())
         self.model.initialize()
         self._copy_outputs(self.model.outputs())
+        if self.solution_file:
+            self._solution = SolutionRecorder(float(self.solution_interval))
+            self._solution.record(self.model)
 
     def _copy_outputs(self, out) -> None:
         for name, value in out.flat().items():
@@ -228,6 +245,8 @@ class FlatPlant:
             )
         )
         self._copy_outputs(self.model.step(current_time, step_size))
+        if self._solution is not None:
+            self._solution.record(self.model)
         return bool(self.rollover and self.stop_on_rollover)
 
     def pose_value(self, name: str) -> float:
@@ -242,6 +261,10 @@ class FlatPlant:
         return f"rollover at t = {current_time + step_size:.4f} s (LLT = {self.LLT:.3f})"
 
     def close_model(self) -> None:
+        """Finish the model; write the Exudyn solution file if one was asked for."""
+        if self._solution is not None and self._solution.rows:
+            self._solution.write(self.solution_file)
+            self._solution = None
         if self.model is not None:
             self.model.close()
 

@@ -287,6 +287,16 @@ class QuadBikeModel:
         self._outputs = self._compute_outputs()
         return self._outputs
 
+    @property
+    def mbs(self) -> exu.MainSystem:
+        """The Exudyn system (for Exudyn's own tools: viewers, solution files)."""
+        return self._mbs
+
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The system's ODE2 coordinates and velocities now: what an Exudyn solution file holds."""
+        sd = self._mbs.systemData
+        return np.array(sd.GetODE2Coordinates()), np.array(sd.GetODE2Coordinates_t())
+
     def pose(self) -> PlantPose:
         """The bodies' poses at :attr:`time`, for a replay (computed on demand, cached)."""
         self._require_solver()

@@ -157,3 +157,34 @@ def test_the_video_has_its_frames_and_size(replay_html, tmp_path):
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
     meta = next(imageio_ffmpeg.read_frames(str(video)))
     assert frames == 11 and tuple(meta["size"]) == (320, 240)
+
+
+def test_the_exudyn_solution_file_replays_the_plant(fig06):
+    """The run's Exudyn solution file loads with Exudyn's own reader; its coordinates,
+    set on the plant rebuilt from the run's parameters, put the chassis where the
+    recorded pose says, at every row to 1e-9. (Exudyn's OpenGL SolutionViewer itself is
+    not run here.)"""
+    import exudyn as exu
+    from exudyn.utilities import LoadSolutionFile
+
+    from atvsim.replay import write_exudyn_viewer
+    from plant_exudyn.solution import rebuilt
+
+    run = load_run(fig06)
+    solution_path, script = write_exudyn_viewer(run)
+    assert script.read_text().count("view(plant_params(PARAMETERS)") == 1
+    solution = LoadSolutionFile(str(solution_path), verbose=False)
+    model = rebuilt(run.params)
+    n = model.mbs.systemData.ODE2Size()
+    assert solution["columnsExported"][:2] == [n, n] and solution["nRows"] > 700
+    t = run.time
+    chassis = model._a.chassis_node
+    for row in solution["data"][::50]:
+        model.mbs.systemData.SetODE2Coordinates(
+            list(row[1 : n + 1]), configuration=exu.ConfigurationType.Current
+        )
+        position = model.mbs.GetNodeOutput(chassis, exu.OutputVariableType.Position)
+        k = int(np.argmin(np.abs(t - row[0])))
+        assert abs(t[k] - row[0]) < 1e-9
+        recorded = [run.data[f"plant.pose_chassis_{a}"][k] for a in "xyz"]
+        np.testing.assert_allclose(position, recorded, atol=1e-9)

@@ -15,12 +15,12 @@ numpy (see docs/plant.md).
 
 from __future__ import annotations
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
 
-TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 
 
 class atvsim_plant(FlatPlant, Fmi2Slave):

@@ -12,12 +12,12 @@ The module name is unique to this FMU (pythonfmu issue #228).
 
 from __future__ import annotations
 
-from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32
+from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32, String
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
 from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
 
-TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
+TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
 
 
 class atvsim_plant3(FlatPlant, Fmi3Slave):
