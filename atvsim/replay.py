@@ -146,10 +146,12 @@ def _quat_of_matrix(r: np.ndarray) -> list[float]:
 
 
 def frames(run: Run, fps: float) -> np.ndarray:
-    """Row indices of the results sampled at ``fps`` (the nearest recorded row)."""
+    """For each animation frame k (at t0 + k / fps), the index of the nearest recorded
+    row; a row repeats where the results are sparser than the frames."""
     t = run.time
     wanted = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
-    return np.unique(np.clip(np.searchsorted(t, wanted - 1e-9), 0, len(t) - 1))
+    right = np.clip(np.searchsorted(t, wanted), 1, len(t) - 1)
+    return np.where(np.abs(t[right - 1] - wanted) <= np.abs(t[right] - wanted), right - 1, right)
 
 
 def scene_commands(run: Run, fps: float = DEFAULT_FPS) -> list[dict]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -188,3 +189,36 @@ def test_the_exudyn_solution_file_replays_the_plant(fig06):
         assert abs(t[k] - row[0]) < 1e-9
         recorded = [run.data[f"plant.pose_chassis_{a}"][k] for a in "xyz"]
         np.testing.assert_allclose(position, recorded, atol=1e-9)
+
+
+def test_frames_follow_the_clock_on_sparse_results():
+    """Results recorded every 0.05 s, a replay at 25 frames a second: frame k shows the
+    row nearest to k / 25 s (rows repeat), so the animation's clock is the run's."""
+    from atvsim.replay import Run, frames
+
+    t = np.round(np.arange(0.0, 1.0 + 1e-9, 0.05), 10)
+    rows = frames(Run(Path("."), {"time": t}, {}, None), 25.0)
+    assert len(rows) == 26
+    assert np.all(np.abs(t[rows] - np.arange(26) / 25.0) <= 0.025 + 1e-12)
+
+
+def test_the_scene_has_the_pilot_the_bank_and_the_patches(tmp_path):
+    """A SISM with its pilot on a 0.06 rad bank with a low-grip patch: the scene has the
+    torso, the patch (coloured as low grip) and the bank's tilt of the whole scene."""
+    from atvsim.replay import scene_commands
+
+    doc = {
+        "stop": 0.5, "system": "plant", "vehicle": {"morphology": "SISM", "pilot": True},
+        "ground": {"mu": 1.0, "bank_angle": 0.06, "patch": [{"x_min": 2.0, "x_max": 50.0, "mu": 0.4}]},
+        "inputs": {"speed": 3.0}, "outputs": {"pose": True}, "__source__": str(tmp_path / "s.toml"),
+    }  # fmt: skip
+    run_scenario(doc, tmp_path / "run", progress=False)
+    commands = scene_commands(load_run(tmp_path / "run"))
+    paths = {c["path"] for c in commands if c["type"] == "set_object"}
+    assert {"/atv/torso/body", "/atv/torso/head", "/atv/patch/0", "/atv/chassis/body"} <= paths
+    patch = next(c for c in commands if c["type"] == "set_object" and c["path"] == "/atv/patch/0")
+    assert patch["object"]["materials"][0]["color"] == 0x3A6EA5  # low grip: blue
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    scene = next(a for a in animation["animations"] if a["path"] == "/atv")
+    quaternion = next(t for t in scene["clip"]["tracks"] if t["name"] == ".quaternion")["keys"][0]["value"]
+    assert 2 * math.asin(quaternion[0]) == pytest.approx(0.06, abs=1e-9)  # tilted about x by the bank
