@@ -163,7 +163,25 @@ def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
 
 
 class FlatPlant:
-    """The plant behind flat variables (attributes named as in the tables above)."""
+    """The plant behind flat variables (attributes named as in the tables above).
+
+    An FMU script's class derives from this and from its library's slave class; the
+    class attributes are what the FMU builder (``fmus/build.py``) and pythonfmu read."""
+
+    author = "atvsim"
+    description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
+    atvsim_units = units()
+    atvsim_output_dependencies = OUTPUT_DEPENDENCIES
+
+    def register_variables(self, types: dict, causality: type, variability: type) -> None:
+        """Register :func:`variables` with an FMU library: ``types`` maps ``Real``,
+        ``Integer``, ``Boolean`` and ``String`` to its variable classes, ``causality`` and
+        ``variability`` are its enumerations (looked up by member name)."""
+        for typ, name, caus, var, extra in variables(self):
+            kinds = {"causality": causality[caus]}
+            if var is not None:
+                kinds["variability"] = variability[var]
+            self.register_variable(types[typ](name, **kinds, **extra))
 
     def init_variables(self) -> None:
         """Set every variable to its start value."""

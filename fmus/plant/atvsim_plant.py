@@ -18,25 +18,16 @@ from __future__ import annotations
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
+from plant_exudyn.interface import FlatPlant
 
 TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 
 
 class atvsim_plant(FlatPlant, Fmi2Slave):
-    author = "atvsim"
-    description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
-    atvsim_units = units()
-    atvsim_output_dependencies = OUTPUT_DEPENDENCIES
-
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
-        for typ, name, causality, variability, extra in variables(self):
-            kinds = {"causality": Fmi2Causality[causality]}
-            if variability is not None:
-                kinds["variability"] = Fmi2Variability[variability]
-            self.register_variable(TYPES[typ](name, **kinds, **extra))
+        self.register_variables(TYPES, Fmi2Causality, Fmi2Variability)
 
     def exit_initialization_mode(self):
         self.start_model()

@@ -15,26 +15,17 @@ from __future__ import annotations
 from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32, String
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
-from plant_exudyn.interface import OUTPUT_DEPENDENCIES, FlatPlant, units, variables
+from plant_exudyn.interface import FlatPlant
 
 TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
 
 
 class atvsim_plant3(FlatPlant, Fmi3Slave):
-    author = "atvsim"
-    description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
-    atvsim_units = units()
-    atvsim_output_dependencies = OUTPUT_DEPENDENCIES
-
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
         self.time = 0.0
-        for typ, name, causality, variability, extra in variables(self):
-            kinds = {"causality": Fmi3Causality[causality]}
-            if variability is not None:
-                kinds["variability"] = Fmi3Variability[variability]
-            self.register_variable(TYPES[typ](name, **kinds, **extra))
+        self.register_variables(TYPES, Fmi3Causality, Fmi3Variability)
         self.register_variable(
             Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous)
         )
