@@ -20,6 +20,7 @@ import ctypes
 import hashlib
 import logging
 import os
+import shlex
 import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -78,12 +79,18 @@ def _cache_dir() -> Path:
     return Path(base) / "atvsim"
 
 
+def compiler_command() -> list[str]:
+    """The C compiler command: ``$CC`` split as a shell would (it may carry arguments,
+    ``CC="ccache gcc"``, ``CC="gcc -O1"``), else ``cc``; as ``fmus.native`` splits it
+    (the layers keep the two apart; ``tests/test_kernel.py`` checks they agree)."""
+    return shlex.split(os.environ.get("CC", "").strip() or "cc")
+
+
 def _compile(target: Path) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".so")
     os.close(fd)
-    cc = os.environ.get("CC", "cc")
-    cmd = [cc, *CFLAGS, "-o", tmp, str(SOURCE)]
+    cmd = [*compiler_command(), *CFLAGS, "-o", tmp, str(SOURCE)]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if proc.returncode != 0:
@@ -95,7 +102,7 @@ def _compile(target: Path) -> None:
 
 def library_path() -> Path:
     """Where the compiled kernel of this source, compiler and flags is cached."""
-    key = SOURCE.read_bytes() + " ".join((os.environ.get("CC", "cc"), *CFLAGS)).encode()
+    key = SOURCE.read_bytes() + " ".join((*compiler_command(), *CFLAGS)).encode()
     return _cache_dir() / f"kernel-{hashlib.sha256(key).hexdigest()[:16]}.so"
 
 

@@ -79,10 +79,15 @@ def cache_dir() -> Path:
 
 
 def source_hash(name: str) -> str:
+    """The cache key of FMU ``name``: its sources, and the C compiler with its flags and
+    version (``$CC``), which make another binary of the same sources."""
+    from fmus.native import compiler_command, compiler_identity
+
     h = hashlib.sha256()
     for path in _sources(name):
         h.update(path.name.encode())
         h.update(path.read_bytes())
+    h.update(compiler_identity(tuple(compiler_command())).encode())
     return h.hexdigest()[:16]
 
 

@@ -21,6 +21,7 @@ The compiler is ``cc``, or the command in the environment variable ``CC``
 
 from __future__ import annotations
 
+import functools
 import os
 import shlex
 import subprocess
@@ -77,9 +78,21 @@ def platform_folder(fmi_version: str) -> str:
         raise ValueError(f"unsupported FMI version {fmi_version!r}; use '2.0' or '3.0'") from None
 
 
-def _compiler() -> list[str]:
-    """The C compiler command: ``$CC`` split like a shell would, else ``cc``."""
+def compiler_command() -> list[str]:
+    """The C compiler command: ``$CC`` split like a shell would, else ``cc`` (as
+    ``cosim.kernel.compiler_command``)."""
     return shlex.split(os.environ.get("CC", "").strip() or "cc")
+
+
+@functools.lru_cache(maxsize=8)
+def compiler_identity(command: tuple[str, ...]) -> str:
+    """The compiler command and its ``--version`` banner: what a build cache must key on
+    besides the sources (another compiler or other flags make another binary)."""
+    try:
+        banner = subprocess.run([*command, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        banner = "(no --version)"
+    return " ".join(command) + "\n" + banner.strip()
 
 
 def compile_shared_library(
@@ -95,7 +108,7 @@ def compile_shared_library(
     :class:`NativeBuildError` with the compiler's stderr if it fails.
     """
     cmd = [
-        *_compiler(),
+        *compiler_command(),
         "-shared",
         "-fPIC",
         "-O2",
