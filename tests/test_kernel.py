@@ -135,3 +135,39 @@ def test_the_factory_takes_the_python_algorithm_where_the_kernel_does_not_apply(
     assert "Jacobi fixed step (Python), because linear extrapolation" in caplog.text
     chosen = make_algorithm(validate_system(spec(algorithm="gauss-seidel")), use_kernel=False)
     assert isinstance(chosen, GaussSeidel)
+
+
+@pytest.mark.parametrize("cc", ["", "gcc", "gcc -O1", "ccache gcc -O2", "'/usr/bin/gcc' -O1"])
+def test_cc_is_read_one_way_everywhere(cc, monkeypatch):
+    """The kernel and the native FMU builds split ``$CC`` the same way, as a shell would."""
+    import shlex
+
+    from fmus import native
+
+    monkeypatch.setenv("CC", cc)
+    expected = shlex.split(cc) or ["cc"]
+    assert kernel_mod.compiler_command() == native.compiler_command() == expected
+
+
+def test_cc_with_flags_still_builds_the_kernel(tmp_path):
+    """``CC="gcc -O1"`` used to disable the kernel (the command was taken as one word)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "CC": "gcc -O1", "XDG_CACHE_HOME": str(tmp_path)}
+    code = "from cosim import kernel; print(kernel.library() is not None, kernel.unavailable_reason())"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert done.stdout.startswith("True"), (done.stdout, done.stderr)
+    assert list((tmp_path / "atvsim").glob("kernel-*.so"))
+
+
+def test_the_fmu_cache_key_includes_the_compiler_and_its_flags(monkeypatch):
+    from fmus.catalog import source_hash
+
+    monkeypatch.setenv("CC", "gcc")
+    plain = source_hash("controller")
+    monkeypatch.setenv("CC", "gcc -O1")
+    assert source_hash("controller") != plain
+    monkeypatch.setenv("CC", "gcc")
+    assert source_hash("controller") == plain
