@@ -231,12 +231,95 @@ def unsafe_members(names: list[str]) -> list[str]:
     return bad
 
 
-def extract_archive(path: Path, target: Path) -> str | None:
+@dataclass(frozen=True)
+class ArchiveLimits:
+    """What an FMU or SSP archive may unpack to, checked on its declared sizes before
+    anything is extracted (zip bombs). Each limit can be set in the environment.
+
+    Attributes:
+        max_unpacked: total uncompressed bytes (``ATVSIM_MAX_UNPACKED``, default 2 GiB;
+            a number of bytes, or with a suffix ``K``, ``M``, ``G``).
+        max_ratio: uncompressed / compressed size of a member larger than 1 MiB
+            (``ATVSIM_MAX_RATIO``, default 1000; an FMU's XML compresses about 20:1).
+        max_members: number of members (``ATVSIM_MAX_MEMBERS``, default 100000).
+    """
+
+    max_unpacked: int = 2 << 30
+    max_ratio: float = 1000.0
+    max_members: int = 100_000
+
+    @staticmethod
+    def from_environment() -> ArchiveLimits:
+        """The limits, with any set in the environment (a bad value is an error naming it)."""
+        import os
+
+        d = ArchiveLimits()
+
+        def read(name: str, default: float, sizes: bool) -> float:
+            text = os.environ.get(name, "").strip()
+            if not text:
+                return default
+            scale = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}.get(text[-1].upper(), 1) if sizes else 1
+            try:
+                value = float(text[:-1] if scale != 1 else text) * scale
+            except ValueError:
+                value = -1.0
+            if not value > 0:
+                raise ValueError(
+                    f"${name} = {text!r} is not a positive number" + (" (suffix K, M or G)" if sizes else "")
+                )
+            return value
+
+        return ArchiveLimits(
+            int(read("ATVSIM_MAX_UNPACKED", d.max_unpacked, True)),
+            read("ATVSIM_MAX_RATIO", d.max_ratio, False),
+            int(read("ATVSIM_MAX_MEMBERS", d.max_members, False)),
+        )
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{int(n)} B"
+
+
+def archive_problem(z: zipfile.ZipFile, path: Path, limits: ArchiveLimits) -> str | None:
+    """Why the archive ``z`` must not be extracted under ``limits``, or None."""
+    infos = z.infolist()
+    if len(infos) > limits.max_members:
+        return (
+            f"'{path}' has {len(infos)} members, more than the limit of {limits.max_members} "
+            "(ATVSIM_MAX_MEMBERS); nothing was extracted"
+        )
+    total = sum(i.file_size for i in infos)
+    if total > limits.max_unpacked:
+        return (
+            f"'{path}' would unpack to {_size(total)}, more than the limit of {_size(limits.max_unpacked)} "
+            "(ATVSIM_MAX_UNPACKED); nothing was extracted"
+        )
+    for i in infos:
+        if i.file_size > (1 << 20) and i.file_size > limits.max_ratio * max(i.compress_size, 1):
+            return (
+                f"'{path}': member '{i.filename}' unpacks {_size(i.compress_size)} into "
+                f"{_size(i.file_size)}, a ratio past the limit of {limits.max_ratio:g} "
+                "(ATVSIM_MAX_RATIO): a zip bomb? Nothing was extracted"
+            )
+    return None
+
+
+def extract_archive(path: Path, target: Path, limits: ArchiveLimits | None = None) -> str | None:
     """Extract the zip archive ``path`` (an FMU, an SSP) into ``target``, after checking
-    every member: none may escape ``target`` (zip slip) and each must pass its CRC.
+    every member: none may escape ``target`` (zip slip), the archive must stay within
+    ``limits`` (default :meth:`ArchiveLimits.from_environment`: zip bombs), and each member
+    must pass its CRC.
 
     Returns None when extracted, else why not; then nothing was extracted.
     """
+    try:
+        limits = limits or ArchiveLimits.from_environment()
+    except ValueError as err:
+        return str(err)
     try:
         with zipfile.ZipFile(path) as z:
             bad = unsafe_members(z.namelist())
@@ -246,6 +329,9 @@ def extract_archive(path: Path, target: Path) -> str | None:
                     f"'{path}' has members whose paths escape the extraction folder ({shown}); "
                     "nothing was extracted"
                 )
+            why = archive_problem(z, path, limits)
+            if why is not None:
+                return why
             broken = z.testzip()
             if broken is not None:
                 return f"'{path}' is corrupt: member '{broken}' fails its CRC check"
