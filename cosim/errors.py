@@ -55,6 +55,10 @@ class SystemFileError(InvalidInputError):
     """A system, scenario, campaign or SSP file is missing, unreadable or not parseable."""
 
 
+class OutputFolderError(InvalidInputError):
+    """The output folder cannot be made or written: found before the first step."""
+
+
 class NameFormatError(InvalidInputError, ValueError):
     """A reference that is not ``component.variable``, or a connection not ``a.y -> b.u``."""
 

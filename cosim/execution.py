@@ -22,6 +22,7 @@ import json
 import logging
 import platform
 import subprocess
+import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ import numpy as np
 
 from . import kernel
 from .algorithm import Algorithm, Coupling, python_algorithm
-from .errors import AtvsimError, FmuCallError, Problems, Status, StepFailedError
+from .errors import AtvsimError, FmuCallError, OutputFolderError, Problems, Status, StepFailedError
 from .fmu import FmuPackage
 from .manipulators import Manipulator, ProfileDriver
 from .me import ME2Slave, ME3Slave
@@ -261,8 +262,25 @@ class Execution:
         self.status, self.reason = status, reason
         self.events.add(self.time, kind, component, reason)
 
+    def check_outdir(self) -> None:
+        """Make the output folder and write a file in it, before anything runs, so that a
+        folder that cannot take the results is refused now and not after the run
+        (:class:`~cosim.errors.OutputFolderError`, saying what the path is)."""
+        if self.outdir is None:
+            return
+        try:
+            self.outdir.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=self.outdir, prefix=".atvsim-probe-") as probe:
+                probe.write(b"atvsim")
+                probe.flush()
+        except OSError as err:
+            raise OutputFolderError(
+                f"output folder '{self.outdir}': {_why_not_a_folder(self.outdir, err)}"
+            ) from err
+
     def run(self) -> RunResult:
         """Initialize, step until done, close; return the result or raise with ``err.result``."""
+        self.check_outdir()
         try:
             self.initialize()
             while not self.done:
@@ -357,6 +375,20 @@ def _check_categories(resolved: ResolvedSystem, categories: Sequence[str]) -> di
             problems.add("--log-categories", f"no FMU declares the log category {c!r}; declared: {listing}")
         problems.raise_if_any()
     return out
+
+
+def _why_not_a_folder(path: Path, err: OSError) -> str:
+    """What is wrong with ``path`` as an output folder, in words."""
+    if path.exists() and not path.is_dir():
+        return "it is a file, not a folder; give -o a folder (it is made if missing)"
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f"'{parent}' is a file, so no folder can be made under it"
+            break
+    if isinstance(err, PermissionError):
+        return "it cannot be written here (permission denied); give -o a folder you can write"
+    return f"it cannot be made or written ({err.strerror or err}); give -o a folder on a writable disk"
 
 
 def simulate(

@@ -344,7 +344,14 @@ def extract_archive(path: Path, target: Path, limits: ArchiveLimits | None = Non
 def _extract(path: Path, where: str) -> tuple[Path | None, str, list[Problem]]:
     """Extract ``path`` once per content hash; return the folder, the hash and any problems."""
     if not path.is_file():
-        return None, "", [Problem(where, f"FMU file '{path}' does not exist (expected a .fmu file)")]
+        what = (
+            "is a folder, not an FMU file (an FMU is a .fmu zip archive)"
+            if path.is_dir()
+            else "is not a regular file (a device, a pipe or a socket): expected a .fmu file"
+            if path.exists()
+            else "does not exist (expected a .fmu file)"
+        )
+        return None, "", [Problem(where, f"FMU file '{path}' {what}")]
     if not zipfile.is_zipfile(path):
         return None, "", [Problem(where, f"'{path}' is not a zip archive: an FMU is a zip file")]
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
