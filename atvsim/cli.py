@@ -172,7 +172,7 @@ def is_scenario_file(path: Path) -> bool:
 
     try:
         return "components" not in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
         return False  # let the system loader report the problem
 
 

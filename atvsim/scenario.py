@@ -343,6 +343,35 @@ def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
     )
 
 
+#: the most points a profile sampled at the base step may have (a sine, a pilot's lean):
+#: 2e6 points, five and a half hours at 10 ms, some 130 MB as the tables hold them
+MAX_SAMPLES = 2_000_000
+
+
+def _check_sampled_size(p: Problems, doc: Mapping[str, Any], stop: float | None) -> None:
+    """Refuse a run whose sampled profiles would not fit in memory, before anything runs."""
+    step = doc.get("step", _DEFAULT.step)
+    if stop is None or not isinstance(step, int | float) or not step > 0:
+        return
+    inputs = doc.get("inputs") if isinstance(doc.get("inputs"), Mapping) else {}
+    sampled = [
+        f"inputs.{k} (a sine)"
+        for k, v in inputs.items()
+        if isinstance(v, Mapping) and v.get("kind") == "sine"
+    ]
+    vehicle = doc.get("vehicle") if isinstance(doc.get("vehicle"), Mapping) else {}
+    if vehicle.get("lean", "none") != "none":
+        sampled.append("the pilot's lean (vehicle.lean)")
+    n = stop / step
+    if sampled and n > MAX_SAMPLES:
+        p.add(
+            "stop",
+            f"{stop:g} s at the step {step:g} s samples {', '.join(sampled)} at {n:.3g} points, more "
+            f"than the limit of {MAX_SAMPLES:.0e}: shorten the run, lengthen the step, or give the "
+            "profile as a table",
+        )
+
+
 def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenario:
     """The :class:`Scenario` of a TOML document; raises one :class:`InvalidSystemError`
     listing every problem, each naming the file and the key and what would be valid.
@@ -365,6 +394,7 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
     if not isinstance(description, str):
         p.add("description", "must be a string")
     stop = p.number(doc, "stop", "", lo=0.0, required=True)
+    _check_sampled_size(p, doc, stop)
     scenario = Scenario(
         source=source,
         stop=stop if stop is not None else 0.0,

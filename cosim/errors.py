@@ -204,6 +204,12 @@ class Problems:
         if not ok or len(times) != len(values):
             self.add(key, "'times' and 'values' must be non-empty lists of numbers of equal length")
             return None
+        bad = [(name, i, v) for name, x in (("times", times), ("values", values)) for i, v in enumerate(x)]
+        bad = [(name, i, v) for name, i, v in bad if not math.isfinite(v)]
+        if bad:
+            for name, i, v in bad[:3]:
+                self.add(f"{self.join(key, name)}[{i}]", f"{v} is not a finite number")
+            return None
         if any(b < a for a, b in itertools.pairwise(times)):
             self.add(self.join(key, "times"), "must not decrease")
             return None
