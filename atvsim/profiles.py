@@ -37,6 +37,8 @@ class Profile:
     """Base of the profile kinds. ``unit`` is ``"si"`` or ``"deg"``."""
 
     KIND: ClassVar[str]
+    #: sampled at the base step over the whole run (its table grows with stop / step)
+    SAMPLED: ClassVar[bool] = False
     unit: str = field(default="si", kw_only=True)
 
     @property
@@ -147,6 +149,7 @@ class Sine(Profile):
     before), ``frequency`` [Hz] >= 0; sampled at the base step, linear in between."""
 
     KIND = "sine"
+    SAMPLED = True
     amplitude: float
     frequency: float = field(metadata={"lo": 0.0})
     offset: float = 0.0

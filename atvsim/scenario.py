@@ -343,7 +343,7 @@ def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
     )
 
 
-#: the most points a profile sampled at the base step may have (a sine, a pilot's lean):
+#: the most points a profile sampled at the base step may have (``Profile.SAMPLED``, a lean):
 #: 2e6 points, five and a half hours at 10 ms, some 130 MB as the tables hold them
 MAX_SAMPLES = 2_000_000
 
@@ -355,9 +355,9 @@ def _check_sampled_size(p: Problems, doc: Mapping[str, Any], stop: float | None)
         return
     inputs = doc.get("inputs") if isinstance(doc.get("inputs"), Mapping) else {}
     sampled = [
-        f"inputs.{k} (a sine)"
+        f"inputs.{k} ({v['kind']})"
         for k, v in inputs.items()
-        if isinstance(v, Mapping) and v.get("kind") == "sine"
+        if isinstance(v, Mapping) and getattr(PROFILE_KINDS.get(v.get("kind")), "SAMPLED", False)
     ]
     vehicle = doc.get("vehicle") if isinstance(doc.get("vehicle"), Mapping) else {}
     if vehicle.get("lean", "none") != "none":
