@@ -67,6 +67,8 @@ class Variable:
     initial: str | None
     unit: str | None
     start: object
+    minimum: float | None = None  #: the declared ``min`` (None: unbounded)
+    maximum: float | None = None  #: the declared ``max``
     index: int = -1  #: row-major position in its array; -1 for a scalar
     size: int = 1  #: number of elements of its array; 1 for a scalar
     array: str | None = None  #: the array variable's name, for an element
@@ -91,6 +93,8 @@ class Variable:
             initial=v.initial,
             unit=unit,
             start=v.start,
+            minimum=_bound(v.min, v.declaredType, "min"),
+            maximum=_bound(v.max, v.declaredType, "max"),
         )
 
     def elements(self, shape: tuple[int, ...]) -> list[Variable]:
@@ -112,6 +116,16 @@ class Variable:
             )
             for k, name in enumerate(element_names(self.name, shape))
         ]
+
+
+def _bound(value: object, declared: object, which: str) -> float | None:
+    """A declared min or max as a number (the variable's own, else its type's)."""
+    if value is None and declared is not None:
+        value = getattr(declared, which, None)
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):
+        return None
 
 
 def element_names(name: str, shape: tuple[int, ...]) -> list[str]:

@@ -150,6 +150,10 @@ class _Checker(Problems):
             return
         if not _value_fits(var, value):
             self.add(where, f"{value!r} does not fit the variable's type {var.type}")
+        elif var.kind in ("real", "int") and not _in_range(var, value):
+            lo = "-inf" if var.minimum is None else f"{var.minimum:g}"
+            hi = "inf" if var.maximum is None else f"{var.maximum:g}"
+            self.add(where, f"{value!r} is outside the variable's range [{lo}, {hi}] (its FMU's min and max)")
         if parameters and var.causality not in ("parameter", "structuralParameter"):
             self.add(
                 where,
@@ -335,6 +339,13 @@ def _value_fits(var: Variable, value: object) -> bool:
     if var.kind == "string":
         return isinstance(value, str)
     return False
+
+
+def _in_range(var: Variable, value: object) -> bool:
+    v = float(value)  # type: ignore[arg-type]
+    if v != v:  # NaN is in no range
+        return var.minimum is None and var.maximum is None and var.kind == "real"
+    return (var.minimum is None or v >= var.minimum) and (var.maximum is None or v <= var.maximum)
 
 
 def _start_settable(var: Variable) -> bool:

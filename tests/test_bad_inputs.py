@@ -68,7 +68,9 @@ def test_a_sampled_profile_too_long_to_hold_is_refused():
     doc = _doc()
     doc["stop"] = 1e9
     doc["inputs"]["speed"] = {"kind": "sine", "amplitude": 1.0, "frequency": 0.5}
-    with pytest.raises(InvalidInputError, match=r"stop: 1e\+09 s at the step 0\.01 s samples inputs\.speed \(sine\)"):
+    with pytest.raises(
+        InvalidInputError, match=r"stop: 1e\+09 s at the step 0\.01 s samples inputs\.speed \(sine\)"
+    ):
         parse_scenario(doc)
     doc["stop"] = 0.9 * MAX_SAMPLES * 0.01  # within the limit: accepted
     assert parse_scenario(doc).stop == doc["stop"]

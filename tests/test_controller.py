@@ -91,16 +91,26 @@ def test_c_fmu_reproduces_the_vectors(controller_fmu, case):
 
 
 def test_invalid_parameters_fail_initialisation(controller_fmu):
-    from cosim import ComponentSpec, FmuCallError, SimulationSpec, SystemSpec, simulate
+    """Values outside their declared range are refused by the master's validation,
+    naming the range; values each in range but inconsistent together are refused by the
+    FMU's own initialisation, with its log line."""
+    from cosim import ComponentSpec, FmuCallError, InvalidSystemError, SimulationSpec, SystemSpec, simulate
 
-    spec = SystemSpec(
-        [ComponentSpec("c", controller_fmu, parameters={"llt_limit": 1.5, "closing_time": 0.0})],
-        SimulationSpec(step=0.02, stop=0.1),
-    )
+    def spec(parameters):
+        return SystemSpec(
+            [ComponentSpec("c", controller_fmu, parameters=parameters)], SimulationSpec(step=0.02, stop=0.1)
+        )
+
+    with pytest.raises(InvalidSystemError) as refused:
+        simulate(spec({"llt_limit": 1.5, "closing_time": 0.0, "class_margin": 2147483647}))
+    text = str(refused.value)
+    assert "parameters.llt_limit: 1.5 is outside the variable's range [0.001, 0.999]" in text
+    assert "parameters.closing_time: 0.0 is outside" in text and "class_margin: 2147483647 is outside" in text
     with pytest.raises(FmuCallError) as info:
-        simulate(spec)
+        simulate(spec({"llt_limit": 0.5, "steer_margin": 0.6, "v_search_max": 1.0, "min_speed": 2.0}))
     log = "\n".join(info.value.log)
-    assert "llt_limit = 1.5: must be in (0, 1)" in log and "closing_time = 0: must be > 0" in log
+    assert "steer_margin = 0.6: must be in [0, llt_limit)" in log
+    assert "need v_search_max > min_speed > 0" in log
 
 
 def test_open_loop_rolls_over_and_the_closed_loop_does_not():

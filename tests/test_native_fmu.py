@@ -58,10 +58,17 @@ def test_a_compile_error_is_reported_with_the_compiler_output(tmp_path):
 
 
 def test_an_error_status_stops_the_run_with_the_fmus_log(block, tmp_path):
+    """The FMU refuses T = -1 itself; its description's min is removed, so that the
+    master's validation (which reads min and max) lets the value through to the FMU."""
     from cosim import FmuCallError, RunStatus
 
+    from .fmu_tools import edit_model_description
+
+    unbounded = edit_model_description(
+        block, tmp_path / "atvsim_bench_block.fmu", lambda xml: xml.replace(' min="1e-12"', "")
+    )
     spec = SystemSpec(
-        [ComponentSpec("lag", block, parameters={"T": -1.0})], SimulationSpec(step=0.1, stop=1.0)
+        [ComponentSpec("lag", unbounded, parameters={"T": -1.0})], SimulationSpec(step=0.1, stop=1.0)
     )
     with pytest.raises(FmuCallError) as info:
         simulate(spec, outdir=tmp_path)

@@ -202,11 +202,32 @@ def test_c_fmu_reproduces_the_vectors(wsm_fmu, case):
 @pytest.mark.parametrize(
     ("start", "needle"),
     [
-        ({"m": -250.0}, "m = -250: must be > 0"),
-        ({"n_classes": 0}, "ground-class table must not be empty"),
-        ({"class_S_1": 0.0}, "class S = 0: must be > 0"),
+        ({"m": -250.0}, "parameters.m: -250.0 is outside the variable's range [1, 10000]"),
+        ({"n_classes": 0}, "parameters.n_classes: 0 is outside the variable's range [1, 8]"),
+        ({"class_S_1": 0.0}, "parameters.class_S_1: 0.0 is outside the variable's range [1e-06, 1.6]"),
+        ({"class_n_load_1": 5}, "parameters.class_n_load_1: 5 is outside the variable's range [0, 3]"),
+        (
+            {"substeps": 2_000_000_000},
+            "parameters.substeps: 2000000000 is outside the variable's range [1, 1000]",
+        ),
+        ({"m_yaw": 1e-300}, "parameters.m_yaw: 1e-300 is outside the variable's range [1, 10000]"),
+    ],
+)
+def test_parameters_outside_their_range_are_refused_before_the_run(wsm_fmu, start, needle):
+    """The ranges of the model table (fmus/ctable.py) are the description's min and max,
+    which the master's validation checks, naming the parameter."""
+    from cosim import ComponentSpec, InvalidSystemError, SimulationSpec, SystemSpec, simulate
+
+    spec = SystemSpec([ComponentSpec("wsm", wsm_fmu, parameters=start)], SimulationSpec(step=0.01, stop=0.1))
+    with pytest.raises(InvalidSystemError) as info:
+        simulate(spec)
+    assert needle in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("start", "needle"),
+    [
         ({"class_load_llt_0_1": 0.2}, "class load_llt = 0.2: must be ascending in (0, 1]"),
-        ({"class_n_load_1": 5}, "class n_load = 5: must be 0 to 3"),
     ],
 )
 def test_invalid_parameters_fail_initialisation_with_a_logged_reason(wsm_fmu, start, needle):

@@ -14,11 +14,27 @@ from pathlib import Path
 
 from controllers.indicator import load_params
 from controllers.limiter import LimiterParams
-from fmus.ctable import TableModel, Var, build_table_fmu, vehicle_and_class_starts, vehicle_and_classes
+from fmus.ctable import (
+    MAX_CLASSES,
+    TableModel,
+    Var,
+    build_table_fmu,
+    vehicle_and_class_starts,
+    vehicle_and_classes,
+)
 from fmus.wsm.build import DEFAULT_PARAMETERS
 
 HERE = Path(__file__).resolve().parent
 WSM_DIR = HERE.parent / "wsm"
+#: The valid ranges of the limiter's settings (fmus/ctable.py Var.lo, hi); v_search_max
+#: bounds the speed search (1e12 m/s ran for minutes).
+SETTING_RANGES = {
+    "llt_limit": (1e-3, 0.999), "horizon": (0.0, 60.0), "tau_derivative": (1e-4, 100.0),
+    "rate_floor": (0.0, 10.0), "closing_time": (1e-3, 100.0), "v_search_max": (0.1, 100.0),
+    "brake_margin": (0.0, 100.0), "brake_gain": (0.0, 100.0), "min_speed": (1e-3, 100.0),
+    "max_steering_correction": (0.0, 1.0), "decel_fraction": (0.0, 10.0), "oversteer_ratio": (0.0, 100.0),
+    "steer_margin": (0.0, 0.999),
+}  # fmt: skip
 _SETTINGS = (
     ("llt_limit", "1", "steady-state LLT the admissible speed is computed for"),
     ("horizon", "s", "steering prediction horizon H"),
@@ -43,7 +59,7 @@ VARIABLES = (
     Var("bank_angle", "Real", "input", "bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
     Var("yaw_rate_measured", "Real", "input", "yaw_rate_measured", "rad/s", "gyro yaw rate"),
     *vehicle_and_classes("p."),
-    *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _SETTINGS),
+    *(Var(n, "Real", "parameter", f"p.{n}", u, d, *SETTING_RANGES[n]) for n, u, d in _SETTINGS),
     Var(
         "class_margin",
         "Integer",
@@ -51,6 +67,8 @@ VARIABLES = (
         "p.class_margin",
         None,
         "ground classes the grip may be off by, whichever way is worse",
+        0,
+        MAX_CLASSES,  # an index offset: INT_MAX overflowed it
     ),
     Var("v_cmd", "Real", "output", "out.v_cmd", "m/s", "commanded speed"),
     Var("brake", "Real", "output", "out.brake", "1", "brake command in [0, 1]"),

@@ -35,6 +35,12 @@ def vehicle_file(morphology: str, pilot: bool) -> Path:
 
 
 MODEL_IDENTIFIER = "atvsim_wsm"
+#: The valid ranges of the indicator's settings (fmus/ctable.py Var.lo, hi).
+INDICATOR_RANGES = {
+    "horizon": (0.0, 60.0), "threshold": (1e-3, 1.0), "tau_derivative": (1e-4, 100.0),
+    "tau_error": (1e-4, 1e3), "hysteresis": (0.0, 10.0), "error_floor": (0.0, 1e3), "dwell": (0.0, 1e3),
+    "rate_floor": (0.0, 10.0),
+}  # fmt: skip
 _INDICATOR = (
     ("horizon", "s", "prediction horizon H"),
     ("threshold", "1", "alarm threshold on |LLT|"),
@@ -52,8 +58,9 @@ VARIABLES = (
     Var("yaw_rate_measured", "Real", "input", "yaw_rate_measured", "rad/s", "gyro yaw rate"),
     Var("bank_angle", "Real", "input", "bank_angle", "rad", "ground bank angle, > 0 raises the left side"),
     *vehicle_and_classes("p."),
-    *(Var(n, "Real", "parameter", f"p.{n}", u, d) for n, u, d in _INDICATOR),
-    Var("substeps", "Integer", "parameter", "p.substeps", None, "minimum RK4 substeps per step"),
+    *(Var(n, "Real", "parameter", f"p.{n}", u, d, *INDICATOR_RANGES[n]) for n, u, d in _INDICATOR),
+    # bounded: the RK4 loop runs substeps times per step (2e9 ran for minutes)
+    Var("substeps", "Integer", "parameter", "p.substeps", None, "minimum RK4 substeps per step", 1, 1000),
     Var("llt", "Real", "output", "out.llt", "1", "instantaneous LLT of the selected WSM"),
     Var("llt_predicted", "Real", "output", "out.llt_predicted", "1", "steady-state LLT H ahead"),
     Var("alarm", "Boolean", "output", "out.alarm", None, "|predicted or current LLT| >= threshold"),

@@ -24,6 +24,12 @@ static AtvStatus settable(const TableVar *var, AtvPhase phase) {
     return ATV_OK;
 }
 
+/* A parameter outside its range [lo, hi], or NaN, is refused (ATV_BAD_VALUE). */
+static AtvStatus in_range(const TableVar *var, double value) {
+    if (var->causality != TABLE_PARAMETER) return ATV_OK;
+    return value >= var->lo && value <= var->hi ? ATV_OK : ATV_BAD_VALUE;
+}
+
 AtvStatus model_get_real(const void *model, fmi2ValueReference vr, fmi2Real *value) {
     if (vr >= TABLE_N_REAL) return ATV_UNKNOWN_VR;
     *value = *CFIELD(model, TABLE_REAL[vr], double);
@@ -33,6 +39,7 @@ AtvStatus model_get_real(const void *model, fmi2ValueReference vr, fmi2Real *val
 AtvStatus model_set_real(void *model, fmi2ValueReference vr, fmi2Real value, AtvPhase phase) {
     if (vr >= TABLE_N_REAL) return ATV_UNKNOWN_VR;
     AtvStatus st = settable(&TABLE_REAL[vr], phase);
+    if (st == ATV_OK) st = in_range(&TABLE_REAL[vr], value);
     if (st == ATV_OK) *FIELD(model, TABLE_REAL[vr], double) = value;
     return st;
 }
@@ -46,6 +53,7 @@ AtvStatus model_get_integer(const void *model, fmi2ValueReference vr, fmi2Intege
 AtvStatus model_set_integer(void *model, fmi2ValueReference vr, fmi2Integer value, AtvPhase phase) {
     if (vr >= TABLE_N_INTEGER) return ATV_UNKNOWN_VR;
     AtvStatus st = settable(&TABLE_INTEGER[vr], phase);
+    if (st == ATV_OK) st = in_range(&TABLE_INTEGER[vr], (double)value);
     if (st == ATV_OK) *FIELD(model, TABLE_INTEGER[vr], int) = value;
     return st;
 }

@@ -19,6 +19,7 @@ typedef struct {
     size_t offset;  /* of the field in the model's data block */
     int causality;  /* TABLE_INPUT, TABLE_PARAMETER or TABLE_OUTPUT */
     double start;   /* start value (Integer and Boolean: converted) */
+    double lo, hi;  /* a parameter's valid range (+-HUGE_VAL: unbounded); outside, or NaN, is refused */
 } TableVar;
 
 /* Defined by the generated vars.c; Real fields are double, Integer and Boolean int. */
