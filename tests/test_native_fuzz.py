@@ -1,0 +1,84 @@
+"""The native FMUs under hostile parameters (issue 16, items 4 and 5): every parameter
+of the WSM and the controller in turn at 0, -1, 1e-300, 1e300, NaN, +-inf and INT_MAX,
+then ten steps (tests/fuzz_native.py). Each FMU refuses with a log line or steps to
+finite outputs; the same on a build with AddressSanitizer and UndefinedBehaviorSanitizer,
+in a subprocess with libasan preloaded, where any memory error or undefined behaviour
+aborts the process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fmus.controller.build import build_controller_fmu
+from fmus.wsm.build import build_wsm_fmu
+
+from .fuzz_native import fuzz
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SANITIZERS = "-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g"
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory) -> list[Path]:
+    dest = tmp_path_factory.mktemp("fuzz")
+    return [build_wsm_fmu(dest), build_controller_fmu(dest)]
+
+
+def test_every_hostile_parameter_is_refused_or_steps_finite(native):
+    for fmu in native:
+        refused, stepped, findings = fuzz(fmu)
+        assert findings == [], findings
+        assert refused > 500 and stepped > 50, (fmu.name, refused, stepped)
+
+
+def _libasan() -> str | None:
+    found = subprocess.run(
+        ["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True
+    ).stdout.strip()
+    return found if found and os.path.isabs(found) and Path(found).exists() else None
+
+
+def test_the_fuzz_under_asan_and_ubsan(tmp_path):
+    libasan = _libasan()
+    if libasan is None:
+        pytest.skip("gcc has no libasan here: the sanitizer build cannot run")
+    env = {**os.environ, "CC": f"gcc {SANITIZERS}"}
+    build = (
+        "import sys; from pathlib import Path; from fmus.wsm.build import build_wsm_fmu; "
+        "from fmus.controller.build import build_controller_fmu; d = Path(sys.argv[1]); "
+        "print(build_wsm_fmu(d)); print(build_controller_fmu(d))"
+    )
+    built = subprocess.run(
+        [sys.executable, "-c", build, str(tmp_path)], capture_output=True, text=True, env=env, cwd=ROOT
+    )
+    assert built.returncode == 0, built.stderr
+    fmus = built.stdout.split()
+    for fmu in fmus:  # the sanitizers are really in: the binary calls their runtimes
+        import zipfile
+
+        with zipfile.ZipFile(fmu) as z:
+            binary = next(n for n in z.namelist() if n.endswith(".so"))
+            data = z.read(binary)
+        assert b"__asan_init" in data and b"__ubsan_handle" in data
+    run_env = {
+        **os.environ,
+        "LD_PRELOAD": libasan,
+        "ASAN_OPTIONS": "detect_leaks=0:verify_asan_link_order=0:abort_on_error=1",
+        "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
+    }
+    done = subprocess.run(
+        [sys.executable, str(HERE / "fuzz_native.py"), *fmus],
+        capture_output=True,
+        text=True,
+        env=run_env,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    assert "0 findings" in done.stdout and "ERROR: AddressSanitizer" not in done.stderr
+    assert "runtime error" not in done.stderr  # UBSan's report
