@@ -47,6 +47,7 @@ from cosim.errors import AtvsimError, InvalidInputError
 from plant_exudyn.errors import PlantError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED, EXIT_EXPECTATIONS = 0, 1, 2, 3, 4, 5
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM, as shells report them
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 
@@ -102,6 +103,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{result.status.value}: {result.reason} at t = {result.end_time:.6g} s "
         f"({result.steps} steps, {result.wall_time:.2f} s wall)"
     )
+    if result.signal is not None:  # everything recorded is written; the exit code says why it stopped
+        for kind, path in result.files.items():
+            print(f"  {kind:8s} {path}")
+        return 128 + result.signal
     if args.plot:
         from .plotting import plot_results
 
@@ -448,9 +453,20 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _sigterm_as_interrupt(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM outside a run: unwinds as SIGINT does, so that nothing is left half written."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import signal
+
     parser = _parser()
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)  # a run installs its own for its steps
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.WARNING,
         format="atvsim: %(message)s",
@@ -473,6 +489,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"atvsim: {err}", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt as err:  # SIGINT/SIGTERM outside a run (a campaign, a build): no traceback
+        name, code = (
+            ("SIGTERM", EXIT_TERMINATED) if isinstance(err, _Terminated) else ("SIGINT", EXIT_INTERRUPTED)
+        )
+        print(
+            f"atvsim: interrupted ({name}); a campaign resumes where it stopped with the same command",
+            file=sys.stderr,
+        )
+        return code
     except BrokenPipeError:  # `atvsim info X.fmu | head`: the reader left, not an error
         import os
 

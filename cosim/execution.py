@@ -21,10 +21,12 @@ import functools
 import json
 import logging
 import platform
+import signal
 import subprocess
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -82,6 +84,7 @@ class RunStatus(StrEnum):
     STOPPED = "stopped"  #: a stop condition was met
     TERMINATED = "terminated"  #: a component requested termination
     FAILED = "failed"  #: an FMU call failed; results up to the last completed step are kept
+    INTERRUPTED = "interrupted"  #: SIGINT or SIGTERM: stopped after the step under way, results kept
 
 
 @dataclass
@@ -99,6 +102,7 @@ class RunResult:
     wall_time: float = 0.0
     notes: list[str] = field(default_factory=list)
     units: dict[str, str | None] = field(default_factory=dict)
+    signal: int | None = None  #: the signal that interrupted the run (INTERRUPTED)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
@@ -236,6 +240,17 @@ class Execution:
         for o in self.observers:
             o.start(self)
         self._started = True
+        if self.outdir is not None:  # replaced when the run ends; a killed run leaves this
+            self._write_summary_file(
+                {
+                    "system": self.spec.source,
+                    "status": "incomplete",
+                    "reason": "the run has not finished, or was killed: results.csv holds the rows "
+                    f"up to its last flush (at most {self.recorder.FLUSH_SECONDS:g} s of wall time old)",
+                    "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                    "provenance": provenance(self.resolved, self.metadata),
+                }
+            )
 
     def step(self) -> None:
         """One macro step k -> k+1: manipulators, algorithm, observers, stop checks."""
@@ -279,17 +294,54 @@ class Execution:
             ) from err
 
     def run(self) -> RunResult:
-        """Initialize, step until done, close; return the result or raise with ``err.result``."""
+        """Initialize, step until done, close; return the result or raise with ``err.result``.
+
+        SIGINT and SIGTERM (in the main thread) stop the run after the step under way: the
+        step is not cut (an FMU would report it as its own fault), everything recorded is
+        written, and the result is INTERRUPTED with :attr:`RunResult.signal`. A second
+        signal of the same kind acts as it would without atvsim."""
         self.check_outdir()
+        with self._signals():
+            try:
+                self.initialize()
+                while not self.done:
+                    if self._signal is not None:
+                        self._interrupted()
+                        break
+                    self.step()
+            except AtvsimError as err:
+                self._fail(err)
+                err.result = self.close()
+                raise
+            return self.close()
+
+    @contextlib.contextmanager
+    def _signals(self) -> Iterator[None]:
+        self._signal: int | None = None
+        if threading.current_thread() is not threading.main_thread():
+            yield  # a worker thread (a Dask worker's) cannot take signals: its process does
+            return
+
+        def handler(signum: int, frame: Any) -> None:
+            if self._signal == signum:  # the second one: as without atvsim
+                signal.signal(signum, previous[signum])
+                signal.raise_signal(signum)
+                return
+            self._signal = signum
+            log.warning(
+                "%s: stopping after the step under way (again to stop at once)", signal.Signals(signum).name
+            )
+
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            self.initialize()
-            while not self.done:
-                self.step()
-        except AtvsimError as err:
-            self._fail(err)
-            err.result = self.close()
-            raise
-        return self.close()
+            yield
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+    def _interrupted(self) -> None:
+        name = signal.Signals(self._signal).name
+        self._end(RunStatus.INTERRUPTED, f"interrupted by {name}", EventKind.INTERRUPTED)
 
     def _fail(self, err: AtvsimError) -> None:
         self.status, self.reason = RunStatus.FAILED, str(err)
@@ -308,11 +360,13 @@ class Execution:
     def close(self) -> RunResult:
         """Finish observers, write results, free the slaves. Safe after any failure."""
         result = RunResult(self.status or RunStatus.FAILED, self.time, self.k, self.reason)
+        result.signal = getattr(self, "_signal", None) if self.status is RunStatus.INTERRUPTED else None
         try:
             if self._started:
                 for o in self.observers:
                     o.finish(result)
         finally:
+            self.recorder.close()  # the streamed CSV keeps its rows whatever failed
             self._free()
         result.data = self.recorder.columns() if self._started else {}
         result.units = dict(self.recorder.units)
@@ -350,9 +404,12 @@ class Execution:
             "notes": result.notes,
             "provenance": provenance(self.resolved, self.metadata),
         }
+        self._write_summary_file(summary)
+        result.files["summary"] = self.outdir / "summary.json"
+
+    def _write_summary_file(self, summary: Mapping[str, Any]) -> None:
         with atomic_write(self.outdir / "summary.json") as f:
             json.dump(summary, f, indent=2)
-        result.files["summary"] = self.outdir / "summary.json"
 
 
 def _check_categories(resolved: ResolvedSystem, categories: Sequence[str]) -> dict[str, tuple[str, ...]]:

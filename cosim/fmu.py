@@ -14,6 +14,7 @@ import atexit
 import hashlib
 import itertools
 import math
+import os
 import shutil
 import tempfile
 import zipfile
@@ -228,11 +229,29 @@ _TMP_ROOT: Path | None = None
 
 
 def _tmp_root() -> Path:
+    """This process's extraction folder, ``$TMPDIR/atvsim_fmus_<pid>_*``, removed at exit.
+    A process killed before its exit (SIGKILL) cannot remove its own: the next one removes
+    those of processes that are gone."""
     global _TMP_ROOT
     if _TMP_ROOT is None:
-        _TMP_ROOT = Path(tempfile.mkdtemp(prefix="atvsim_fmus_"))
+        _remove_orphans(Path(tempfile.gettempdir()))
+        _TMP_ROOT = Path(tempfile.mkdtemp(prefix=f"atvsim_fmus_{os.getpid()}_"))
         atexit.register(shutil.rmtree, _TMP_ROOT, True)
     return _TMP_ROOT
+
+
+def _remove_orphans(tmp: Path) -> None:
+    """Remove the extraction folders of atvsim processes that no longer run."""
+    for folder in tmp.glob("atvsim_fmus_*_*"):
+        pid = folder.name.split("_")[2]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(folder, ignore_errors=True)
+        except PermissionError:  # another user's process: alive, and not ours to clean
+            continue
 
 
 def unsafe_members(names: list[str]) -> list[str]:
@@ -265,7 +284,6 @@ class ArchiveLimits:
     @staticmethod
     def from_environment() -> ArchiveLimits:
         """The limits, with any set in the environment (a bad value is an error naming it)."""
-        import os
 
         d = ArchiveLimits()
 

@@ -77,6 +77,7 @@ class EventKind(StrEnum):
     WARNING = "warning"
     ERROR = "error"
     COMPLETED = "completed"
+    INTERRUPTED = "interrupted"
 
 
 @dataclass(frozen=True)
@@ -115,9 +116,16 @@ class EventLog:
 class Recorder:
     """Records the chosen variables every ``every`` macro steps, plus the last step.
 
-    Columns: ``time`` then the recorded ``component.variable`` names. ``finish`` writes
-    ``results.csv`` and ``results.parquet`` into ``outdir`` when one is given.
+    Columns: ``time`` then the recorded ``component.variable`` names. With an ``outdir``,
+    ``results.csv`` is streamed: its header and ``results.units.json`` are written at
+    :meth:`start`, and the rows reach the file at least every :attr:`FLUSH_SECONDS` of wall
+    time, so that a killed run keeps everything up to its last flush. ``finish`` writes the
+    last rows and ``results.parquet`` (whole, atomically: a Parquet file is readable only
+    once its footer is written).
     """
+
+    #: the longest wall time [s] a recorded row waits before it is on disk
+    FLUSH_SECONDS = 1.0
 
     def __init__(self, names: list[str], every: int, outdir: Path | None = None) -> None:
         self.names = names
@@ -129,6 +137,9 @@ class Recorder:
         self.files: dict[str, Path] = {}
         #: column -> the unit its FMU declares (None: undeclared), known at :meth:`start`
         self.units: dict[str, str | None] = {"time": "s"}
+        self._csv: Any = None  # the streamed results.csv, open between start and finish
+        self._written = 0  # rows already in it
+        self._flushed_at = 0.0
 
     def start(self, execution: Execution) -> None:
         by_comp: dict[str, list[tuple[int, str]]] = {}
@@ -143,7 +154,32 @@ class Recorder:
             comp, var = split_ref(ref)
             self.units[ref] = execution.slaves[comp].package.variables[var].unit
         self._execution = execution
+        if self.outdir is not None:
+            self._open_csv(self.outdir)
         self._sample(0, execution.time)
+
+    def _open_csv(self, outdir: Path) -> None:
+        outdir.mkdir(parents=True, exist_ok=True)
+        path = outdir / "results.csv"
+        self._csv = open(path, "w", newline="")  # noqa: SIM115 - open from start to finish
+        os.chmod(path, FILE_MODE)
+        self._csv_writer = csv.writer(self._csv)
+        self._csv_writer.writerow(["time", *self.names])
+        self._csv.flush()
+        with atomic_write(outdir / "results.units.json") as f:  # the CSV's units, beside it
+            json.dump({name: self.units.get(name) for name in ["time", *self.names]}, f, indent=1)
+        self.files = {"csv": path, "units": outdir / "results.units.json"}
+        self._flushed_at = time.monotonic()
+
+    def flush(self) -> None:
+        """Write the rows recorded since the last flush to results.csv (and to the OS)."""
+        if self._csv is None:
+            return
+        new = self.rows[self._written :]
+        self._csv_writer.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in new)
+        self._written += len(new)
+        self._csv.flush()
+        self._flushed_at = time.monotonic()
 
     def _sample(self, k: int, t: float) -> None:
         row: list[Any] = [None] * (len(self.names) + 1)
@@ -153,6 +189,8 @@ class Recorder:
                 row[col + 1] = value
         self.rows.append(row)
         self._last_k = k
+        if self._csv is not None and time.monotonic() - self._flushed_at >= self.FLUSH_SECONDS:
+            self.flush()
 
     def after_step(self, k: int, t: float) -> None:
         if k % self.every == 0:
@@ -168,6 +206,15 @@ class Recorder:
         if self.outdir is not None and self.names is not None:
             self.files = self.write(self.outdir)
 
+    def close(self) -> None:
+        """Flush and close the streamed CSV (idempotent; also after a failure)."""
+        if self._csv is not None:
+            try:
+                self.flush()
+            finally:
+                self._csv.close()
+                self._csv = None
+
     def columns(self) -> dict[str, np.ndarray]:
         """The recording as NumPy arrays, ``time`` first."""
         cols = ["time", *self.names]
@@ -176,12 +223,17 @@ class Recorder:
         return {c: np.array([r[i] for r in self.rows]) for i, c in enumerate(cols)}
 
     def write(self, outdir: Path) -> dict[str, Path]:
+        """Finish ``results.csv`` (streamed since :meth:`start`, or written whole here)
+        and write ``results.parquet`` and ``results.units.json``."""
         outdir.mkdir(parents=True, exist_ok=True)
         csv_path, pq_path = outdir / "results.csv", outdir / "results.parquet"
-        with atomic_write(csv_path) as f:
-            w = csv.writer(f)
-            w.writerow(["time", *self.names])
-            w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
+        if self._csv is not None:
+            self.close()
+        else:  # not streamed (no start): the whole table at once
+            with atomic_write(csv_path) as f:
+                w = csv.writer(f)
+                w.writerow(["time", *self.names])
+                w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
         units = self.units
         fields, arrays = [], []
         for name, values in self.columns().items():

@@ -1,0 +1,130 @@
+"""Nothing lost (issue 16, items 1 and 2): results stream to disk while a run goes, so a
+SIGKILL keeps the rows up to the last flush and a summary saying "incomplete"; SIGINT
+and SIGTERM stop a run after the step under way, write everything, and exit 130 and 143
+with no traceback; the extraction folders of killed processes are removed by the next."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from cosim.fmu import _remove_orphans
+
+ROOT = Path(__file__).resolve().parents[1]
+ATVSIM = [sys.executable, "-m", "atvsim.cli"]
+CLOSED_LOOP = "scenarios/control/fig06_closed_loop.toml"  # 20 s of plant, WSM and controller
+
+
+def _start(out: Path, target: str = CLOSED_LOOP) -> subprocess.Popen:
+    return subprocess.Popen(
+        [*ATVSIM, "run", target, "-o", str(out), "--no-progress"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+def _wait_for_rows(out: Path, proc: subprocess.Popen, n: int = 150, timeout: float = 120.0) -> None:
+    """Until results.csv holds n rows: the run is stepping (and has flushed)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        csv_path = out / "results.csv"
+        if csv_path.is_file() and len(_rows(csv_path)) > n:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.2)
+    raise AssertionError("the run wrote no rows in time")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_and_sigterm_stop_after_the_step_and_keep_everything(tmp_path, sig, code):
+    out = tmp_path / "run"
+    proc = _start(out)
+    _wait_for_rows(out, proc)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, (stdout, stderr)
+    name = signal.Signals(sig).name
+    assert stdout.startswith(f"interrupted: interrupted by {name} at t = "), stdout
+    assert "Traceback" not in stderr and "Fatal" not in stderr and "fmi2DoStep failed" not in stderr, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and 0 < summary["end_time"] < 20.0
+    table = pq.read_table(out / "results.parquet")
+    assert table.num_rows == len(_rows(out / "results.csv")) - 1 == summary["rows"] > 100
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert events[-1]["kind"] == "interrupted"
+
+
+def test_sigkill_keeps_the_rows_flushed_and_says_incomplete(tmp_path):
+    out = tmp_path / "run"
+    proc = _start(out)
+    _wait_for_rows(out, proc, n=300)
+    time.sleep(1.2)  # past one flush interval
+    proc.kill()
+    proc.communicate(timeout=60)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "incomplete" and "killed" in summary["reason"]
+    rows = _rows(out / "results.csv")
+    complete = [r for r in rows[1:] if len(r) == len(rows[0])]
+    assert len(complete) > 300
+    times = [float(r[0]) for r in complete]
+    assert times == sorted(times) and times[0] == 0.0
+    assert not (out / "results.parquet").exists()  # a Parquet file is written whole, at the end
+
+
+def test_a_native_only_run_interrupted_keeps_its_steps(tmp_path):
+    """Two native lags in a loop, on the C kernel, for far longer than the test waits:
+    SIGINT gives exit 130, no traceback, and every step's row."""
+    from fmus.native import build_bench_block
+
+    block = build_bench_block(tmp_path)
+    system = tmp_path / "long.toml"
+    system.write_text(
+        f"""
+[simulation]
+step = 0.001
+stop = 100000.0
+[components.a]
+fmu = "{block}"
+[components.b]
+fmu = "{block}"
+[[connections]]
+from = "a.y"
+to = "b.u"
+[[connections]]
+from = "b.y"
+to = "a.u"
+"""
+    )
+    out = tmp_path / "out"
+    proc = _start(out, str(system))
+    _wait_for_rows(out, proc, n=20000)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in stderr, (stdout, stderr)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["rows"] == summary["steps"] + 1 > 20000
+    assert "C kernel" in summary["algorithm"], summary["algorithm"]
+
+
+def test_the_extraction_folders_of_killed_processes_are_removed(tmp_path):
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    orphan = tmp_path / f"atvsim_fmus_{gone.pid}_abc"
+    (orphan / "x").mkdir(parents=True)
+    mine = tmp_path / f"atvsim_fmus_{os.getpid()}_def"
+    mine.mkdir()
+    _remove_orphans(tmp_path)
+    assert not orphan.exists() and mine.exists()
