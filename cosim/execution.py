@@ -332,7 +332,9 @@ class Execution:
                 "%s: stopping after the step under way (again to stop at once)", signal.Signals(signum).name
             )
 
-        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        # a signal the process ignores (SIGINT of a background job, nohup) stays ignored
+        wanted = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) is not signal.SIG_IGN]
+        previous = {s: signal.signal(s, handler) for s in wanted}
         try:
             yield
         finally:

@@ -128,3 +128,31 @@ def test_the_extraction_folders_of_killed_processes_are_removed(tmp_path):
     mine.mkdir()
     _remove_orphans(tmp_path)
     assert not orphan.exists() and mine.exists()
+
+
+def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
+    """SIGINT during a campaign: the runs under way are cancelled, the finished ones are
+    in the store (a rerun resumes from them), exit 130 and one line, no traceback."""
+    import sqlite3
+
+    out = tmp_path / "campaign"
+    proc = subprocess.Popen(
+        [*ATVSIM, "campaign", "run", "scenarios/campaigns/fig16_morphology.toml", "-o", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 180:
+        index = out / "index.sqlite"
+        if index.is_file():
+            with sqlite3.connect(index) as db:
+                if db.execute("select count(*) from runs where status = 'done'").fetchone()[0] >= 2:
+                    break
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (stdout, stderr[-2000:])
+    assert "Traceback" not in stderr and "interrupted (SIGINT)" in stderr and "resumes" in stderr
+    with sqlite3.connect(out / "index.sqlite") as db:
+        done = db.execute("select count(*) from runs where status = 'done'").fetchone()[0]
+    assert 2 <= done < 60
