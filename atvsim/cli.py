@@ -59,7 +59,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     logging_options = {
         "trace_fmi": (lambda line: print(line, file=sys.stderr)) if args.log_fmi else None,
         "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
+        "step_timeout": args.step_timeout,
     }
+    if args.step_timeout is not None and not args.step_timeout > 0:
+        print(
+            f"atvsim: --step-timeout {args.step_timeout} must be > 0 (seconds of wall time)", file=sys.stderr
+        )
+        return EXIT_USAGE
     angle_unit = None  # plots show angles in the unit the scenario was written in
     if args.pose and not is_scenario_file(system):
         print(
@@ -371,6 +377,12 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         metavar="VAR",
         help="plot a recorded variable against time into OUTDIR/plot.png (repeatable)",
+    )
+    run.add_argument(
+        "--step-timeout",
+        type=float,
+        metavar="S",
+        help="fail the run (exit 4, results kept) when one step takes more than S seconds of wall time",
     )
     run.add_argument(
         "--pose",

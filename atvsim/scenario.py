@@ -630,9 +630,10 @@ def run_scenario(
     progress: bool = False,
     trace_fmi: Any = None,
     log_categories: tuple[str, ...] = (),
+    step_timeout: float | None = None,
 ):
     """Build and run a scenario (a record, or a document a campaign edited, parsed here).
-    ``trace_fmi`` and ``log_categories``: as :func:`cosim.execution.simulate`'s."""
+    ``trace_fmi``, ``log_categories`` and ``step_timeout``: as :func:`cosim.execution.simulate`'s."""
     from cosim.execution import simulate
 
     if not isinstance(scenario, Scenario):
@@ -657,6 +658,7 @@ def run_scenario(
         metadata=metadata,
         trace_fmi=trace_fmi,
         log_categories=log_categories,
+        step_timeout=step_timeout,
     )
 
 

@@ -20,9 +20,11 @@ import contextlib
 import functools
 import json
 import logging
+import os
 import platform
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -145,9 +147,14 @@ class Execution:
         metadata: Mapping[str, Any] | None = None,
         trace_fmi: Callable[[str], None] | None = None,
         log_categories: Sequence[str] = (),
+        step_timeout: float | None = None,
     ) -> None:
         self.resolved = resolved
         self.trace_fmi = trace_fmi
+        #: the longest wall time [s] one macro step may take (None: no limit); see :meth:`_watchdog`
+        self.step_timeout = step_timeout
+        self._stepping: tuple[float, float, str] | None = None  # (wall start, t, who) of the step under way
+        self._who = ", ".join(f"'{c.name}'" for c in resolved.spec.components)
         self.log_categories = _check_categories(resolved, log_categories)
         # the C kernel calls the FMUs' functions itself, where no call can be traced
         self.algorithm: Algorithm = (
@@ -257,7 +264,9 @@ class Execution:
         t = self.time
         for m in self.manipulators:
             m.before_step(self.k, t)
+        self._stepping = (time.monotonic(), t, self._who)
         outcome = self.algorithm.do_step(self.k)
+        self._stepping = None
         self.k += 1
         for o in self.observers:
             o.after_step(self.k, self.time)
@@ -301,6 +310,8 @@ class Execution:
         written, and the result is INTERRUPTED with :attr:`RunResult.signal`. A second
         signal of the same kind acts as it would without atvsim."""
         self.check_outdir()
+        if self.step_timeout is not None:
+            threading.Thread(target=self._watchdog, name="atvsim-step-timeout", daemon=True).start()
         with self._signals():
             try:
                 self.initialize()
@@ -340,6 +351,34 @@ class Execution:
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
+
+    def _watchdog(self) -> None:
+        """Enforce :attr:`step_timeout`: a step past it cannot be cut (its FMU is in its
+        own code, in C or in Python), so the watchdog writes what the run has (the rows,
+        the events, a summary naming the step, its components and its time) and ends the
+        process with exit code 4, as a failed run."""
+        limit = float(self.step_timeout)  # type: ignore[arg-type]
+        while not self.done:
+            time.sleep(min(0.1, limit / 4))
+            stepping = self._stepping
+            if stepping is None or time.monotonic() - stepping[0] <= limit:
+                continue
+            started, t, who = stepping
+            reason = (
+                f"the step from t = {t:.6g} s of {who} has run {time.monotonic() - started:.1f} s of wall "
+                f"time, past --step-timeout {limit:g} s: the process was stopped"
+            )
+            self.status, self.reason = RunStatus.FAILED, reason
+            self.events.add(t, EventKind.ERROR, None, reason)
+            if self.outdir is not None and self._started:
+                self.recorder.flush()
+                result = RunResult(RunStatus.FAILED, t, self.k, reason)
+                result.files = dict(self.recorder.files)
+                result.wall_time = time.monotonic() - self._wall0
+                self._write_summary(result)
+            sys.stderr.write(f"atvsim: run failed: {reason}\n")
+            sys.stderr.flush()
+            os._exit(4)
 
     def _interrupted(self) -> None:
         name = signal.Signals(self._signal).name
@@ -457,13 +496,15 @@ def simulate(
     metadata: Mapping[str, Any] | None = None,
     trace_fmi: Callable[[str], None] | None = None,
     log_categories: Sequence[str] = (),
+    step_timeout: float | None = None,
 ) -> RunResult:
     """Validate and run ``system`` (a spec or a TOML path); write results into ``outdir``.
     ``metadata`` (JSON-able, e.g. the scenario a caller resolved) goes into
     ``summary.json``'s provenance. ``trace_fmi`` receives every FMI call, one line each
     (the Python algorithm then runs: the C kernel's calls cannot be traced);
     ``log_categories`` turns on only those FMU log categories (each must be declared by
-    some component).
+    some component); ``step_timeout`` [s] ends the process (exit 4) when one macro step
+    takes longer, after writing what the run has (:meth:`Execution._watchdog`).
 
     Raises:
         SystemFileError, InvalidSystemError: before anything runs.
@@ -477,6 +518,7 @@ def simulate(
         metadata=metadata,
         trace_fmi=trace_fmi,
         log_categories=log_categories,
+        step_timeout=step_timeout,
     ).run()
 
 

@@ -156,3 +156,32 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
     with sqlite3.connect(out / "index.sqlite") as db:
         done = db.execute("select count(*) from runs where status = 'done'").fetchone()[0]
     assert 2 <= done < 60
+
+
+def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path):
+    """A component whose step never returns: ``--step-timeout 2`` ends the run 2 s into
+    that step, exit 4, naming the step's time and the components, with the rows before."""
+    from fmus.build import build_python_fmu
+
+    fmu = build_python_fmu(ROOT / "tests" / "fmus_py" / "atvsim_test_hang.py", tmp_path / "fmus")
+    system = tmp_path / "hang.toml"
+    system.write_text(
+        f'[simulation]\nstep = 0.01\nstop = 10.0\n[components.stuck]\nfmu = "{fmu}"\n'
+        "parameters = { hang_at = 0.5 }\n"
+    )
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    done = subprocess.run(
+        [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "2"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 4, (done.stdout, done.stderr)
+    assert 2.0 <= time.monotonic() - t0 < 60
+    assert (
+        "the step from t = 0.5 s of 'stuck' has run" in done.stderr
+        and "past --step-timeout 2 s" in done.stderr
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "--step-timeout" in summary["reason"]
+    rows = _rows(out / "results.csv")
+    assert float(rows[-1][0]) == pytest.approx(0.5) and len(rows) == 52  # header, t = 0 ... 0.5
