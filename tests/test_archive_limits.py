@@ -74,3 +74,27 @@ def test_an_ssp_bomb_and_the_cli(tmp_path):
         [sys.executable, "-m", "atvsim.cli", "validate", str(fmu)], capture_output=True, text=True, cwd=ROOT
     )
     assert done.returncode == 3 and "zip bomb" in done.stderr, done.stderr
+
+
+def _with_description(fmu: Path, dest: Path, text: str) -> Path:
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(dest, "w") as out:
+        for item in src.infolist():
+            out.writestr(item, text if item.filename == "modelDescription.xml" else src.read(item))
+    return dest
+
+
+def test_external_entities_and_billion_laughs_are_refused(fmus, tmp_path):
+    """XML attacks in a model description: an external entity (XXE) and nine levels of
+    entity expansion (a billion laughs) are refused as malformed, nothing is read."""
+    with zipfile.ZipFile(fmus["gain"]) as z:
+        body = z.read("modelDescription.xml").decode().split("?>", 1)[1]
+    xxe = '<?xml version="1.0"?><!DOCTYPE m [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
+    xxe += body.replace('description="', 'description="&x;', 1)
+    package, problems = check_fmu(_with_description(fmus["gain"], tmp_path / "xxe.fmu", xxe))
+    assert package is None and "external entity" in problems[0].what
+    levels = "".join(f'<!ENTITY l{k} "{f"&l{k - 1};" * 10 if k else "lol"}">' for k in range(10))
+    laughs = f'<?xml version="1.0"?><!DOCTYPE m [{levels}]>' + body.replace(
+        'description="', 'description="&l9;', 1
+    )
+    package, problems = check_fmu(_with_description(fmus["gain"], tmp_path / "lol.fmu", laughs))
+    assert package is None and "not well-formed XML" in problems[0].what
