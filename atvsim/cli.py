@@ -526,28 +526,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The ``atvsim`` command: :func:`main`, then an exit that skips the shared
-    libraries' destructors.
+    """The ``atvsim`` command: :func:`main`, then an exit that skips the shared libraries'
+    destructors (``atvsim.exit``: pythonfmu's FMU wrapper reads freed memory in one)."""
+    from .exit import exit_without_destructors
 
-    pythonfmu 0.7.0's prebuilt FMU wrapper frees part of the embedded interpreter's state
-    in a static destructor, after which its own ``finalizePythonInterpreter`` (run by
-    ``_dl_fini``) reads it: a use-after-free at every exit of a process that loaded the
-    plant FMU (valgrind: "Invalid read ... finalizePythonInterpreter"), the likely cause
-    of a "corrupted double-linked list" abort at exit. So the command runs Python's exit
-    handlers itself (logging, the extraction folders' removal), flushes its streams and
-    leaves with ``os._exit``: no library destructor runs. ``tests/test_clean_exit.py``
-    runs a plant scenario under valgrind and finds no invalid access at exit.
-    """
-    import atexit
-    import os
-
-    code = main()
-    try:
-        atexit._run_exitfuncs()  # what interpreter shutdown would run first
-        sys.stdout.flush()
-        sys.stderr.flush()
-    finally:
-        os._exit(code)
+    exit_without_destructors(main())
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 ``finalizePythonInterpreter`` at the exit of every process that loaded the plant FMU.
 The ``atvsim`` command exits without running the libraries' destructors
 (``atvsim.cli.entry``); under valgrind, a short plant scenario run by the command has no
-invalid read or write at exit, while the same run through ``main`` and a normal
-interpreter exit shows the fault (so the check can fail)."""
+invalid read or write at exit, nor has a worker-like process that installed
+``atvsim.exit.at_exit_skip_destructors`` (what campaign workers do), while the same run
+through ``main`` and a normal interpreter exit shows the fault (so the check can fail)."""
 
 from __future__ import annotations
 
@@ -67,6 +68,17 @@ def test_the_command_exits_without_invalid_memory_access(tmp_path):
     assert "finalizePythonInterpreter" not in log
     assert _errors(log) == []
     assert (out / "results.parquet").is_file()  # the exit handlers and the writes all ran
+
+
+def test_a_worker_like_process_exits_clean_through_its_handler(tmp_path):
+    """A process that ends by itself (a Dask worker): ``at_exit_skip_destructors`` makes
+    its normal exit run the handlers and leave before the libraries' destructors."""
+    code = "import sys; from atvsim.exit import at_exit_skip_destructors; at_exit_skip_destructors(); "
+    code += f"from atvsim.cli import main; main(['run', {str(tmp_path / 'short.toml')!r}, "
+    code += f"'-o', {str(tmp_path / 'out3')!r}, '--no-progress']); sys.exit(0)"
+    log = _valgrind(code, tmp_path)
+    assert "finalizePythonInterpreter" not in log and _errors(log) == []
+    assert (tmp_path / "out3" / "summary.json").is_file()
 
 
 def test_a_normal_interpreter_exit_shows_the_fault(tmp_path):

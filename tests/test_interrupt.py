@@ -152,7 +152,8 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, (stdout, stderr[-2000:])
-    assert "Traceback" not in stderr and "interrupted (SIGINT)" in stderr and "resumes" in stderr
+    assert "interrupted (SIGINT)" in stderr and "resumes" in stderr, stderr[-3000:]
+    assert "Traceback" not in stderr, stderr[-3000:]
     with sqlite3.connect(out / "index.sqlite") as db:
         done = db.execute("select count(*) from runs where status = 'done'").fetchone()[0]
     assert 2 <= done < 60

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import multiprocessing
 import os
 import resource
 import shutil
@@ -49,6 +50,7 @@ import numpy as np
 
 from cosim.errors import AtvsimError
 
+from ..exit import at_exit_skip_destructors
 from .spec import MetricSpec, RunSpec, check_runs, load_campaign, resolve_runs
 from .store import CampaignStore, RunOutcome, Status, utc_now
 
@@ -187,6 +189,8 @@ def execute_run(task: RunTask) -> RunOutcome:
     by the error (``err.result``) are kept. The master's log is quiet meanwhile
     (:class:`_Quiet`): its events are in the outcome.
     """
+    if multiprocessing.parent_process() is not None:  # a worker process, not the driver
+        at_exit_skip_destructors()  # its exit must not run pythonfmu's faulty destructor (atvsim.exit)
     with _PROCESS_LOCK, _Quiet():
         out = RunOutcome(task.id, Status.DONE, attempts=task.attempt, started=utc_now())
         out.worker = f"{socket.gethostname()}:{os.getpid()}"
@@ -245,7 +249,10 @@ def _connect(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0",  # a free port (only if bokeh is installed)
-            silence_logs=logging.ERROR,
+            # a worker's own errors reach the driver through its futures; what it logs at
+            # ERROR is the cluster's shutdown (a heartbeat to a closed scheduler after an
+            # interruption), which would print tracebacks under the terminal's last line
+            silence_logs=logging.CRITICAL,
             # every worker death surfaces as KilledWorker, so the driver counts attempts
             scheduler_kwargs={"allowed_failures": 0},
         )
