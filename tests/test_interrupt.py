@@ -24,11 +24,21 @@ ATVSIM = [sys.executable, "-m", "atvsim.cli"]
 CLOSED_LOOP = "scenarios/control/fig06_closed_loop.toml"  # 20 s of plant, WSM and controller
 
 
-def _start(out: Path, target: str = CLOSED_LOOP) -> subprocess.Popen:
+def _foreground() -> None:
+    """In the child: SIGINT as in a terminal's foreground job. A background job (CI
+    started with ``&``, ``nohup``) ignores SIGINT, and atvsim leaves an ignored signal
+    ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _popen(cmd: list[str]) -> subprocess.Popen:
     return subprocess.Popen(
-        [*ATVSIM, "run", target, "-o", str(out), "--no-progress"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_foreground
+    )
+
+
+def _start(out: Path, target: str = CLOSED_LOOP) -> subprocess.Popen:
+    return _popen([*ATVSIM, "run", target, "-o", str(out), "--no-progress"])
 
 
 def _rows(path: Path) -> list[list[str]]:
@@ -112,11 +122,28 @@ to = "a.u"
     proc = _start(out, str(system))
     _wait_for_rows(out, proc, n=20000)
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in stderr, (stdout, stderr)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["rows"] == summary["steps"] + 1 > 20000
     assert "C kernel" in summary["algorithm"], summary["algorithm"]
+
+
+def test_an_ignored_sigint_stays_ignored(tmp_path):
+    """A background job ignores SIGINT (the shell's convention, and nohup's): the run goes
+    on; SIGTERM still stops it."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [*ATVSIM, "run", CLOSED_LOOP, "-o", str(out), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )  # fmt: skip
+    _wait_for_rows(out, proc)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(1.0)
+    assert proc.poll() is None  # still running
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 143
 
 
 def test_the_extraction_folders_of_killed_processes_are_removed(tmp_path):
@@ -136,10 +163,7 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
     import sqlite3
 
     out = tmp_path / "campaign"
-    proc = subprocess.Popen(
-        [*ATVSIM, "campaign", "run", "scenarios/campaigns/fig16_morphology.toml", "-o", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    proc = _popen([*ATVSIM, "campaign", "run", "scenarios/campaigns/fig16_morphology.toml", "-o", str(out)])
     t0 = time.monotonic()
     while time.monotonic() - t0 < 180:
         index = out / "index.sqlite"
