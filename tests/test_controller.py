@@ -102,8 +102,11 @@ def test_invalid_parameters_fail_initialisation(controller_fmu):
         )
 
     with pytest.raises(InvalidSystemError) as refused:
-        simulate(spec({"llt_limit": 1.5, "closing_time": 0.0, "class_margin": 2147483647}))
+        simulate(
+            spec({"llt_limit": 1.5, "closing_time": 0.0, "class_margin": 2147483647, "v_search_max": 1e12})
+        )
     text = str(refused.value)
+    assert "parameters.v_search_max: 1000000000000.0 is outside the variable's range [0.1, 100]" in text
     assert "parameters.llt_limit: 1.5 is outside the variable's range [0.001, 0.999]" in text
     assert "parameters.closing_time: 0.0 is outside" in text and "class_margin: 2147483647 is outside" in text
     with pytest.raises(FmuCallError) as info:

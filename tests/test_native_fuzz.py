@@ -82,3 +82,32 @@ def test_the_fuzz_under_asan_and_ubsan(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr[-3000:]
     assert "0 findings" in done.stdout and "ERROR: AddressSanitizer" not in done.stderr
     assert "runtime error" not in done.stderr  # UBSan's report
+
+
+def test_the_kernel_and_native_fmu_tests_under_asan_and_ubsan(tmp_path):
+    """The C kernel's and the native FMUs' own tests, with every C part (the kernel, the
+    FMUs) built with the sanitizers into fresh caches: they pass, and neither sanitizer
+    reports anything. libstdc++ is preloaded after libasan for the pythonfmu FMUs' C++
+    wrapper (ASan intercepts ``__cxa_throw``)."""
+    libasan = _libasan()
+    if libasan is None:
+        pytest.skip("gcc has no libasan here: the sanitizer build cannot run")
+    libstdcxx = subprocess.run(
+        ["gcc", "-print-file-name=libstdc++.so.6"], capture_output=True, text=True
+    ).stdout.strip()
+    env = {
+        **os.environ,
+        "CC": f"gcc {SANITIZERS}",
+        "XDG_CACHE_HOME": str(tmp_path / "cache"),
+        "ATVSIM_FMU_CACHE": str(tmp_path / "fmus"),
+        "LD_PRELOAD": f"{libasan} {libstdcxx}",
+        "ASAN_OPTIONS": "detect_leaks=0:verify_asan_link_order=0:abort_on_error=1",
+        "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
+    }
+    tests = ["tests/test_kernel.py", "tests/test_native_fmu.py"]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "ERROR: AddressSanitizer" not in done.stdout + done.stderr
+    assert "runtime error" not in done.stdout + done.stderr
+    assert list((tmp_path / "cache" / "atvsim").glob("kernel-*.so"))  # the kernel was built here, sanitized
