@@ -15,7 +15,7 @@ import math
 import tempfile
 import uuid
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -93,11 +93,6 @@ CLASS_RANGES: dict[str, tuple[float, float]] = {
 }  # fmt: skip
 
 
-def ranged(var: Var, lo_hi: tuple[float, float] | None) -> Var:
-    """``var`` with the range ``lo_hi`` (None: as it is)."""
-    return var if lo_hi is None else replace(var, lo=lo_hi[0], hi=lo_hi[1])
-
-
 def vehicle_and_classes(prefix: str) -> list[Var]:
     """The WSM vehicle parameters and the ground-class table, at C field ``prefix``."""
     out = [
@@ -125,6 +120,7 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                 f"{prefix}classes[{k}].C",
                 "N/rad",
                 f"cornering stiffness of ground class {k}",
+                *CLASS_RANGES["C"],
             ),
             Var(
                 f"class_S_{k}",
@@ -133,6 +129,7 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                 f"{prefix}classes[{k}].S",
                 "rad",
                 f"slip threshold of ground class {k}",
+                *CLASS_RANGES["S"],
             ),
             Var(
                 f"class_n_load_{k}",
@@ -141,6 +138,7 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                 f"{prefix}classes[{k}].n_load",
                 None,
                 f"network points of ground class {k} beyond LLT 0 (0: independent of the load)",
+                *CLASS_RANGES["n_load"],
             ),
         ]
         for j in range(MAX_LOAD):
@@ -153,6 +151,7 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                     f"{prefix}classes[{k}].load_llt[{j}]",
                     "1",
                     f"NSM |LLT| of {where}",
+                    *CLASS_RANGES["load_llt"],
                 ),
                 Var(
                     f"class_load_C_{k}_{j}",
@@ -161,6 +160,7 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                     f"{prefix}classes[{k}].load_C[{j}]",
                     "N/rad",
                     f"cornering stiffness of {where}",
+                    *CLASS_RANGES["load_C"],
                 ),
                 Var(
                     f"class_load_S_{k}_{j}",
@@ -169,15 +169,10 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                     f"{prefix}classes[{k}].load_S[{j}]",
                     "rad",
                     f"slip threshold of {where}",
+                    *CLASS_RANGES["load_S"],
                 ),
             ]
-    return [ranged(v, _class_range(v.name)) if v.name.startswith("class_") else v for v in out]
-
-
-def _class_range(name: str) -> tuple[float, float] | None:
-    """``class_load_C_2_1`` -> CLASS_RANGES["load_C"]."""
-    key = name.removeprefix("class_").rstrip("0123456789_")
-    return CLASS_RANGES.get(key)
+    return out
 
 
 def vehicle_and_class_starts(vehicle, classes) -> dict[str, float | int]:
