@@ -55,6 +55,12 @@ class Run:
     params: Any
 
     @property
+    def plant_parameters(self) -> dict[str, Any]:
+        """The plant FMU's parameters the run set (summary.json's provenance)."""
+        fmus = (self.summary.get("provenance") or {}).get("fmus") or []
+        return next((f.get("parameters", {}) for f in fmus if f.get("component") == "plant"), {})
+
+    @property
     def time(self) -> np.ndarray:
         return self.data["time"]
 
@@ -113,9 +119,9 @@ def load_run(directory: Path | str) -> Run:
             f"{directory}: the run recorded no poses (plant.pose_*); rerun it with `atvsim run --pose`, "
             "or `pose = true` under the scenario's [outputs]"
         )
-    fmus = (summary.get("provenance") or {}).get("fmus") or []
-    parameters = next((f.get("parameters", {}) for f in fmus if f.get("component") == "plant"), {})
-    return Run(directory, data, summary, plant_params(parameters))
+    run = Run(directory, data, summary, None)
+    run.params = plant_params(run.plant_parameters)
+    return run
 
 
 # ----------------------------------------------------------------- the scene
@@ -446,9 +452,7 @@ def write_exudyn_viewer(run: Run) -> tuple[Path, Path]:
             f"{run.directory}: no {EXUDYN_SOLUTION}: the plant writes it in a scenario run with poses "
             "(`atvsim run SCENARIO --pose`), or when its parameter solution_file is set"
         )
-    fmus = (run.summary.get("provenance") or {}).get("fmus") or []
-    parameters = next((f.get("parameters", {}) for f in fmus if f.get("component") == "plant"), {})
-    parameters = {k: v for k, v in parameters.items() if not k.startswith("solution_")}
+    parameters = {k: v for k, v in run.plant_parameters.items() if not k.startswith("solution_")}
     script = run.directory / "exudyn_view.py"
     with atomic_write(script) as f:
         f.write(_VIEW_SCRIPT.format(parameters=parameters, solution=EXUDYN_SOLUTION))

@@ -348,20 +348,12 @@ def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
 MAX_SAMPLES = 2_000_000
 
 
-def _check_sampled_size(p: Problems, doc: Mapping[str, Any], stop: float | None) -> None:
+def _check_sampled_size(p: Problems, scenario: Scenario) -> None:
     """Refuse a run whose sampled profiles would not fit in memory, before anything runs."""
-    step = doc.get("step", _DEFAULT.step)
-    if stop is None or not isinstance(step, int | float) or not step > 0:
-        return
-    inputs = doc.get("inputs") if isinstance(doc.get("inputs"), Mapping) else {}
-    sampled = [
-        f"inputs.{k} ({v['kind']})"
-        for k, v in inputs.items()
-        if isinstance(v, Mapping) and getattr(PROFILE_KINDS.get(v.get("kind")), "SAMPLED", False)
-    ]
-    vehicle = doc.get("vehicle") if isinstance(doc.get("vehicle"), Mapping) else {}
-    if vehicle.get("lean", "none") != "none":
+    sampled = [f"inputs.{k} ({prof.KIND})" for k, prof in scenario.inputs.items() if prof.SAMPLED]
+    if scenario.vehicle.lean != "none":
         sampled.append("the pilot's lean (vehicle.lean)")
+    stop, step = scenario.stop, scenario.step
     n = stop / step
     if sampled and n > MAX_SAMPLES:
         p.add(
@@ -394,7 +386,6 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
     if not isinstance(description, str):
         p.add("description", "must be a string")
     stop = p.number(doc, "stop", "", lo=0.0, required=True)
-    _check_sampled_size(p, doc, stop)
     scenario = Scenario(
         source=source,
         stop=stop if stop is not None else 0.0,
@@ -414,6 +405,7 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
         controller=_parse_settings(p, doc, "controller"),
         document=copy.deepcopy(dict(doc)),
     )
+    _check_sampled_size(p, scenario)
     p.raise_if_any()
     return scenario
 

@@ -255,7 +255,7 @@ class Execution:
                     "reason": "the run has not finished, or was killed: results.csv holds the rows "
                     f"up to its last flush (at most {self.recorder.FLUSH_SECONDS:g} s of wall time old)",
                     "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                    "provenance": provenance(self.resolved, self.metadata),
+                    "provenance": self.run_provenance,
                 }
             )
 
@@ -429,6 +429,11 @@ class Execution:
             finally:
                 slave.free()
 
+    @functools.cached_property
+    def run_provenance(self) -> dict[str, Any]:
+        """:func:`provenance` of this run, computed once for the summary at its start and its end."""
+        return provenance(self.resolved, self.metadata)
+
     def _write_summary(self, result: RunResult) -> None:
         self.events.write(self.outdir / "events.jsonl")
         result.files["events"] = self.outdir / "events.jsonl"
@@ -443,7 +448,7 @@ class Execution:
             "rows": len(self.recorder.rows),
             "files": {k: p.name for k, p in result.files.items()},
             "notes": result.notes,
-            "provenance": provenance(self.resolved, self.metadata),
+            "provenance": self.run_provenance,
         }
         self._write_summary_file(summary)
         result.files["summary"] = self.outdir / "summary.json"

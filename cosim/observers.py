@@ -166,17 +166,27 @@ class Recorder:
         self._csv_writer = csv.writer(self._csv)
         self._csv_writer.writerow(["time", *self.names])
         self._csv.flush()
-        with atomic_write(outdir / "results.units.json") as f:  # the CSV's units, beside it
-            json.dump({name: self.units.get(name) for name in ["time", *self.names]}, f, indent=1)
-        self.files = {"csv": path, "units": outdir / "results.units.json"}
+        self.files = {"csv": path, "units": self._write_units(outdir)}
         self._flushed_at = time.monotonic()
+
+    def _write_units(self, outdir: Path) -> Path:
+        """``results.units.json``: the CSV's units beside it (its header stays FMPy's)."""
+        path = outdir / "results.units.json"
+        with atomic_write(path) as f:
+            json.dump({name: self.units.get(name) for name in ["time", *self.names]}, f, indent=1)
+        return path
+
+    @staticmethod
+    def _csv_rows(rows: list[list[Any]]) -> Iterator[list[Any]]:
+        """Rows as the CSV holds them: floats with every digit (repr)."""
+        return ([repr(v) if isinstance(v, float) else v for v in row] for row in rows)
 
     def flush(self) -> None:
         """Write the rows recorded since the last flush to results.csv (and to the OS)."""
         if self._csv is None:
             return
         new = self.rows[self._written :]
-        self._csv_writer.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in new)
+        self._csv_writer.writerows(self._csv_rows(new))
         self._written += len(new)
         self._csv.flush()
         self._flushed_at = time.monotonic()
@@ -227,13 +237,15 @@ class Recorder:
         and write ``results.parquet`` and ``results.units.json``."""
         outdir.mkdir(parents=True, exist_ok=True)
         csv_path, pq_path = outdir / "results.csv", outdir / "results.parquet"
-        if self._csv is not None:
+        if self._csv is not None:  # streamed since start, its units written then
             self.close()
+            units_path = outdir / "results.units.json"
         else:  # not streamed (no start): the whole table at once
             with atomic_write(csv_path) as f:
                 w = csv.writer(f)
                 w.writerow(["time", *self.names])
-                w.writerows([repr(v) if isinstance(v, float) else v for v in row] for row in self.rows)
+                w.writerows(self._csv_rows(self.rows))
+            units_path = self._write_units(outdir)
         units = self.units
         fields, arrays = [], []
         for name, values in self.columns().items():
@@ -244,9 +256,6 @@ class Recorder:
         table = pa.Table.from_arrays(arrays, schema=pa.schema(fields))
         with atomic_write(pq_path, "wb") as f:
             pq.write_table(table, f)
-        units_path = outdir / "results.units.json"  # the CSV's units, beside it (its header stays FMPy's)
-        with atomic_write(units_path) as f:
-            json.dump({name: units.get(name) for name in ["time", *self.names]}, f, indent=1)
         return {"csv": csv_path, "parquet": pq_path, "units": units_path}
 
 
