@@ -257,8 +257,8 @@ def export_ssp(
             )
             for arc, fmu in files.items():
                 zf.write(fmu, arc)
-            if system_parameters(spec):
-                ssv = _parameter_set("atvsim.parameters", system_parameters(spec))
+            if qualified := system_parameters(spec):
+                ssv = _parameter_set("atvsim.parameters", qualified)
                 zf.writestr(
                     PARAMETERS_SSV,
                     etree.tostring(ssv, pretty_print=True, xml_declaration=True, encoding="UTF-8"),
