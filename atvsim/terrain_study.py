@@ -189,19 +189,26 @@ def threshold_table(ts: Sequence[Threshold]) -> str:
 
 
 def plot_study(
-    points: Sequence[Point], path: Path, reference_speed: float, anchor: float | None = 0.1
+    points: Sequence[Point],
+    path: Path,
+    reference_speed: float,
+    anchor: float | None = 0.1,
+    follows: Mapping[tuple[str, float], Sequence[FollowThrough]] | None = None,
+    tipping_roll: float | None = None,
 ) -> Path:
     """Max |LLT| and max |roll| [deg] against the bump's height [mm], one line per vehicle
     (colour) and length (line style); filled markers where the plant declared a rollover,
     open where not; runs without a result left out. ``anchor`` [m]: a vertical line (Hicks
-    et al.'s ~100 mm), None for none."""
+    et al.'s ~100 mm), None for none. ``follows`` (:func:`follow_thresholds`): a star at
+    each run that tipped when run on, at its max |roll|; ``tipping_roll`` [rad]: a
+    horizontal line there."""
     from atvsim.plotting import pyplot, save_png
 
     plt = pyplot()
     colours = dict(zip(VEHICLES, ("tab:blue", "tab:cyan", "tab:red", "tab:orange"), strict=True))
     lengths = sorted({p.length for p in points})
     styles = dict(zip(lengths, ("-", "--", ":", "-."), strict=False))
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.8))
     groups: dict[tuple[str, float], list[Point]] = {}
     for p in points:
         if p.rolled is not None and not impulse(p, reference_speed):
@@ -216,6 +223,9 @@ def plot_study(
             rolled = np.array([bool(p.rolled) for p in ps])
             ax.plot(h[rolled], v[rolled], "o", color=colour, ms=4)
             ax.plot(h[~rolled], v[~rolled], "o", mfc="none", color=colour, ms=4)
+        for f in (follows or {}).get((vehicle, length), ()):
+            if f.tipped is not None:
+                a2.plot(1000 * f.height, math.degrees(f.roll_max), "*", color=colour, ms=10, mec="k", mew=0.5)
     for ax, label in ((a1, "max |LLT| [-]"), (a2, "max |roll| against the ground [deg]")):
         if anchor is not None:
             ax.axvline(1000 * anchor, color="grey", ls="--", lw=0.8)
@@ -223,8 +233,17 @@ def plot_study(
         ax.set_xlabel("bump height [mm]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    a1.set_title("filled: the plant declared a rollover (the run stops there)", fontsize=8)
-    a2.set_title("dashed: Hicks et al. (2018), ~100 mm; shaded: 50-200 mm", fontsize=8)
+    title = "roll up to the plant's declaration (the run stops there)"
+    if tipping_roll is not None:
+        a2.axhline(math.degrees(tipping_roll), color="k", ls=":", lw=0.8)
+        title += (
+            f";\nstars: run on, the smallest height whose roll passes {math.degrees(tipping_roll):.1f} deg"
+        )
+    a1.set_title(
+        "filled: the plant declared a rollover; dashed: Hicks et al. (2018), ~100 mm; shaded: 50-200 mm",
+        fontsize=8,
+    )
+    a2.set_title(title, fontsize=8)
     a2.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return save_png(fig, path, dpi=100)
@@ -423,9 +442,15 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(f"non-physical impulse (max speed {p.speed_max:.2f} m/s): {dict(p.parameters)}")
     if results:
         print(follow_table(results))
+    from plant_exudyn.params import Solver
+
     path = args.plot or args.campaigns[0] / "study" / "bump_study.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    print(plot_study(points, path, speed))
+    print(
+        plot_study(
+            points, path, speed, follows=results, tipping_roll=Solver().tipping_roll if results else None
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -79,6 +79,11 @@ def test_thresholds_name_the_smallest_rollover_and_every_doubt(tmp_path):
     assert "| SISM + pilot | 0.2 | none up to 250 | 250 | - | - |" in table
     png = plot_study(points, tmp_path / "study.png", speed)
     assert png.read_bytes()[:4] == b"\x89PNG"
+    follows = {
+        ("ISM", 0.2): [FollowThrough(0.1, 8.1, None, 0.1, 11.0), FollowThrough(0.15, 8.1, 8.6, 0.61, 8.6)]
+    }
+    png = plot_study(points, tmp_path / "follow.png", speed, follows=follows, tipping_roll=0.596)
+    assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_a_vehicle_and_length_without_any_result_says_so(tmp_path):
