@@ -18,6 +18,8 @@ from plant_exudyn.params import Morphology, SideSlope, default_params
 from plant_exudyn.terrain import HeightField
 from plant_exudyn.vehicle_tests import tilt_table
 
+from .tiering import split
+
 pytestmark = pytest.mark.exudyn
 
 H = 0.01
@@ -109,13 +111,30 @@ variables = ["plant.LLT", "plant.roll", "plant.cross_slope", "plant.Fn_FL", "pla
     return {**tomllib.loads(text), "__source__": "terrain.toml"}
 
 
-def test_every_ground_key_reaches_the_plant_fmu_and_changes_the_run(tmp_path):
+#: each scenario key of natural ground, with how it must change the run against flat ground
+GROUND_CASES = {
+    "bump": "[[ground.bump]]\nx_start = 3.0\nlength = 0.4\nheight = 0.06\ny_min = 0.0\ny_max = 2.0",
+    "ditch": "[[ground.bump]]\nx_start = 3.0\nlength = 0.8\nheight = -0.08",
+    "slope": '[ground.terrain]\nkind = "slope"\nx_start = 0.5\ntransition = 2.0\nangle = 0.1',
+    "iso8608": '[ground.terrain]\nkind = "iso8608"\nclass = "D"\nseed = 2\nlength = 100.0',
+    "patch": "[[ground.patch]]\nx_min = 2.0\nx_max = 9.0\ny_min = 0.0\ny_max = 2.0\nmu = 0.2",
+    "file": '[ground.terrain]\nkind = "file"\npath = "{csv}"',
+}
+
+
+@pytest.fixture(scope="module")
+def flat_run(tmp_path_factory):
+    """The same run on flat ground, once for every case."""
+    return run_scenario(parse_scenario(_scenario("")), tmp_path_factory.mktemp("flat"))
+
+
+@pytest.mark.parametrize("key", split(GROUND_CASES, default=("bump", "slope", "iso8608", "patch")))
+def test_every_ground_key_reaches_the_plant_fmu_and_changes_the_run(key, flat_run, tmp_path):
     """Each scenario key of natural ground, run through the plant FMU and the master: a bump
     under the left wheels only loads the left front more than the right, a ditch unloads the front,
     a side slope gives the cross slope, ISO roughness shakes the seat, a patch limited across
     the path, a height-field file with its grip."""
-    flat = run_scenario(parse_scenario(_scenario("")), tmp_path / "flat")
-    base = {k: flat[k] for k in ("plant.Fn_FL", "plant.seat_acc_z")}
+    flat = flat_run
     csv = tmp_path / "field.csv"
     rows = [
         (x, y, 0.05 if 4.0 <= x <= 4.5 else 0.0, 0.4)
@@ -123,26 +142,20 @@ def test_every_ground_key_reaches_the_plant_fmu_and_changes_the_run(tmp_path):
         for y in (-3.0, 3.0)
     ]
     csv.write_text("x,y,z,mu\n" + "\n".join(f"{x:g},{y:g},{z:g},{m:g}" for x, y, z, m in rows) + "\n")
-    cases = {
-        "bump": "[[ground.bump]]\nx_start = 3.0\nlength = 0.4\nheight = 0.06\ny_min = 0.0\ny_max = 2.0",
-        "ditch": "[[ground.bump]]\nx_start = 3.0\nlength = 0.8\nheight = -0.08",
-        "slope": '[ground.terrain]\nkind = "slope"\nx_start = 0.5\ntransition = 2.0\nangle = 0.1',
-        "iso8608": '[ground.terrain]\nkind = "iso8608"\nclass = "D"\nseed = 2\nlength = 100.0',
-        "patch": "[[ground.patch]]\nx_min = 2.0\nx_max = 9.0\ny_min = 0.0\ny_max = 2.0\nmu = 0.2",
-        "file": f'[ground.terrain]\nkind = "file"\npath = "{csv}"',
+    r = run_scenario(parse_scenario(_scenario(GROUND_CASES[key].format(csv=csv))), tmp_path / key)
+    assert r.status.value == "completed", (key, r.reason)
+    checks = {
+        "bump": lambda: (
+            r["plant.Fn_FL"].max() > 1.3 * flat["plant.Fn_FL"].max()
+            and r["plant.Fn_FL"].max() > 1.2 * r["plant.Fn_FR"].max()
+        ),  # the left meets it
+        "ditch": lambda: r["plant.Fn_FL"].min() < 0.7 * flat["plant.Fn_FL"].min(),
+        "slope": lambda: r["plant.cross_slope"][-1] == pytest.approx(0.1, abs=0.01),
+        "iso8608": lambda: np.std(r["plant.seat_acc_z"]) > 5 * np.std(flat["plant.seat_acc_z"]),
+        "file": lambda: r["plant.Fn_FL"].max() > 1.2 * flat["plant.Fn_FL"].max(),
+        "patch": lambda: not np.array_equal(r["plant.roll"], flat["plant.roll"]),  # the grip differs across
     }
-    runs = {
-        name: run_scenario(parse_scenario(_scenario(text)), tmp_path / name) for name, text in cases.items()
-    }
-    for name, r in runs.items():
-        assert r.status.value == "completed", (name, r.reason)
-    assert runs["bump"]["plant.Fn_FL"].max() > 1.3 * base["plant.Fn_FL"].max()
-    assert runs["bump"]["plant.Fn_FL"].max() > 1.2 * runs["bump"]["plant.Fn_FR"].max()  # the left meets it
-    assert runs["ditch"]["plant.Fn_FL"].min() < 0.7 * base["plant.Fn_FL"].min()
-    assert runs["slope"]["plant.cross_slope"][-1] == pytest.approx(0.1, abs=0.01)
-    assert np.std(runs["iso8608"]["plant.seat_acc_z"]) > 5 * np.std(base["plant.seat_acc_z"])
-    assert runs["file"]["plant.Fn_FL"].max() > 1.2 * base["plant.Fn_FL"].max()
-    assert not np.array_equal(runs["patch"]["plant.roll"], flat["plant.roll"])  # grip differs left and right
+    assert checks[key](), key
 
 
 def test_a_bad_ground_value_is_refused_before_the_run_at_its_key(tmp_path):
