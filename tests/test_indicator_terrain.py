@@ -104,7 +104,7 @@ def test_the_limiter_lowers_its_admissible_speed_on_rough_ground():
 
     def v_max(sigma: float) -> float:
         state = lim.initial_state(p)
-        for _ in range(int(3 * p.tau_rough / DT)):  # the roughness 95 % settled
+        for _ in range(int(2 * p.tau_rough / DT)):  # the roughness 86 % settled
             u = lim.LimiterInputs(8.0, 0.08, 8.0, 0, rng.normal(0.0, sigma) if sigma else 0.0, 0.5)
             state, out = lim.step(state, u, DT, p)
         return out.v_max

@@ -190,7 +190,7 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
 
 
 def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path):
-    """A component whose step never returns: ``--step-timeout 2`` ends the run 2 s into
+    """A component whose step never returns: ``--step-timeout 0.5`` ends the run 0.5 s into
     that step, exit 4, naming the step's time and the components, with the rows before."""
     from fmus.build import build_python_fmu
 
@@ -203,14 +203,14 @@ def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path)
     out = tmp_path / "out"
     t0 = time.monotonic()
     done = subprocess.run(
-        [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "2"],
+        [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "0.5"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert done.returncode == 4, (done.stdout, done.stderr)
-    assert 2.0 <= time.monotonic() - t0 < 60
+    assert 0.5 <= time.monotonic() - t0 < 60
     assert (
         "the step from t = 0.5 s of 'stuck' has run" in done.stderr
-        and "past --step-timeout 2 s" in done.stderr
+        and "past --step-timeout 0.5 s" in done.stderr
     )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and "--step-timeout" in summary["reason"]
