@@ -1,0 +1,330 @@
+"""The device's state estimator: speed, yaw rate and the ground's bank from the sensor
+readings (issue 25 §2), so that nothing downstream of the plant reads a state that no
+sensor measures.
+
+Inputs are the sensor FMU's readings (``controllers/sensors.py``, :data:`INPUTS` order):
+the IMU's gyro [rad/s] and accelerometer (specific force, chassis frame ISO: x forward, y
+left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed pickups
+[rad/s], the GNSS speed [m/s] and the steering angle [rad]. Outputs (:data:`OUTPUTS`):
+
+- ``speed`` [m/s]: the rear-axle centre's forward speed, from the pickups of the undriven
+  axle (2WD drives the rear: the front wheels, their mean times the wheel radius, times
+  cos(steering) to carry the front axle's speed to the rear's); with all four driven
+  (4WD), of the axle whose mean is the smaller (a driven wheel's slip makes it read fast
+  while the vehicle pulls). ``gnss_weight`` blends in the GNSS speed (0: none). Low-passed
+  at ``tau_speed``.
+- ``yaw_rate`` [rad/s]: the gyro's z less its bias.
+- ``roll``, ``pitch`` [rad]: the chassis' attitude against gravity, > 0 the left side up
+  (rotation about +x) and the nose down (about +y), from a complementary filter on the
+  direction of gravity in the chassis frame: the up vector u (unit, chassis axes) turns
+  with the bias-corrected gyro (u' = -omega x u, exactly over each step for a constant
+  rate), and is pulled at ``tau_roll`` toward the accelerometer's specific force less the
+  vehicle's own acceleration, that of a point moving at (v, 0, 0) in the turning chassis
+  (dv/dt + omega x v: accel_x - dv/dt, accel_y - v omega_z, accel_z + v omega_y), normalised; the
+  pull is skipped where that vector's norm is more than ``accel_gate`` from g (a bump).
+  v r is the turn's centripetal part: in a left turn (r > 0) accel_y > 0 with the
+  vehicle level; on a bank raising the left, accel_y = +g sin(bank) at rest.
+- ``bank_angle`` [rad]: the ground's bank across the heading (> 0 raises the left side:
+  the plant's ``cross_slope`` convention) = roll - K lat, with lat the lateral specific
+  force low-passed at ``tau_suspension`` (the body's roll lag) and K = ``roll_gradient``
+  [rad/(m/s2)]: the chassis rolls against the ground by +K accel_y, toward the side the
+  lateral specific force does not push (measured on the plant, a static slope and a
+  steady turn alike: docs/sensors.md).
+- ``gyro_bias_x/y/z`` [rad/s] and ``stationary`` (1 at rest): the device calibrates its
+  gyro at rest. It is at rest once every pickup reads at most ``still_wheel``, the
+  specific force's norm is within ``still_accel`` of g and each gyro axis less its bias
+  is within ``still_gyro``, for ``still_time`` seconds on end; the bias is then the mean
+  of the gyro over that still period (a running mean, weighted at least dt / ``tau_bias``
+  per step), held while the vehicle moves.
+
+Pure functions, as the other models: ``initial_state(params)``, then ``step(state,
+readings, dt, params) -> (state, outputs)`` once per step of ``dt`` [s] with the readings
+at the step's end. The estimator turns on with the first step, as the sensors do: its
+attitude, speed and lateral force start from that step's readings (a master sets the
+inputs at initialisation before the sensors have read anything). The C FMU
+(``fmus/estimator``, ``estimator_core.c``) is a line-by-line port, checked against
+``tests/data/estimator_vectors.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
+
+from .ranges import Range, range_problems
+
+#: The readings the estimator takes, in order (the sensor FMU's outputs of those names).
+INPUTS = (
+    "gyro_x",
+    "gyro_y",
+    "gyro_z",
+    "accel_x",
+    "accel_y",
+    "accel_z",
+    "wheel_speed_FL",
+    "wheel_speed_FR",
+    "wheel_speed_RL",
+    "wheel_speed_RR",
+    "gnss_speed",
+    "steering_angle",
+)
+#: Each input's unit (FMI's spelling).
+INPUT_UNITS = (*("rad/s",) * 3, *("m/s2",) * 3, *("rad/s",) * 4, "m/s", "rad")
+#: What it writes, in order.
+OUTPUTS = (
+    "speed",
+    "yaw_rate",
+    "bank_angle",
+    "roll",
+    "pitch",
+    "gyro_bias_x",
+    "gyro_bias_y",
+    "gyro_bias_z",
+    "stationary",
+)
+OUTPUT_UNITS = ("m/s", "rad/s", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s", "1")
+#: the drives: 2 (the rear wheels driven: the plant's 2WD) or 4 (all four)
+DRIVES = (2, 4)
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """What the estimator knows of the vehicle and how it filters. SI units.
+
+    Attributes:
+        wheel_radius_front, wheel_radius_rear: the wheels' rolling radius [m].
+        drive: 2 (rear wheels driven) or 4 (all four).
+        roll_gradient: K, the chassis' roll against the ground per unit of lateral
+            specific force [rad/(m/s2)] (the vehicle's; ``ROLL_GRADIENTS``).
+        gnss_weight: the GNSS speed's share of the speed before its low-pass [1].
+        tau_speed: the speed's low-pass [s] (0: none).
+        tau_roll: the attitude's pull toward the accelerometer [s].
+        tau_suspension: the lateral specific force's low-pass for the suspension's roll [s].
+        accel_gate: no pull where the corrected specific force's norm is further than this
+            from ``gravity`` [m/s2].
+        still_time: at rest after this long still [s].
+        still_wheel, still_gyro, still_accel: the bounds of still (each pickup [rad/s],
+            each gyro axis less its bias [rad/s], the specific force's norm against g [m/s2]).
+        tau_bias: the bias' running mean weighs each step at least dt / tau_bias [s].
+        gravity: g [m/s2].
+    """
+
+    wheel_radius_front: float = 0.33
+    wheel_radius_rear: float = 0.33
+    drive: int = 2
+    roll_gradient: float = 0.0084
+    gnss_weight: float = 0.0
+    tau_speed: float = 0.1
+    tau_roll: float = 1.0
+    tau_suspension: float = 0.1
+    accel_gate: float = 2.0
+    still_time: float = 0.5
+    still_wheel: float = 0.5
+    still_gyro: float = 0.1
+    still_accel: float = 0.3
+    tau_bias: float = 10.0
+    gravity: float = 9.81
+
+    def problems(self) -> list[str]:
+        """Every invalid value, naming the parameter: each range (:data:`RANGES`) and the
+        rule a range cannot say (``drive`` is 2 or 4)."""
+        out = range_problems(self, RANGES)
+        if not out and self.drive not in DRIVES:
+            out.append(f"drive = {self.drive!r}: must be 2 (rear wheels driven) or 4 (all four)")
+        return out
+
+
+#: The valid range of every parameter (``controllers/ranges.py``; ``fmus/estimator/build.py``
+#: reads them). One rule is not a range: drive is 2 or 4 (:meth:`EstimatorParams.problems`).
+RANGES: dict[str, Range] = {
+    "wheel_radius_front": Range(0.15, 0.6, "m"),  # the plant's own range
+    "wheel_radius_rear": Range(0.15, 0.6, "m"),
+    "drive": Range(2, 4, integer=True),
+    # 0: the suspension's roll ignored; 0.1 rad per m/s2 is a body that rolls 60 deg at 1 g
+    "roll_gradient": Range(0.0, 0.1, "rad.s2/m"),
+    "gnss_weight": Range(0.0, 1.0),
+    "tau_speed": Range(0.0, 10.0, "s"),
+    # a pull of at least a millisecond: the attitude is then the accelerometer's alone
+    "tau_roll": Range(1e-3, 1e3, "s"),
+    "tau_suspension": Range(0.0, 10.0, "s"),
+    "accel_gate": Range(0.0, 100.0, "m/s2"),
+    "still_time": Range(0.0, 100.0, "s"),
+    "still_wheel": Range(0.0, 100.0, "rad/s"),
+    "still_gyro": Range(0.0, 10.0, "rad/s"),
+    "still_accel": Range(0.0, 10.0, "m/s2"),
+    "tau_bias": Range(1e-3, 1e6, "s"),
+    "gravity": Range(1.0, 20.0, "m/s2"),
+}
+PARAMETERS = tuple(f.name for f in fields(EstimatorParams))
+assert tuple(RANGES) == PARAMETERS, "every parameter has its range, in the same order"
+
+#: K [rad/(m/s2)] of the four vehicles, the chassis' roll against the ground over the
+#: lateral specific force at the IMU, measured on the plant (``tests/test_estimator.py``
+#: measures them again: at rest on a 0.1 rad bank and in a steady 6 m/s turn, the mean of
+#: the two, which agree within 5 %; docs/sensors.md). Keyed as the WSM's learnt files
+#: (``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json``).
+ROLL_GRADIENTS: dict[str, float] = {
+    "ISM_nopilot": 0.0084,
+    "ISM_pilot": 0.0122,
+    "SISM_nopilot": 0.0034,
+    "SISM_pilot": 0.0050,
+}
+
+
+def with_values(p: EstimatorParams, **values: float | int) -> EstimatorParams:
+    """``p`` with some parameters replaced by name. Raises KeyError for an unknown name."""
+    unknown = set(values) - set(PARAMETERS)
+    if unknown:
+        raise KeyError(f"no estimator parameter {', '.join(sorted(unknown))}")
+    return replace(p, **values)
+
+
+# ------------------------------------------------------------------ state
+
+
+@dataclass(frozen=True)
+class EstimatorState:
+    """The estimator between steps.
+
+    Attributes:
+        started: the first step has turned it on.
+        n_still: the steps it has been still on end; mean: the gyro's mean over them [rad/s].
+        bias: the gyro's bias [rad/s]. up: the up vector in chassis axes (unit).
+        speed: the low-passed speed [m/s]. lateral: the low-passed accel_y [m/s2].
+        outputs: the last outputs (:data:`OUTPUTS` order).
+    """
+
+    started: bool
+    n_still: int
+    mean: tuple[float, float, float]
+    bias: tuple[float, float, float]
+    up: tuple[float, float, float]
+    speed: float
+    lateral: float
+    outputs: tuple[float, ...]
+
+
+def initial_state(params: EstimatorParams) -> EstimatorState:
+    """The estimator before its first step: level, at rest, no bias known; its outputs 0.
+    Raises ValueError naming each invalid parameter (:meth:`EstimatorParams.problems`)."""
+    problems = params.problems()
+    if problems:
+        raise ValueError("; ".join(problems))
+    zero = (0.0, 0.0, 0.0)
+    return EstimatorState(False, 0, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, (0.0,) * len(OUTPUTS))
+
+
+def _norm3(x: float, y: float, z: float) -> float:
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def wheel_speed(readings: Sequence[float], p: EstimatorParams) -> float:
+    """The rear-axle centre's forward speed the pickups give [m/s] (C: ``wheel_speed``):
+    the front axle's mean times cos(steering) (its speed carried to the rear axle on a
+    rigid body), the rear axle's mean; 2WD takes the front, 4WD the smaller in magnitude."""
+    front = p.wheel_radius_front * (0.5 * (readings[6] + readings[7])) * math.cos(readings[11])
+    if p.drive == 2:
+        return front
+    rear = p.wheel_radius_rear * (0.5 * (readings[8] + readings[9]))
+    return front if abs(front) <= abs(rear) else rear
+
+
+def _raw_speed(readings: Sequence[float], p: EstimatorParams) -> float:
+    w = p.gnss_weight
+    return (1.0 - w) * wheel_speed(readings, p) + w * readings[10]
+
+
+def _rotate(u: tuple[float, float, float], wx: float, wy: float, wz: float, dt: float):
+    """``u`` (a world-fixed vector in chassis axes) after the chassis turned at the rate
+    (wx, wy, wz) [rad/s] for ``dt`` [s]: Rodrigues' rotation by -|w| dt about w."""
+    rate = _norm3(wx, wy, wz)
+    angle = rate * dt
+    if angle <= 0.0:
+        return u
+    kx, ky, kz = wx / rate, wy / rate, wz / rate
+    c, s = math.cos(angle), -math.sin(angle)
+    dot = kx * u[0] + ky * u[1] + kz * u[2]
+    cx, cy, cz = ky * u[2] - kz * u[1], kz * u[0] - kx * u[2], kx * u[1] - ky * u[0]
+    d = dot * (1.0 - c)
+    return (u[0] * c + cx * s + kx * d, u[1] * c + cy * s + ky * d, u[2] * c + cz * s + kz * d)
+
+
+def _outputs(state: EstimatorState, yaw_rate: float, p: EstimatorParams, stationary: bool):
+    ux, uy, uz = state.up
+    roll = math.atan2(uy, uz)
+    pitch = math.atan2(-ux, math.sqrt(uy * uy + uz * uz))
+    bank = roll - p.roll_gradient * state.lateral
+    b = state.bias
+    return (state.speed, yaw_rate, bank, roll, pitch, b[0], b[1], b[2], 1.0 if stationary else 0.0)
+
+
+def _still(readings: Sequence[float], bias: Sequence[float], p: EstimatorParams) -> bool:
+    """Whether these readings are those of a vehicle at rest (C: ``still``)."""
+    for i in range(6, 10):
+        if not abs(readings[i]) <= p.still_wheel:
+            return False
+    if not abs(_norm3(readings[3], readings[4], readings[5]) - p.gravity) <= p.still_accel:
+        return False
+    return all(abs(readings[i] - bias[i]) <= p.still_gyro for i in range(3))
+
+
+def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> EstimatorState:
+    """The estimator turned on with the first step's readings (C: ``turn_on``): up along
+    the specific force (level if it reads nothing), the speed and the lateral force as
+    read, no bias known; still for one step if the readings are."""
+    fx, fy, fz = readings[3], readings[4], readings[5]
+    n = _norm3(fx, fy, fz)
+    up = (fx / n, fy / n, fz / n) if n > 0.5 * p.gravity else (0.0, 0.0, 1.0)
+    zero = (0.0, 0.0, 0.0)
+    still = _still(readings, zero, p)
+    mean = (readings[0], readings[1], readings[2]) if still else zero
+    state = EstimatorState(True, 1 if still else 0, mean, zero, up, _raw_speed(readings, p), fy, ())
+    stationary = still and dt >= p.still_time
+    if stationary:
+        state = replace(state, bias=mean)
+    return replace(state, outputs=_outputs(state, readings[2] - state.bias[2], p, stationary))
+
+
+def step(
+    state: EstimatorState, readings: Sequence[float], dt: float, params: EstimatorParams
+) -> tuple[EstimatorState, tuple[float, ...]]:
+    """One step of ``dt`` [s] with the readings at its end (:data:`INPUTS` order, SI
+    units): the outputs at the step's end (:data:`OUTPUTS` order). The first step turns
+    the estimator on with its readings."""
+    p = params
+    if not state.started:
+        new = _turn_on(readings, dt, p)
+        return new, new.outputs
+    # the speed, and its rate of change (the low-pass' own derivative)
+    raw = _raw_speed(readings, p)
+    speed_dot = (raw - state.speed) / (p.tau_speed + dt)
+    speed = state.speed + dt * speed_dot
+    # at rest: the gyro's mean over the still period is its bias
+    n_still, mean, bias = state.n_still, state.mean, state.bias
+    if _still(readings, bias, p):
+        n_still = n_still + 1
+        gain = max(1.0 / n_still, dt / p.tau_bias)
+        mean = tuple(mean[i] + gain * (readings[i] - mean[i]) for i in range(3))
+    else:
+        n_still = 0
+    stationary = n_still > 0 and n_still * dt >= p.still_time
+    if stationary:
+        bias = mean
+    wx, wy, wz = readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2]
+    # the attitude: turned by the gyro, pulled toward the specific force less the vehicle's
+    # own acceleration (none at rest)
+    u = _rotate(state.up, wx, wy, wz, dt)
+    # (the acceleration of a point moving at (v, 0, 0) in the turning chassis: dv/dt + w x v)
+    ax, ay, az = (0.0, 0.0, 0.0) if stationary else (speed_dot, speed * wz, -speed * wy)
+    mx, my, mz = readings[3] - ax, readings[4] - ay, readings[5] - az
+    n = _norm3(mx, my, mz)
+    if n > 0.0 and abs(n - p.gravity) <= p.accel_gate:
+        a = dt / (p.tau_roll + dt)
+        u = (u[0] + a * (mx / n - u[0]), u[1] + a * (my / n - u[1]), u[2] + a * (mz / n - u[2]))
+    nu = _norm3(u[0], u[1], u[2])
+    u = (u[0] / nu, u[1] / nu, u[2] / nu)
+    lateral = state.lateral + dt / (p.tau_suspension + dt) * (readings[4] - state.lateral)
+    new = EstimatorState(True, n_still, mean, bias, u, speed, lateral, ())
+    out = _outputs(new, wz, p, stationary)
+    return replace(new, outputs=out), out
