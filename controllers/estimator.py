@@ -19,8 +19,8 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
   direction of gravity in the chassis frame: the up vector u (unit, chassis axes) turns
   with the bias-corrected gyro (u' = -omega x u, exactly over each step for a constant
   rate), and is pulled at ``tau_roll`` toward the accelerometer's specific force less the
-  vehicle's own acceleration, that of a point moving at (v, 0, 0) in the turning chassis
-  (dv/dt + omega x v: accel_x - dv/dt, accel_y - v omega_z, accel_z + v omega_y), normalised; the
+  IMU's own acceleration (that of the rear-axle centre moving at (v, 0, 0) in the turning
+  chassis, dv/dt + omega x v, and the mount's lever arm ``imu_x/y/z``), normalised; the
   pull is skipped where that vector's norm is more than ``accel_gate`` from g (a bump).
   v r is the turn's centripetal part: in a left turn (r > 0) accel_y > 0 with the
   vehicle level; on a bank raising the left, accel_y = +g sin(bank) at rest.
@@ -108,6 +108,8 @@ class EstimatorParams:
             each gyro axis less its bias [rad/s], the specific force's norm against g [m/s2]).
         tau_bias: the bias' running mean weighs each step at least dt / tau_bias [s].
         gravity: g [m/s2].
+        imu_x, imu_y, imu_z: the IMU's mount from the rear-axle centre, chassis axes [m]
+            (the plant's parameters of those names: its lever arm).
     """
 
     wheel_radius_front: float = 0.33
@@ -119,12 +121,15 @@ class EstimatorParams:
     tau_roll: float = 1.0
     tau_suspension: float = 0.1
     accel_gate: float = 2.0
-    still_time: float = 0.5
+    still_time: float = 0.2
     still_wheel: float = 0.5
-    still_gyro: float = 0.1
+    still_gyro: float = 0.05
     still_accel: float = 0.3
     tau_bias: float = 10.0
     gravity: float = 9.81
+    imu_x: float = 0.45
+    imu_y: float = 0.0
+    imu_z: float = 0.30
 
     def problems(self) -> list[str]:
         """Every invalid value, naming the parameter: each range (:data:`RANGES`) and the
@@ -155,6 +160,10 @@ RANGES: dict[str, Range] = {
     "still_accel": Range(0.0, 10.0, "m/s2"),
     "tau_bias": Range(1e-3, 1e6, "s"),
     "gravity": Range(1.0, 20.0, "m/s2"),
+    # the plant's own ranges
+    "imu_x": Range(-1.0, 3.0, "m"),
+    "imu_y": Range(-1.0, 1.0, "m"),
+    "imu_z": Range(-0.5, 2.0, "m"),
 }
 PARAMETERS = tuple(f.name for f in fields(EstimatorParams))
 assert tuple(RANGES) == PARAMETERS, "every parameter has its range, in the same order"
@@ -192,6 +201,7 @@ class EstimatorState:
         n_still: the steps it has been still on end; mean: the gyro's mean over them [rad/s].
         bias: the gyro's bias [rad/s]. up: the up vector in chassis axes (unit).
         speed: the low-passed speed [m/s]. lateral: the low-passed accel_y [m/s2].
+        rate: the last bias-corrected gyro [rad/s] (its difference is the angular acceleration).
         outputs: the last outputs (:data:`OUTPUTS` order).
     """
 
@@ -202,6 +212,7 @@ class EstimatorState:
     up: tuple[float, float, float]
     speed: float
     lateral: float
+    rate: tuple[float, float, float]
     outputs: tuple[float, ...]
 
 
@@ -212,7 +223,7 @@ def initial_state(params: EstimatorParams) -> EstimatorState:
     if problems:
         raise ValueError("; ".join(problems))
     zero = (0.0, 0.0, 0.0)
-    return EstimatorState(False, 0, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, (0.0,) * len(OUTPUTS))
+    return EstimatorState(False, 0, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, zero, (0.0,) * len(OUTPUTS))
 
 
 def _norm3(x: float, y: float, z: float) -> float:
@@ -250,6 +261,22 @@ def _rotate(u: tuple[float, float, float], wx: float, wy: float, wz: float, dt: 
     return (u[0] * c + cx * s + kx * d, u[1] * c + cy * s + ky * d, u[2] * c + cz * s + kz * d)
 
 
+def _imu_acceleration(
+    v: float, v_dot: float, w: Sequence[float], w_prev: Sequence[float], dt: float, p: EstimatorParams
+) -> tuple[float, float, float]:
+    """The IMU's acceleration in chassis axes [m/s2] (C: ``imu_acceleration``): the rear-axle
+    centre's, that of a point moving at (v, 0, 0) in the turning chassis (dv/dt + w x v),
+    plus the mount's r = (imu_x, imu_y, imu_z): dw/dt x r + w x (w x r), dw/dt the gyro's
+    difference over the step."""
+    rx, ry, rz = p.imu_x, p.imu_y, p.imu_z
+    dx, dy, dz = (w[0] - w_prev[0]) / dt, (w[1] - w_prev[1]) / dt, (w[2] - w_prev[2]) / dt
+    cx, cy, cz = w[1] * rz - w[2] * ry, w[2] * rx - w[0] * rz, w[0] * ry - w[1] * rx  # w x r
+    ax = v_dot + (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy)
+    ay = v * w[2] + (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz)
+    az = -v * w[1] + (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx)
+    return ax, ay, az
+
+
 def _outputs(state: EstimatorState, yaw_rate: float, p: EstimatorParams, stationary: bool):
     ux, uy, uz = state.up
     roll = math.atan2(uy, uz)
@@ -279,10 +306,10 @@ def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> Estima
     zero = (0.0, 0.0, 0.0)
     still = _still(readings, zero, p)
     mean = (readings[0], readings[1], readings[2]) if still else zero
-    state = EstimatorState(True, 1 if still else 0, mean, zero, up, _raw_speed(readings, p), fy, ())
     stationary = still and dt >= p.still_time
-    if stationary:
-        state = replace(state, bias=mean)
+    bias = mean if stationary else zero
+    rate = (readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2])
+    state = EstimatorState(True, 1 if still else 0, mean, bias, up, _raw_speed(readings, p), fy, rate, ())
     return replace(state, outputs=_outputs(state, readings[2] - state.bias[2], p, stationary))
 
 
@@ -312,11 +339,13 @@ def step(
     if stationary:
         bias = mean
     wx, wy, wz = readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2]
-    # the attitude: turned by the gyro, pulled toward the specific force less the vehicle's
-    # own acceleration (none at rest)
+    # the attitude: turned by the gyro, pulled toward the specific force less the IMU's own
+    # acceleration (none at rest)
     u = _rotate(state.up, wx, wy, wz, dt)
-    # (the acceleration of a point moving at (v, 0, 0) in the turning chassis: dv/dt + w x v)
-    ax, ay, az = (0.0, 0.0, 0.0) if stationary else (speed_dot, speed * wz, -speed * wy)
+    if stationary:
+        ax, ay, az = 0.0, 0.0, 0.0
+    else:
+        ax, ay, az = _imu_acceleration(speed, speed_dot, (wx, wy, wz), state.rate, dt, p)
     mx, my, mz = readings[3] - ax, readings[4] - ay, readings[5] - az
     n = _norm3(mx, my, mz)
     if n > 0.0 and abs(n - p.gravity) <= p.accel_gate:
@@ -325,6 +354,6 @@ def step(
     nu = _norm3(u[0], u[1], u[2])
     u = (u[0] / nu, u[1] / nu, u[2] / nu)
     lateral = state.lateral + dt / (p.tau_suspension + dt) * (readings[4] - state.lateral)
-    new = EstimatorState(True, n_still, mean, bias, u, speed, lateral, ())
+    new = EstimatorState(True, n_still, mean, bias, u, speed, lateral, (wx, wy, wz), ())
     out = _outputs(new, wz, p, stationary)
     return replace(new, outputs=out), out
