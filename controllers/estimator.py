@@ -124,7 +124,7 @@ class EstimatorParams:
     still_time: float = 0.2
     still_wheel: float = 0.5
     still_gyro: float = 0.05
-    still_accel: float = 0.3
+    still_accel: float = 1.0
     tau_bias: float = 10.0
     gravity: float = 9.81
     imu_x: float = 0.45

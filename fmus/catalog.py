@@ -94,6 +94,17 @@ REGISTRY: dict[str, StandardFmu] = {
             "fmus.sensors.build",
             ("fmus/sensors/*.[ch]", "fmus/sensors/build.py", "controllers/sensors.py", *_NATIVE, *_MODELS),
         ),
+        StandardFmu(
+            "estimator",
+            "fmus.estimator.build",
+            (
+                "fmus/estimator/*.[ch]",
+                "fmus/estimator/build.py",
+                "controllers/estimator.py",
+                *_NATIVE,
+                *_MODELS,
+            ),
+        ),
     )
 }
 STANDARD = tuple(REGISTRY)

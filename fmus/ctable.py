@@ -74,6 +74,11 @@ class TableModel:
     data_header: Path  # declares data_type
     sources: tuple[Path, ...]  # the model's own C files (model.c, cores)
     include_dirs: tuple[Path, ...]
+    #: whether an output may depend directly on an input (FMI's ModelStructure: every input,
+    #: as the model description then declares no dependencies). False: a sampled-data model
+    #: whose outputs change only in its step (the sensors, the estimator), declared with
+    #: empty dependencies, so a master finds no algebraic loop through it.
+    feedthrough: bool = True
 
 
 VEHICLE_PARAMETERS = (
@@ -288,6 +293,7 @@ BASE_UNITS: dict[str, tuple[dict[str, int] | None, tuple[tuple[str, float], ...]
     "rad": ({"rad": 1}, (("deg", 180.0 / math.pi),)),
     "rad/s": ({"rad": 1, "s": -1}, (("deg/s", 180.0 / math.pi),)),
     "rad2/s2": ({"rad": 2, "s": -2}, ()),
+    "rad.s2/m": ({"rad": 1, "s": 2, "m": -1}, (("deg/(m/s2)", 180.0 / math.pi),)),
     "N": ({"kg": 1, "m": 1, "s": -2}, ()),
     "N.m": ({"kg": 1, "m": 2, "s": -2}, ()),
     "N.s": ({"kg": 1, "m": 1, "s": -1}, ()),
@@ -416,7 +422,8 @@ def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int],
     structure = etree.SubElement(root, "ModelStructure")
     for kind in ("Output", "InitialUnknown"):
         for vr in outputs:
-            etree.SubElement(structure, kind, valueReference=str(vr))
+            extra = {"dependencies": ""} if kind == "Output" and not model.feedthrough else {}
+            etree.SubElement(structure, kind, valueReference=str(vr), **extra)
     return _serialize(root)
 
 
@@ -435,7 +442,8 @@ def model_description(model: TableModel, starts: Mapping[str, float | int], guid
     for kind in ("Outputs", "InitialUnknowns"):
         unknowns = etree.SubElement(structure, kind)
         for i in outputs:
-            etree.SubElement(unknowns, "Unknown", index=str(i))
+            extra = {"dependencies": ""} if kind == "Outputs" and not model.feedthrough else {}
+            etree.SubElement(unknowns, "Unknown", index=str(i), **extra)
     return _serialize(root)
 
 

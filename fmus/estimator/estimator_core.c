@@ -1,0 +1,162 @@
+/*
+ * estimator_core.c -- the device's estimator, a line-by-line port of
+ * controllers/estimator.py (see its docstring for the equations; docs/sensors.md for
+ * their reasons). Every function here has its Python twin (wheel_speed, raw_speed,
+ * rotate: _rotate, imu_acceleration: _imu_acceleration, outputs: _outputs, still: _still,
+ * turn_on: _turn_on, estimator_step: step, estimator_check: EstimatorParams.problems'
+ * rule), with the same operations in the same order.
+ */
+#include "estimator_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static double norm3(double x, double y, double z) { return sqrt(x * x + y * y + z * z); }
+
+static double wheel_speed(const double *r, const EstimatorParams *p) {
+    double front = p->wheel_radius_front * (0.5 * (r[6] + r[7])) * cos(r[11]);
+    if (p->drive == 2) return front;
+    double rear = p->wheel_radius_rear * (0.5 * (r[8] + r[9]));
+    return fabs(front) <= fabs(rear) ? front : rear;
+}
+
+static double raw_speed(const double *r, const EstimatorParams *p) {
+    double w = p->gnss_weight;
+    return (1.0 - w) * wheel_speed(r, p) + w * r[10];
+}
+
+/* u (a world-fixed vector in chassis axes) after the chassis turned at w for dt */
+static void rotate(double *u, double wx, double wy, double wz, double dt) {
+    double rate = norm3(wx, wy, wz);
+    double angle = rate * dt;
+    if (angle <= 0.0) return;
+    double kx = wx / rate, ky = wy / rate, kz = wz / rate;
+    double c = cos(angle), s = -sin(angle);
+    double dot = kx * u[0] + ky * u[1] + kz * u[2];
+    double cx = ky * u[2] - kz * u[1], cy = kz * u[0] - kx * u[2], cz = kx * u[1] - ky * u[0];
+    double d = dot * (1.0 - c);
+    double x = u[0] * c + cx * s + kx * d, y = u[1] * c + cy * s + ky * d, z = u[2] * c + cz * s + kz * d;
+    u[0] = x;
+    u[1] = y;
+    u[2] = z;
+}
+
+/* the IMU's acceleration in chassis axes: the rear axle's dv/dt + w x v, the lever arm's */
+static void imu_acceleration(double v, double v_dot, const double *w, const double *w_prev, double dt,
+                             const EstimatorParams *p, double *a) {
+    double rx = p->imu_x, ry = p->imu_y, rz = p->imu_z;
+    double dx = (w[0] - w_prev[0]) / dt, dy = (w[1] - w_prev[1]) / dt, dz = (w[2] - w_prev[2]) / dt;
+    double cx = w[1] * rz - w[2] * ry, cy = w[2] * rx - w[0] * rz, cz = w[0] * ry - w[1] * rx;
+    a[0] = v_dot + (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy);
+    a[1] = v * w[2] + (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz);
+    a[2] = -v * w[1] + (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx);
+}
+
+static void outputs(const EstimatorState *s, double yaw_rate, const EstimatorParams *p, int stationary,
+                    double *out, int *still_out) {
+    double ux = s->up[0], uy = s->up[1], uz = s->up[2];
+    double roll = atan2(uy, uz);
+    double pitch = atan2(-ux, sqrt(uy * uy + uz * uz));
+    out[0] = s->speed;
+    out[1] = yaw_rate;
+    out[2] = roll - p->roll_gradient * s->lateral;
+    out[3] = roll;
+    out[4] = pitch;
+    for (int i = 0; i < 3; i++) out[5 + i] = s->bias[i];
+    *still_out = stationary;
+}
+
+static int still(const double *r, const double *bias, const EstimatorParams *p) {
+    for (int i = 6; i < 10; i++)
+        if (!(fabs(r[i]) <= p->still_wheel)) return 0;
+    if (!(fabs(norm3(r[3], r[4], r[5]) - p->gravity) <= p->still_accel)) return 0;
+    for (int i = 0; i < 3; i++)
+        if (!(fabs(r[i] - bias[i]) <= p->still_gyro)) return 0;
+    return 1;
+}
+
+static void turn_on(EstimatorState *s, const double *r, double dt, const EstimatorParams *p, double *out,
+                    int *still_out) {
+    double fx = r[3], fy = r[4], fz = r[5];
+    double n = norm3(fx, fy, fz);
+    static const double zero[3] = {0.0, 0.0, 0.0};
+    if (n > 0.5 * p->gravity) {
+        s->up[0] = fx / n;
+        s->up[1] = fy / n;
+        s->up[2] = fz / n;
+    } else {
+        s->up[0] = 0.0;
+        s->up[1] = 0.0;
+        s->up[2] = 1.0;
+    }
+    int is_still = still(r, zero, p);
+    for (int i = 0; i < 3; i++) s->mean[i] = is_still ? r[i] : 0.0;
+    int stationary = is_still && dt >= p->still_time;
+    for (int i = 0; i < 3; i++) s->bias[i] = stationary ? s->mean[i] : 0.0;
+    for (int i = 0; i < 3; i++) s->rate[i] = r[i] - s->bias[i];
+    s->started = 1;
+    s->n_still = is_still ? 1 : 0;
+    s->speed = raw_speed(r, p);
+    s->lateral = fy;
+    outputs(s, r[2] - s->bias[2], p, stationary, out, still_out);
+}
+
+int estimator_check(const EstimatorParams *p, char *message, int size) {
+    message[0] = '\0';
+    if (p->drive == 2 || p->drive == 4) return 0;
+    snprintf(message, (size_t)size, "drive = %d: must be 2 (rear wheels driven) or 4 (all four)", p->drive);
+    return 1;
+}
+
+void estimator_init(EstimatorState *s, double *out, int *stationary) {
+    memset(s, 0, sizeof *s);
+    s->up[2] = 1.0;
+    for (int i = 0; i < ESTIMATOR_OUTPUTS; i++) out[i] = 0.0;
+    *stationary = 0;
+}
+
+void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r, double dt, double *out,
+                    int *still_out) {
+    if (!s->started) {
+        turn_on(s, r, dt, p, out, still_out);
+        return;
+    }
+    /* the speed, and its rate of change (the low-pass' own derivative) */
+    double raw = raw_speed(r, p);
+    double speed_dot = (raw - s->speed) / (p->tau_speed + dt);
+    double speed = s->speed + dt * speed_dot;
+    /* at rest: the gyro's mean over the still period is its bias */
+    if (still(r, s->bias, p)) {
+        s->n_still = s->n_still + 1;
+        double gain = 1.0 / (double)s->n_still;
+        if (dt / p->tau_bias > gain) gain = dt / p->tau_bias;
+        for (int i = 0; i < 3; i++) s->mean[i] = s->mean[i] + gain * (r[i] - s->mean[i]);
+    } else {
+        s->n_still = 0;
+    }
+    int stationary = s->n_still > 0 && (double)s->n_still * dt >= p->still_time;
+    if (stationary)
+        for (int i = 0; i < 3; i++) s->bias[i] = s->mean[i];
+    double w[3] = {r[0] - s->bias[0], r[1] - s->bias[1], r[2] - s->bias[2]};
+    /* the attitude: turned by the gyro, pulled toward the specific force less the IMU's own
+     * acceleration (none at rest) */
+    double u[3] = {s->up[0], s->up[1], s->up[2]};
+    rotate(u, w[0], w[1], w[2], dt);
+    double a[3] = {0.0, 0.0, 0.0};
+    if (!stationary) imu_acceleration(speed, speed_dot, w, s->rate, dt, p, a);
+    double mx = r[3] - a[0], my = r[4] - a[1], mz = r[5] - a[2];
+    double n = norm3(mx, my, mz);
+    if (n > 0.0 && fabs(n - p->gravity) <= p->accel_gate) {
+        double k = dt / (p->tau_roll + dt);
+        u[0] = u[0] + k * (mx / n - u[0]);
+        u[1] = u[1] + k * (my / n - u[1]);
+        u[2] = u[2] + k * (mz / n - u[2]);
+    }
+    double nu = norm3(u[0], u[1], u[2]);
+    for (int i = 0; i < 3; i++) s->up[i] = u[i] / nu;
+    s->lateral = s->lateral + dt / (p->tau_suspension + dt) * (r[4] - s->lateral);
+    s->speed = speed;
+    for (int i = 0; i < 3; i++) s->rate[i] = w[i];
+    outputs(s, w[2], p, stationary, out, still_out);
+}
