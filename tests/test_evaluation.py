@@ -126,7 +126,7 @@ def test_a_tag_line_is_read_from_the_header_and_a_bad_one_is_refused(tmp_path):
     good.write_text(f"# GENERATED\n# evaluation = {tag}\nstop = 1\n")
     assert ev_mod.read_tag(good) == {"terrain": True, "hazard": "impact", "impact_time": 7.25}
     late = tmp_path / "b.toml"
-    late.write_text('stop = 1\n# evaluation = {terrain = true}\n')  # not in the header
+    late.write_text("stop = 1\n# evaluation = {terrain = true}\n")  # not in the header
     assert ev_mod.read_tag(late) == {}
     bad = tmp_path / "c.toml"
     bad.write_text('# evaluation = {terrain = true, hazard = "sudden"}\n')

@@ -1,7 +1,7 @@
 """One source for every parameter's range (issue 23 §2): the model, its FMU and the
 master agree at every edge.
 
-For every parameter of the WSM, controller and sensor FMUs, at both ends of its range:
+For every parameter of the WSM, controller, sensor and estimator FMUs, at both ends of its range:
 the edge is accepted and one step past it (``math.nextafter``; for integers 1) refused,
 alike by
 
@@ -41,13 +41,14 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from controllers import indicator, limiter, sensors, wsm
+from controllers import estimator, indicator, limiter, sensors, wsm
 from controllers.ranges import Range
 from cosim import ComponentSpec, InvalidSystemError, SimulationSpec, SystemSpec, validate_system
 from fmus.catalog import parameter_problems as catalog_problems
 from fmus.catalog import standard_fmu
 from fmus.controller import build as controller_build
 from fmus.ctable import VEHICLE_PARAMETERS, Var
+from fmus.estimator import build as estimator_build
 from fmus.sensors import build as sensors_build
 from fmus.wsm import build as wsm_build
 from plant_exudyn.errors import PlantParameterError
@@ -63,11 +64,16 @@ from plant_exudyn.interface import RANGES as PLANT_RANGES
 
 pytestmark = pytest.mark.compiler
 
-BUILDS = {"wsm": wsm_build, "controller": controller_build, "sensors": sensors_build}
+BUILDS = {
+    "wsm": wsm_build,
+    "controller": controller_build,
+    "sensors": sensors_build,
+    "estimator": estimator_build,
+}
 #: the vehicle's and the ground classes' parameters are the WSM's and the controller's
 INDICATOR_FMUS = ("wsm", "controller")
 #: each FMU's parameters at least (so that no table is silently left out)
-MIN_PARAMETERS = {"wsm": 120, "controller": 120, "sensors": 50}
+MIN_PARAMETERS = {"wsm": 120, "controller": 120, "sensors": 50, "estimator": 15}
 
 
 def _parameters(name: str) -> list[Var]:
@@ -97,6 +103,8 @@ def _model_range(fmu: str, name: str) -> Range:
     """The controllers/ range record an FMU parameter's range must come from."""
     if fmu == "sensors":
         return {**sensors.RANGES, "seed": sensors.SEED}[name]
+    if fmu == "estimator":
+        return estimator.RANGES[name]
     if name in {n for n, _, _ in VEHICLE_PARAMETERS}:
         return wsm.RANGES[name]
     if name == "n_classes":
@@ -119,6 +127,8 @@ def test_every_parameter_has_the_range_of_its_model_table(fmu):
         assert (var.unit or "1") == rng.unit and (var.type == "Integer") == rng.integer, var.name
     if fmu == "sensors":
         tables = [sensors.RANGES, {"seed": sensors.SEED}]
+    elif fmu == "estimator":
+        tables = [estimator.RANGES]
     else:
         tables = [wsm.RANGES, indicator.CLASS_RANGES, {"n": indicator.N_CLASSES}]
         tables.append(indicator.RANGES if fmu == "wsm" else limiter.RANGES)
@@ -336,7 +346,7 @@ def _master_verdicts(fmu: str, path: Path, all_cases: list[Case]) -> dict[Case, 
     for c in all_cases:
         for name, value in c.context.items():
             contexts.setdefault(name, set()).add(value)
-    for i in range(max(len(v) for v in contexts.values())):
+    for i in range(max((len(v) for v in contexts.values()), default=0)):
         values = {n: sorted(v)[min(i, len(v) - 1)] for n, v in contexts.items()}
         assert _master_refusals(fmu, path, values) == set(), values
     return out
@@ -409,6 +419,7 @@ RULES = [
     ("controller", {"v_search_max": 2.0, "min_speed": 2.0}, "need v_search_max > min_speed"),
     ("sensors", {"gnss_latency": 5.0, "gnss_rate": 100.0}, "gnss_latency = 5: at most 254 samples"),
     ("sensors", {"wheel_gate": 3.0}, "wheel_gate = 3: at most 255 samples"),
+    ("estimator", {"drive": 3}, "drive = 3: must be 2 (rear wheels driven) or 4"),
 ]
 
 
@@ -430,6 +441,7 @@ def test_rules_between_parameters_are_refused_by_the_model_the_fmu_and_the_appli
         "v_search_max": 2.01,
         "gnss_latency": 2.5,  # 250 samples at 100 Hz
         "wheel_gate": 2.5,  # 250 samples at 100 Hz
+        "drive": 4,
     }
     ok = {k: inside.get(k, v) for k, v in values.items()}
     assert native.accepts(ok), native.log

@@ -17,6 +17,7 @@ Call order: ``build_estimator_fmu(dest, values=None) -> Path`` of ``atvsim_estim
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
@@ -109,6 +110,11 @@ def params_from_values(values: Mapping[str, Any]) -> EstimatorParams:
     return EstimatorParams(**{name: values[name] for name in RANGES})
 
 
+@functools.cache
+def _default_starts() -> dict[str, float | int]:
+    return start_values(EstimatorParams())
+
+
 def parameter_problems(
     given: Mapping[str, Any], base: Mapping[str, Any] | None = None
 ) -> list[tuple[str | None, str]]:
@@ -119,7 +125,7 @@ def parameter_problems(
     initialisation would (``estimator_core.c`` ``estimator_check``)."""
     out = parameter_problems_of(MODEL, given)
     if not out:
-        values = {**start_values(EstimatorParams()), **(base or {}), **given}
+        values = {**_default_starts(), **(base or {}), **given}
         out = [(None, problem) for problem in params_from_values(values).problems()]
     return out
 
