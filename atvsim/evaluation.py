@@ -90,7 +90,7 @@ class Case:
 
     @property
     def hazard(self) -> str:
-        """"build-up", "impact" or "none" on natural ground ("" on flat ground)."""
+        """ "build-up", "impact" or "none" on natural ground ("" on flat ground)."""
         if not self.terrain:
             return ""
         return str(self.tag.get("hazard", "build-up" if self.cls == "hazardous" else "none"))
@@ -199,7 +199,7 @@ def read_tag(path: Path) -> dict[str, Any]:
             break
         if line.startswith(TAG):
             try:
-                tag = tomllib.loads(f"tag = {line[len(TAG):]}")["tag"]
+                tag = tomllib.loads(f"tag = {line[len(TAG) :]}")["tag"]
             except tomllib.TOMLDecodeError as err:
                 raise SystemFileError(f"{path}: its tag line is not a TOML table: {err}") from err
             if not isinstance(tag, dict) or tag.get("hazard", "none") not in HAZARDS:

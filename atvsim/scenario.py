@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from controllers.estimator import INPUTS as ESTIMATOR_INPUTS
+from controllers.sensors import TRUTHS as SENSOR_TRUTHS
 from cosim.errors import InvalidSystemError, Problems, SystemFileError
 from cosim.system import (
     ComponentSpec,
@@ -58,22 +60,34 @@ NAMED_INPUTS = {
     "drive_torque": "plant.drive_torque",
     "tilt": "plant.ground_tilt",
 }
+#: The plant's outputs the sensors read: what a sensor measures, and nothing else (the
+#: plant's truth: angular velocity, specific force at the IMU's mount, wheel spins, the
+#: steering angle, and its speed, which the GNSS reads).
+SENSOR_CONNECTIONS = tuple(
+    (f"plant.{'steering_angle' if truth == 'steering' else truth}", f"sensors.{truth}", False)
+    for truth in SENSOR_TRUTHS
+)
+#: Every reading to the estimator, which writes the speed, yaw rate and the ground's bank.
+ESTIMATOR_CONNECTIONS = tuple((f"sensors.{name}", f"estimator.{name}", False) for name in ESTIMATOR_INPUTS)
+#: The WSM reads the estimator and the steering sensor, no plant state (issue 25 §3).
 WSM_CONNECTIONS = (
-    ("plant.speed", "wsm.v", False),
-    ("plant.steering_angle", "wsm.delta", False),
-    ("plant.yaw_rate", "wsm.yaw_rate_measured", False),
-    ("plant.cross_slope", "wsm.bank_angle", False),  # the inclinometer: the ground's bank across the heading
+    ("estimator.speed", "wsm.v", False),
+    ("sensors.steering_angle", "wsm.delta", False),
+    ("estimator.yaw_rate", "wsm.yaw_rate_measured", False),
+    ("estimator.bank_angle", "wsm.bank_angle", False),  # the ground's bank across the heading
 )
 #: The closed loop: the rider's commands go to the controller, its commands to the plant.
 #: The class reaches the controller one sample late (a delay): it depends on the steering
-#: the controller itself commands, and the loop would otherwise be algebraic.
+#: the controller itself commands. (The sensors and the estimator declare no direct
+#: feedthrough, which breaks that loop too; the delay is kept, so the controller's
+#: behaviour does not change with it.)
 CONTROLLER_CONNECTIONS = (
     ("controller.v_cmd", "plant.speed_ref", False),
     ("controller.brake", "plant.brake", False),
     ("controller.delta_cmd", "plant.steering", False),
-    ("plant.speed", "controller.v_measured", False),
-    ("plant.yaw_rate", "controller.yaw_rate_measured", False),
-    ("plant.cross_slope", "controller.bank_angle", False),
+    ("estimator.speed", "controller.v_measured", False),
+    ("estimator.yaw_rate", "controller.yaw_rate_measured", False),
+    ("estimator.bank_angle", "controller.bank_angle", False),
     ("wsm.selected_class", "controller.selected_class", True),
 )
 CLOSED_LOOP_INPUTS = {"speed": "controller.v_rider", "steering": "controller.delta_rider"}
@@ -97,15 +111,22 @@ class StandardSystem:
 #: The standard systems, by the name a scenario's ``system`` gives. A new one is one entry.
 SYSTEMS: dict[str, StandardSystem] = {
     "plant": StandardSystem(("plant",)),
-    "plant+wsm": StandardSystem(("plant", "wsm"), WSM_CONNECTIONS),
+    "plant+wsm": StandardSystem(
+        ("plant", "sensors", "estimator", "wsm"),
+        (*SENSOR_CONNECTIONS, *ESTIMATOR_CONNECTIONS, *WSM_CONNECTIONS),
+    ),
     "plant+wsm+controller": StandardSystem(
-        ("plant", "wsm", "controller"),
-        (*WSM_CONNECTIONS, *CONTROLLER_CONNECTIONS),
+        ("plant", "sensors", "estimator", "wsm", "controller"),
+        (*SENSOR_CONNECTIONS, *ESTIMATOR_CONNECTIONS, *WSM_CONNECTIONS, *CONTROLLER_CONNECTIONS),
         CLOSED_LOOP_INPUTS,
     ),
 }
 #: the standard FMUs a scenario sets up with a section of its own (all but the plant)
 DEVICES = tuple(name for name in STANDARD_FMUS if name != "plant")
+#: the devices stepped at the base step unless their section says otherwise (the sensors
+#: sample at 100 Hz and more, and the estimator reads each of their steps); the others at
+#: two base steps
+BASE_STEP_DEVICES = ("sensors", "estimator")
 ROLLOVER_STOP = "plant.rollover >= 1"  #: added to every system with a plant
 
 
@@ -197,11 +218,25 @@ class Ground:
 
 @dataclass(frozen=True)
 class Settings:
-    """A device's section (``[wsm]``, ``[controller]``): the component's step [s] (None:
-    two base steps) and parameters (over those learnt for the vehicle)."""
+    """A device's section (``[wsm]``, ``[controller]``, ``[sensors]``, ``[estimator]``): the
+    component's step [s] (None: the base step for :data:`BASE_STEP_DEVICES`, two base steps
+    for the others) and parameters (over those learnt for, or set from, the vehicle)."""
 
     step: float | None = None
     parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """``[sensors]``' own keys: the grade (``preset``: ``controllers.sensors.PRESETS``), the
+    random draws' ``seed``, and the IMU's ``mount`` [m] from the rear-axle centre in the
+    chassis frame (x ahead, y left, z up; None: the plant's default), which the plant's
+    ``imu_x/y/z`` and the estimator's take alike. ``[sensors.parameters]`` (its
+    :class:`Settings`) override any channel parameter of the preset by name."""
+
+    preset: str = "automotive"
+    seed: int = 0
+    mount: tuple[float | None, float | None, float | None] = (None, None, None)
 
 
 @dataclass(frozen=True)
@@ -250,6 +285,8 @@ class Scenario:
     expect: tuple[Expectation, ...] = ()
     #: each device's section (:data:`DEVICES`): ``[wsm]``, ``[controller]``
     settings: Mapping[str, Settings] = field(default_factory=dict)
+    #: ``[sensors]``' preset, seed and mount (its step and parameters are in ``settings``)
+    sensors: Sensors = Sensors()
     document: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -481,8 +518,32 @@ def _parse_events(p: Problems, doc: Mapping[str, Any]) -> tuple[Event, ...]:
 
 def _parse_settings(p: Problems, doc: Mapping[str, Any], name: str) -> Settings:
     table = p.table(doc, name)
-    p.keys(table, {"step", "parameters"}, name)
+    p.keys(table, {"step", "parameters", *(SENSOR_KEYS if name == "sensors" else ())}, name)
     return Settings(p.number(table, "step", name, positive=True), _parse_values(p, table, "parameters", name))
+
+
+#: ``[sensors]``' keys beside ``step`` and ``parameters``
+SENSOR_KEYS = ("preset", "seed", "mount")
+#: ``[sensors] mount``'s keys and the plant parameter each sets
+MOUNT_KEYS = {"x": "imu_x", "y": "imu_y", "z": "imu_z"}
+
+
+def _parse_sensors(p: Problems, doc: Mapping[str, Any]) -> Sensors:
+    """``[sensors]``' preset, seed and mount, each checked (the mount in the plant's ranges)."""
+    from controllers.sensors import PRESETS, SEED
+
+    table = p.table(doc, "sensors")
+    d = _DEFAULT.sensors
+    preset = p.choice(table, "preset", "sensors", tuple(PRESETS), d.preset)
+    seed = table.get("seed", d.seed)
+    problem = SEED.problem("seed", seed)
+    if problem is not None:
+        p.add("sensors.seed", problem.split(": ", 1)[1])
+        seed = d.seed
+    mount = p.table(table, "mount", "sensors", "a table of x, y, z [m]")
+    p.keys(mount, set(MOUNT_KEYS), "sensors.mount")
+    xyz = tuple(p.number(mount, k, "sensors.mount", **_plant_range(name)) for k, name in MOUNT_KEYS.items())
+    return Sensors(preset, seed, xyz)  # type: ignore[arg-type]
 
 
 def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
@@ -528,6 +589,7 @@ def _plant_keys(scenario: Scenario) -> dict[str, str]:
         "mu": "ground.mu",
         "bank_angle": "ground.bank_angle",
         "ground": "ground",
+        **{name: f"sensors.mount.{k}" for k, name in MOUNT_KEYS.items()},
     }
     keys.update({name: f"vehicle.parameters.{name}" for name in scenario.vehicle.parameters})
     return keys
@@ -592,16 +654,25 @@ def _check_parameters(p: Problems, scenario: Scenario) -> None:
         for name in used
     }
     if not any(given.values()):
-        return  # the learnt parameters alone are valid (load_params checks them)
+        return  # the learnt and the vehicle's parameters alone are valid (load_params checks them)
     try:
-        learnt = _learnt_parameters(scenario.vehicle)
+        base = _device_parameters(scenario)
     except SystemFileError as err:
         p.add("vehicle", str(err))
         return
     for name in used:
-        for param, problem in parameter_problems(name, given[name], learnt[name]) if given[name] else ():
+        for param, problem in parameter_problems(name, given[name], base[name]) if given[name] else ():
             where = f"{name}.parameters" + (f".{param}" if param else "")
-            p.add(where, problem if param else f"{problem} (the other parameters as learnt for the vehicle)")
+            p.add(where, problem if param else f"{problem} (the other parameters {_BASE_TEXT[name]})")
+
+
+#: what a device's parameters are set over, as a refusal names it
+_BASE_TEXT = {
+    "wsm": "as learnt for the vehicle",
+    "controller": "as learnt for the vehicle",
+    "sensors": "the preset's",
+    "estimator": "as set for the vehicle",
+}
 
 
 def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenario:
@@ -642,6 +713,7 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
         outputs=_parse_outputs(p, doc),
         expect=parse_expectations(p, doc.get("expect", [])),
         settings={name: _parse_settings(p, doc, name) for name in DEVICES},
+        sensors=_parse_sensors(p, doc),
         document=copy.deepcopy(dict(doc)),
     )
     _check_sampled_size(p, scenario)
@@ -709,6 +781,9 @@ def _plant_parameters(scenario: Scenario) -> dict[str, Any]:
     text = ground_text(ground)
     if text:
         params["ground"] = text
+    for (_, name), value in zip(MOUNT_KEYS.items(), scenario.sensors.mount, strict=True):
+        if value is not None:
+            params[name] = value
     params.update(veh.parameters)
     return params
 
@@ -820,13 +895,35 @@ def _learnt_parameters(vehicle: Vehicle) -> dict[str, dict[str, Any]]:
     return {"wsm": wsm_starts(params), "controller": controller_starts(LimiterParams(indicator=params))}
 
 
+def _device_parameters(scenario: Scenario) -> dict[str, dict[str, Any]]:
+    """Each device's parameters before its section's ``parameters``: the WSM's and the
+    controller's learnt for the vehicle (:func:`_learnt_parameters`), the sensors' preset
+    and seed (``[sensors]``), and the estimator's from the vehicle: its drive, its wheels'
+    radii, its roll gradient (``controllers.estimator.ROLL_GRADIENTS``, measured on each
+    of the four vehicles) and the IMU's mount, as the plant has them."""
+    from controllers.estimator import ROLL_GRADIENTS
+    from fmus.sensors.build import preset_values
+
+    veh = scenario.vehicle
+    estimator: dict[str, Any] = {"drive": DRIVES[veh.drive]}
+    key = f"{veh.morphology}_{'pilot' if veh.pilot else 'nopilot'}"
+    if key in ROLL_GRADIENTS:
+        estimator["roll_gradient"] = ROLL_GRADIENTS[key]
+    plant = _plant_parameters(scenario)
+    for name in ("wheel_radius_front", "wheel_radius_rear", *MOUNT_KEYS.values()):
+        if name in plant:
+            estimator[name] = plant[name]
+    sensors = preset_values(scenario.sensors.preset, scenario.sensors.seed)
+    return {**_learnt_parameters(veh), "sensors": sensors, "estimator": estimator}
+
+
 def _standard_system(scenario: Scenario) -> SystemSpec:
     """The components and connections of the scenario's standard system (:data:`SYSTEMS`)."""
     from fmus.catalog import standard_fmu
 
     dt, system = scenario.step, SYSTEMS[scenario.system]
     version = scenario.fmi_version
-    learnt = _learnt_parameters(scenario.vehicle) if set(system.components) & set(DEVICES) else {}
+    base = _device_parameters(scenario) if set(system.components) & set(DEVICES) else {}
     comps = []
     for name in system.components:
         fmu = standard_fmu(name, version)
@@ -834,9 +931,10 @@ def _standard_system(scenario: Scenario) -> SystemSpec:
             comps.append(ComponentSpec(name, fmu, parameters=_plant_parameters(scenario)))
             continue
         settings = scenario.settings[name]
-        step = settings.step if settings.step is not None else 2 * dt
+        default_step = dt if name in BASE_STEP_DEVICES else 2 * dt
+        step = settings.step if settings.step is not None else default_step
         comps.append(
-            ComponentSpec(name, fmu, step=step, parameters={**learnt.get(name, {}), **settings.parameters})
+            ComponentSpec(name, fmu, step=step, parameters={**base.get(name, {}), **settings.parameters})
         )
     conns = [Connection(a, b, delay=d) for a, b, d in system.connections]
     return SystemSpec(comps, SimulationSpec(step=dt, stop=scenario.stop), conns, source=scenario.source)

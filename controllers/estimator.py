@@ -11,8 +11,14 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
   axle (2WD drives the rear: the front wheels, their mean times the wheel radius, times
   cos(steering) to carry the front axle's speed to the rear's); with all four driven
   (4WD), of the axle whose mean is the smaller (a driven wheel's slip makes it read fast
-  while the vehicle pulls). ``gnss_weight`` blends in the GNSS speed (0: none). Low-passed
-  at ``tau_speed``.
+  while the vehicle pulls). ``gnss_weight`` blends in the GNSS speed (0: none). That
+  speed is the slow part of a complementary filter whose fast part is the IMU's forward
+  acceleration of the rear axle (accel_x less gravity along the estimated attitude and the
+  mount's lever arm), integrated: v += dt a_x, then pulled toward the pickups' speed at
+  ``tau_speed``. So the speed has no lag on a ramp, and the pickups' counting quantum
+  (0.43 m/s a wheel for a 48-tooth wheel over 0.1 s) is smoothed without one. The
+  attitude's correction takes the rear axle's dv/dt from the pickups' speed low-passed at
+  ``tau_wheel`` (not from the accelerometer it corrects).
 - ``yaw_rate`` [rad/s]: the gyro's z less its bias.
 - ``roll``, ``pitch`` [rad]: the chassis' attitude against gravity, > 0 the left side up
   (rotation about +x) and the nose down (about +y), from a complementary filter on the
@@ -31,11 +37,11 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
   lateral specific force does not push (measured on the plant, a static slope and a
   steady turn alike: docs/sensors.md).
 - ``gyro_bias_x/y/z`` [rad/s] and ``stationary`` (1 at rest): the device calibrates its
-  gyro at rest. It is at rest once every pickup reads at most ``still_wheel``, the
-  specific force's norm is within ``still_accel`` of g and each gyro axis less its bias
-  is within ``still_gyro``, for ``still_time`` seconds on end; the bias is then the mean
-  of the gyro over that still period (a running mean, weighted at least dt / ``tau_bias``
-  per step), held while the vehicle moves.
+  gyro at rest. It is at rest once every pickup reads at most ``still_wheel``, each gyro
+  axis less its bias is within ``still_gyro`` and the specific force within
+  ``still_accel`` of its mean over the still period, for ``still_time`` seconds on end;
+  the bias is then the mean of the gyro over that still period (a running mean, weighted
+  at least dt / ``tau_bias`` per step), held while the vehicle moves.
 
 Pure functions, as the other models: ``initial_state(params)``, then ``step(state,
 readings, dt, params) -> (state, outputs)`` once per step of ``dt`` [s] with the readings
@@ -97,15 +103,19 @@ class EstimatorParams:
         drive: 2 (rear wheels driven) or 4 (all four).
         roll_gradient: K, the chassis' roll against the ground per unit of lateral
             specific force [rad/(m/s2)] (the vehicle's; ``ROLL_GRADIENTS``).
-        gnss_weight: the GNSS speed's share of the speed before its low-pass [1].
-        tau_speed: the speed's low-pass [s] (0: none).
+        gnss_weight: the GNSS speed's share of the pickups' speed [1].
+        tau_speed: the speed's pull toward the pickups' speed, against the integrated
+            forward acceleration [s] (0: the pickups' speed as it is).
+        tau_wheel: the pickups' speed's low-pass, whose derivative is the rear axle's
+            dv/dt in the attitude's correction [s] (0: none).
         tau_roll: the attitude's pull toward the accelerometer [s].
         tau_suspension: the lateral specific force's low-pass for the suspension's roll [s].
         accel_gate: no pull where the corrected specific force's norm is further than this
             from ``gravity`` [m/s2].
         still_time: at rest after this long still [s].
         still_wheel, still_gyro, still_accel: the bounds of still (each pickup [rad/s],
-            each gyro axis less its bias [rad/s], the specific force's norm against g [m/s2]).
+            each gyro axis less its bias [rad/s], the specific force against its mean over
+            the still period [m/s2]).
         tau_bias: the bias' running mean weighs each step at least dt / tau_bias [s].
         gravity: g [m/s2].
         imu_x, imu_y, imu_z: the IMU's mount from the rear-axle centre, chassis axes [m]
@@ -117,14 +127,15 @@ class EstimatorParams:
     drive: int = 2
     roll_gradient: float = 0.0084
     gnss_weight: float = 0.0
-    tau_speed: float = 0.1
-    tau_roll: float = 1.0
+    tau_speed: float = 0.3
+    tau_wheel: float = 0.1
+    tau_roll: float = 0.3
     tau_suspension: float = 0.1
     accel_gate: float = 2.0
     still_time: float = 0.2
     still_wheel: float = 0.5
     still_gyro: float = 0.05
-    still_accel: float = 1.0
+    still_accel: float = 0.2
     tau_bias: float = 10.0
     gravity: float = 9.81
     imu_x: float = 0.45
@@ -150,6 +161,7 @@ RANGES: dict[str, Range] = {
     "roll_gradient": Range(0.0, 0.1, "rad.s2/m"),
     "gnss_weight": Range(0.0, 1.0),
     "tau_speed": Range(0.0, 10.0, "s"),
+    "tau_wheel": Range(0.0, 10.0, "s"),
     # a pull of at least a millisecond: the attitude is then the accelerometer's alone
     "tau_roll": Range(1e-3, 1e3, "s"),
     "tau_suspension": Range(0.0, 10.0, "s"),
@@ -198,9 +210,11 @@ class EstimatorState:
 
     Attributes:
         started: the first step has turned it on.
-        n_still: the steps it has been still on end; mean: the gyro's mean over them [rad/s].
+        n_still: the steps it has been still on end; mean, accel: the gyro's and the
+            accelerometer's means over them [rad/s], [m/s2].
         bias: the gyro's bias [rad/s]. up: the up vector in chassis axes (unit).
-        speed: the low-passed speed [m/s]. lateral: the low-passed accel_y [m/s2].
+        wheel: the pickups' speed low-passed [m/s]. speed: the estimated speed [m/s].
+        lateral: the low-passed accel_y [m/s2].
         rate: the last bias-corrected gyro [rad/s] (its difference is the angular acceleration).
         outputs: the last outputs (:data:`OUTPUTS` order).
     """
@@ -208,8 +222,10 @@ class EstimatorState:
     started: bool
     n_still: int
     mean: tuple[float, float, float]
+    accel: tuple[float, float, float]
     bias: tuple[float, float, float]
     up: tuple[float, float, float]
+    wheel: float
     speed: float
     lateral: float
     rate: tuple[float, float, float]
@@ -223,7 +239,9 @@ def initial_state(params: EstimatorParams) -> EstimatorState:
     if problems:
         raise ValueError("; ".join(problems))
     zero = (0.0, 0.0, 0.0)
-    return EstimatorState(False, 0, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, zero, (0.0,) * len(OUTPUTS))
+    return EstimatorState(
+        False, 0, zero, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, zero, (0.0,) * len(OUTPUTS)
+    )
 
 
 def _norm3(x: float, y: float, z: float) -> float:
@@ -261,20 +279,17 @@ def _rotate(u: tuple[float, float, float], wx: float, wy: float, wz: float, dt: 
     return (u[0] * c + cx * s + kx * d, u[1] * c + cy * s + ky * d, u[2] * c + cz * s + kz * d)
 
 
-def _imu_acceleration(
-    v: float, v_dot: float, w: Sequence[float], w_prev: Sequence[float], dt: float, p: EstimatorParams
-) -> tuple[float, float, float]:
-    """The IMU's acceleration in chassis axes [m/s2] (C: ``imu_acceleration``): the rear-axle
-    centre's, that of a point moving at (v, 0, 0) in the turning chassis (dv/dt + w x v),
-    plus the mount's r = (imu_x, imu_y, imu_z): dw/dt x r + w x (w x r), dw/dt the gyro's
-    difference over the step."""
+def _lever_arm(w: Sequence[float], w_prev: Sequence[float], dt: float, p: EstimatorParams):
+    """The IMU's acceleration against the rear-axle centre's, in chassis axes [m/s2] (C:
+    ``lever_arm``): dw/dt x r + w x (w x r), r = (imu_x, imu_y, imu_z) the mount, dw/dt the
+    gyro's difference over the step."""
     rx, ry, rz = p.imu_x, p.imu_y, p.imu_z
     dx, dy, dz = (w[0] - w_prev[0]) / dt, (w[1] - w_prev[1]) / dt, (w[2] - w_prev[2]) / dt
     cx, cy, cz = w[1] * rz - w[2] * ry, w[2] * rx - w[0] * rz, w[0] * ry - w[1] * rx  # w x r
-    ax = v_dot + (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy)
-    ay = v * w[2] + (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz)
-    az = -v * w[1] + (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx)
-    return ax, ay, az
+    lx = (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy)
+    ly = (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz)
+    lz = (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx)
+    return lx, ly, lz
 
 
 def _outputs(state: EstimatorState, yaw_rate: float, p: EstimatorParams, stationary: bool):
@@ -286,14 +301,24 @@ def _outputs(state: EstimatorState, yaw_rate: float, p: EstimatorParams, station
     return (state.speed, yaw_rate, bank, roll, pitch, b[0], b[1], b[2], 1.0 if stationary else 0.0)
 
 
-def _still(readings: Sequence[float], bias: Sequence[float], p: EstimatorParams) -> bool:
-    """Whether these readings are those of a vehicle at rest (C: ``still``)."""
+def _still(
+    readings: Sequence[float], bias: Sequence[float], accel: Sequence[float], n_still: int, p: EstimatorParams
+) -> bool:
+    """Whether these readings are those of a vehicle at rest (C: ``still``): every pickup
+    and every gyro axis less its bias within its bound, and, after the first still step, the
+    specific force within ``still_accel`` of its mean ``accel`` over the still period (a
+    vehicle pulling away changes it within a tenth of a second, even before its pickups
+    count an edge; its norm against g would not do: an accelerometer's turn-on bias is of
+    the order of the bound)."""
     for i in range(6, 10):
         if not abs(readings[i]) <= p.still_wheel:
             return False
-    if not abs(_norm3(readings[3], readings[4], readings[5]) - p.gravity) <= p.still_accel:
+    if not all(abs(readings[i] - bias[i]) <= p.still_gyro for i in range(3)):
         return False
-    return all(abs(readings[i] - bias[i]) <= p.still_gyro for i in range(3))
+    if n_still == 0:
+        return True
+    dx, dy, dz = readings[3] - accel[0], readings[4] - accel[1], readings[5] - accel[2]
+    return _norm3(dx, dy, dz) <= p.still_accel
 
 
 def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> EstimatorState:
@@ -304,12 +329,14 @@ def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> Estima
     n = _norm3(fx, fy, fz)
     up = (fx / n, fy / n, fz / n) if n > 0.5 * p.gravity else (0.0, 0.0, 1.0)
     zero = (0.0, 0.0, 0.0)
-    still = _still(readings, zero, p)
+    still = _still(readings, zero, zero, 0, p)
     mean = (readings[0], readings[1], readings[2]) if still else zero
+    accel = (fx, fy, fz) if still else zero
     stationary = still and dt >= p.still_time
     bias = mean if stationary else zero
     rate = (readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2])
-    state = EstimatorState(True, 1 if still else 0, mean, bias, up, _raw_speed(readings, p), fy, rate, ())
+    raw = _raw_speed(readings, p)
+    state = EstimatorState(True, 1 if still else 0, mean, accel, bias, up, raw, raw, fy, rate, ())
     return replace(state, outputs=_outputs(state, readings[2] - state.bias[2], p, stationary))
 
 
@@ -323,29 +350,30 @@ def step(
     if not state.started:
         new = _turn_on(readings, dt, p)
         return new, new.outputs
-    # the speed, and its rate of change (the low-pass' own derivative)
+    # the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative)
     raw = _raw_speed(readings, p)
-    speed_dot = (raw - state.speed) / (p.tau_speed + dt)
-    speed = state.speed + dt * speed_dot
+    wheel_dot = (raw - state.wheel) / (p.tau_wheel + dt)
+    wheel = state.wheel + dt * wheel_dot
     # at rest: the gyro's mean over the still period is its bias
-    n_still, mean, bias = state.n_still, state.mean, state.bias
-    if _still(readings, bias, p):
+    n_still, mean, accel, bias = state.n_still, state.mean, state.accel, state.bias
+    if _still(readings, bias, accel, n_still, p):
         n_still = n_still + 1
         gain = max(1.0 / n_still, dt / p.tau_bias)
         mean = tuple(mean[i] + gain * (readings[i] - mean[i]) for i in range(3))
+        accel = tuple(accel[i] + gain * (readings[3 + i] - accel[i]) for i in range(3))
     else:
         n_still = 0
     stationary = n_still > 0 and n_still * dt >= p.still_time
     if stationary:
         bias = mean
     wx, wy, wz = readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2]
+    lx, ly, lz = (0.0, 0.0, 0.0) if stationary else _lever_arm((wx, wy, wz), state.rate, dt, p)
     # the attitude: turned by the gyro, pulled toward the specific force less the IMU's own
-    # acceleration (none at rest)
+    # acceleration, the rear axle's (a point moving at (v, 0, 0) in the turning chassis:
+    # dv/dt + w x v) and the lever arm's; none at rest
     u = _rotate(state.up, wx, wy, wz, dt)
-    if stationary:
-        ax, ay, az = 0.0, 0.0, 0.0
-    else:
-        ax, ay, az = _imu_acceleration(speed, speed_dot, (wx, wy, wz), state.rate, dt, p)
+    v = state.speed
+    ax, ay, az = (0.0, 0.0, 0.0) if stationary else (wheel_dot + lx, v * wz + ly, -v * wy + lz)
     mx, my, mz = readings[3] - ax, readings[4] - ay, readings[5] - az
     n = _norm3(mx, my, mz)
     if n > 0.0 and abs(n - p.gravity) <= p.accel_gate:
@@ -353,7 +381,12 @@ def step(
         u = (u[0] + a * (mx / n - u[0]), u[1] + a * (my / n - u[1]), u[2] + a * (mz / n - u[2]))
     nu = _norm3(u[0], u[1], u[2])
     u = (u[0] / nu, u[1] / nu, u[2] / nu)
+    # the speed: the rear axle's forward acceleration (accel_x less gravity and the lever
+    # arm) integrated, pulled toward the pickups' speed
+    forward = 0.0 if stationary else readings[3] - p.gravity * u[0] - lx
+    predicted = v + dt * forward
+    speed = predicted + dt / (p.tau_speed + dt) * (raw - predicted)
     lateral = state.lateral + dt / (p.tau_suspension + dt) * (readings[4] - state.lateral)
-    new = EstimatorState(True, n_still, mean, bias, u, speed, lateral, (wx, wy, wz), ())
+    new = EstimatorState(True, n_still, mean, accel, bias, u, wheel, speed, lateral, (wx, wy, wz), ())
     out = _outputs(new, wz, p, stationary)
     return replace(new, outputs=out), out

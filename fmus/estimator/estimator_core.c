@@ -2,7 +2,7 @@
  * estimator_core.c -- the device's estimator, a line-by-line port of
  * controllers/estimator.py (see its docstring for the equations; docs/sensors.md for
  * their reasons). Every function here has its Python twin (wheel_speed, raw_speed,
- * rotate: _rotate, imu_acceleration: _imu_acceleration, outputs: _outputs, still: _still,
+ * rotate: _rotate, lever_arm: _lever_arm, outputs: _outputs, still: _still,
  * turn_on: _turn_on, estimator_step: step, estimator_check: EstimatorParams.problems'
  * rule), with the same operations in the same order.
  */
@@ -42,15 +42,14 @@ static void rotate(double *u, double wx, double wy, double wz, double dt) {
     u[2] = z;
 }
 
-/* the IMU's acceleration in chassis axes: the rear axle's dv/dt + w x v, the lever arm's */
-static void imu_acceleration(double v, double v_dot, const double *w, const double *w_prev, double dt,
-                             const EstimatorParams *p, double *a) {
+/* the IMU's acceleration against the rear-axle centre's: dw/dt x r + w x (w x r) */
+static void lever_arm(const double *w, const double *w_prev, double dt, const EstimatorParams *p, double *l) {
     double rx = p->imu_x, ry = p->imu_y, rz = p->imu_z;
     double dx = (w[0] - w_prev[0]) / dt, dy = (w[1] - w_prev[1]) / dt, dz = (w[2] - w_prev[2]) / dt;
     double cx = w[1] * rz - w[2] * ry, cy = w[2] * rx - w[0] * rz, cz = w[0] * ry - w[1] * rx;
-    a[0] = v_dot + (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy);
-    a[1] = v * w[2] + (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz);
-    a[2] = -v * w[1] + (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx);
+    l[0] = (dy * rz - dz * ry) + (w[1] * cz - w[2] * cy);
+    l[1] = (dz * rx - dx * rz) + (w[2] * cx - w[0] * cz);
+    l[2] = (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx);
 }
 
 static void outputs(const EstimatorState *s, double yaw_rate, const EstimatorParams *p, int stationary,
@@ -67,13 +66,15 @@ static void outputs(const EstimatorState *s, double yaw_rate, const EstimatorPar
     *still_out = stationary;
 }
 
-static int still(const double *r, const double *bias, const EstimatorParams *p) {
+static int still(const double *r, const double *bias, const double *accel, long long n_still,
+                 const EstimatorParams *p) {
     for (int i = 6; i < 10; i++)
         if (!(fabs(r[i]) <= p->still_wheel)) return 0;
-    if (!(fabs(norm3(r[3], r[4], r[5]) - p->gravity) <= p->still_accel)) return 0;
     for (int i = 0; i < 3; i++)
         if (!(fabs(r[i] - bias[i]) <= p->still_gyro)) return 0;
-    return 1;
+    if (n_still == 0) return 1;
+    double dx = r[3] - accel[0], dy = r[4] - accel[1], dz = r[5] - accel[2];
+    return norm3(dx, dy, dz) <= p->still_accel;
 }
 
 static void turn_on(EstimatorState *s, const double *r, double dt, const EstimatorParams *p, double *out,
@@ -90,14 +91,16 @@ static void turn_on(EstimatorState *s, const double *r, double dt, const Estimat
         s->up[1] = 0.0;
         s->up[2] = 1.0;
     }
-    int is_still = still(r, zero, p);
+    int is_still = still(r, zero, zero, 0, p);
     for (int i = 0; i < 3; i++) s->mean[i] = is_still ? r[i] : 0.0;
+    for (int i = 0; i < 3; i++) s->accel[i] = is_still ? r[3 + i] : 0.0;
     int stationary = is_still && dt >= p->still_time;
     for (int i = 0; i < 3; i++) s->bias[i] = stationary ? s->mean[i] : 0.0;
     for (int i = 0; i < 3; i++) s->rate[i] = r[i] - s->bias[i];
     s->started = 1;
     s->n_still = is_still ? 1 : 0;
-    s->speed = raw_speed(r, p);
+    s->wheel = raw_speed(r, p);
+    s->speed = s->wheel;
     s->lateral = fy;
     outputs(s, r[2] - s->bias[2], p, stationary, out, still_out);
 }
@@ -122,16 +125,17 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
         turn_on(s, r, dt, p, out, still_out);
         return;
     }
-    /* the speed, and its rate of change (the low-pass' own derivative) */
+    /* the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative) */
     double raw = raw_speed(r, p);
-    double speed_dot = (raw - s->speed) / (p->tau_speed + dt);
-    double speed = s->speed + dt * speed_dot;
+    double wheel_dot = (raw - s->wheel) / (p->tau_wheel + dt);
+    double wheel = s->wheel + dt * wheel_dot;
     /* at rest: the gyro's mean over the still period is its bias */
-    if (still(r, s->bias, p)) {
+    if (still(r, s->bias, s->accel, s->n_still, p)) {
         s->n_still = s->n_still + 1;
         double gain = 1.0 / (double)s->n_still;
         if (dt / p->tau_bias > gain) gain = dt / p->tau_bias;
         for (int i = 0; i < 3; i++) s->mean[i] = s->mean[i] + gain * (r[i] - s->mean[i]);
+        for (int i = 0; i < 3; i++) s->accel[i] = s->accel[i] + gain * (r[3 + i] - s->accel[i]);
     } else {
         s->n_still = 0;
     }
@@ -139,12 +143,19 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
     if (stationary)
         for (int i = 0; i < 3; i++) s->bias[i] = s->mean[i];
     double w[3] = {r[0] - s->bias[0], r[1] - s->bias[1], r[2] - s->bias[2]};
+    double l[3] = {0.0, 0.0, 0.0};
+    if (!stationary) lever_arm(w, s->rate, dt, p, l);
     /* the attitude: turned by the gyro, pulled toward the specific force less the IMU's own
-     * acceleration (none at rest) */
+     * acceleration (the rear axle's dv/dt + w x v, the lever arm's; none at rest) */
     double u[3] = {s->up[0], s->up[1], s->up[2]};
     rotate(u, w[0], w[1], w[2], dt);
+    double v = s->speed;
     double a[3] = {0.0, 0.0, 0.0};
-    if (!stationary) imu_acceleration(speed, speed_dot, w, s->rate, dt, p, a);
+    if (!stationary) {
+        a[0] = wheel_dot + l[0];
+        a[1] = v * w[2] + l[1];
+        a[2] = -v * w[1] + l[2];
+    }
     double mx = r[3] - a[0], my = r[4] - a[1], mz = r[5] - a[2];
     double n = norm3(mx, my, mz);
     if (n > 0.0 && fabs(n - p->gravity) <= p->accel_gate) {
@@ -155,8 +166,12 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
     }
     double nu = norm3(u[0], u[1], u[2]);
     for (int i = 0; i < 3; i++) s->up[i] = u[i] / nu;
+    /* the speed: the rear axle's forward acceleration integrated, pulled to the pickups' */
+    double forward = stationary ? 0.0 : r[3] - p->gravity * s->up[0] - l[0];
+    double predicted = v + dt * forward;
+    s->speed = predicted + dt / (p->tau_speed + dt) * (raw - predicted);
+    s->wheel = wheel;
     s->lateral = s->lateral + dt / (p->tau_suspension + dt) * (r[4] - s->lateral);
-    s->speed = speed;
     for (int i = 0; i < 3; i++) s->rate[i] = w[i];
     outputs(s, w[2], p, stationary, out, still_out);
 }
