@@ -71,20 +71,24 @@ def _quiet(*cmd: str | Path) -> int:
 def demo() -> int:
     ensure_env("test")
     atvsim = BIN / "atvsim"
-    return _run(atvsim, "build-fmus") or _run(
-        atvsim,
-        "run",
-        "scenarios/paper/fig06_rollover_high_grip.toml",
-        "-o",
-        "out/fig06",
-        "--plot",
-        "plant.LLT",
-        "--plot",
-        "plant.speed",
-        "--plot",
-        "plant.steering_angle",
-        "--pose",
-    ) or _run(atvsim, "replay", "out/fig06")  # out/fig06/replay.html: open it in a browser
+    return (
+        _run(atvsim, "build-fmus")
+        or _run(
+            atvsim,
+            "run",
+            "scenarios/paper/fig06_rollover_high_grip.toml",
+            "-o",
+            "out/fig06",
+            "--plot",
+            "plant.LLT",
+            "--plot",
+            "plant.speed",
+            "--plot",
+            "plant.steering_angle",
+            "--pose",
+        )
+        or _run(atvsim, "replay", "out/fig06")
+    )  # out/fig06/replay.html: open it in a browser
 
 
 #: ``dev.py test`` flag -> the pytest tier it runs (tests/conftest.py)

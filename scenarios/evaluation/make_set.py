@@ -571,7 +571,6 @@ def terrain_jobs() -> list[tuple[str, str, tuple[str, TerrainTemplate, tuple[str
     return out
 
 
-
 def jobs() -> list[tuple[str, str, tuple[str, Template, tuple[str, bool], float]]]:
     out = []
     for cls, templates in (("hazardous", HAZARDOUS), ("benign", BENIGN)):
