@@ -129,7 +129,7 @@ class EstimatorParams:
     gnss_weight: float = 0.0
     tau_speed: float = 0.3
     tau_wheel: float = 0.1
-    tau_roll: float = 0.3
+    tau_roll: float = 0.5
     tau_suspension: float = 0.1
     accel_gate: float = 2.0
     still_time: float = 0.2
