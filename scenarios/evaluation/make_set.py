@@ -59,6 +59,10 @@ OUTPUTS = (
     'variables = ["plant.LLT", "plant.rollover", "plant.speed", "plant.yaw_rate", '
     '"plant.steering_angle", "wsm.*", "controller.*"]\ninterval = 0.02'
 )
+#: the sensors every file of the set states (issue 25 §3): the plant's truth read exactly,
+#: through the estimator, as the tables of docs/indicator.md and docs/controller.md were
+#: measured (with the truth wired into the devices); to be measured again, with a real grade too
+SENSORS = '[sensors]\n# the truth read exactly, through the estimator; the docs\' tables predate the sensors\npreset = "ideal"'
 
 
 @dataclass(frozen=True)
@@ -185,6 +189,8 @@ def scenario_text(t: Template, vehicle: tuple[str, bool], sign: float, header: s
         f"[inputs.steering]\n{steering}",
         "",
         f"[outputs]\n{OUTPUTS}",
+        "",
+        SENSORS,
         "",
     ]
     return "\n".join(lines)
@@ -442,6 +448,8 @@ def terrain_text(t: TerrainTemplate, vehicle: tuple[str, bool], header: str = ""
         f"[inputs.steering]\n{steering}",
         "",
         f"[outputs]\n{TERRAIN_OUTPUTS}",
+        "",
+        SENSORS,
         "",
     ]
     return "\n".join(lines)
