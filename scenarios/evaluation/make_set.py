@@ -62,7 +62,10 @@ OUTPUTS = (
 #: the sensors every file of the set states (issue 25 §3): the plant's truth read exactly,
 #: through the estimator, as the tables of docs/indicator.md and docs/controller.md were
 #: measured (with the truth wired into the devices); to be measured again, with a real grade too
-SENSORS = '[sensors]\n# the truth read exactly, through the estimator; the docs\' tables predate the sensors\npreset = "ideal"'
+SENSORS = (
+    "[sensors]\n# the truth read exactly, through the estimator; the docs' tables predate the sensors\n"
+    'preset = "ideal"'
+)
 
 
 @dataclass(frozen=True)
