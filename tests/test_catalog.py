@@ -51,8 +51,12 @@ def test_a_new_standard_system_is_one_entry(monkeypatch):
     highest grip): one entry, and scenarios name it, take its sections and route the
     rider's inputs to it, with no other change."""
     limiter = sc.StandardSystem(
-        ("plant", "controller"),
-        tuple(c for c in sc.CONTROLLER_CONNECTIONS if not c[0].startswith("wsm.")),
+        ("plant", "sensors", "estimator", "controller"),
+        (
+            *sc.SENSOR_CONNECTIONS,
+            *sc.ESTIMATOR_CONNECTIONS,
+            *(c for c in sc.CONTROLLER_CONNECTIONS if not c[0].startswith("wsm.")),
+        ),
         sc.CLOSED_LOOP_INPUTS,
     )
     monkeypatch.setitem(sc.SYSTEMS, "plant+limiter", limiter)
@@ -65,10 +69,10 @@ def test_a_new_standard_system_is_one_entry(monkeypatch):
     }
     scenario = sc.parse_scenario(doc)
     spec = sc.scenario_system(scenario)
-    assert [c.name for c in spec.components] == ["plant", "controller"]
-    assert spec.components[1].parameters["llt_limit"] == 0.6
+    assert [c.name for c in spec.components] == ["plant", "sensors", "estimator", "controller"]
+    assert spec.components[3].parameters["llt_limit"] == 0.6
     assert {i.target for i in spec.inputs} >= {"controller.v_rider", "controller.delta_rider"}
-    assert set(sc.model_identity(scenario)) == {"plant", "controller", "learnt"}
+    assert set(sc.model_identity(scenario)) == {"plant", "sensors", "estimator", "controller", "learnt"}
     bad = {**doc, "controller": {"parameters": {"llt_limit": 2.0}}}
     with pytest.raises(sc.InvalidSystemError, match=r"controller\.parameters\.llt_limit"):
         sc.parse_scenario(bad)

@@ -267,7 +267,7 @@ def test_building_a_closed_loop_scenario_loads_no_exudyn_into_the_master():
         import sys
         from atvsim.scenario import load_scenario, scenario_system
         spec = scenario_system(load_scenario("scenarios/control/fig06_closed_loop.toml"))
-        assert [c.name for c in spec.components] == ["plant", "wsm", "controller"]
+        assert [c.name for c in spec.components] == ["plant", "sensors", "estimator", "wsm", "controller"]
         heavy = ("exudyn", "scipy", "plant_exudyn.model", "matplotlib")
         print(" ".join(m for m in heavy if m in sys.modules))
         """

@@ -53,7 +53,8 @@ def _spec(path, stop=2.0):
 @pytest.mark.parametrize("system", list(STANDARD))
 def test_standard_system_round_trips_with_identical_results(system, tmp_path):
     spec = _spec(STANDARD[system])
-    assert {c.name for c in spec.components} == set(system.split("+"))
+    devices = {"sensors", "estimator"} if system != "plant" else set()  # between the plant and the devices
+    assert {c.name for c in spec.components} == set(system.split("+")) | devices
     back = load_ssp(export_ssp(spec, tmp_path / "x.ssp", signals=build_signals_fmu))
     # the signal-table component is for other tools: atvsim replays the profiles themselves
     for a, b in zip(spec.components, back.components, strict=True):
@@ -74,11 +75,22 @@ def test_exported_ssd_is_read_by_fmpy(tmp_path):
     spec = _spec(STANDARD["plant+wsm+controller"], stop=0.1)
     ssp = export_ssp(spec, tmp_path / "closed.ssp", signals=build_signals_fmu)
     ssd = read_ssd(str(ssp), validate=True)  # validates against the SSP 1.0 schema
-    assert [c.name for c in ssd.system.elements] == ["plant", "wsm", "controller", "inputs"]
+    elements = ["plant", "sensors", "estimator", "wsm", "controller", "inputs"]
+    assert [c.name for c in ssd.system.elements] == elements
     assert len(ssd.system.connections) == len(spec.connections) + len(spec.inputs)
     with zipfile.ZipFile(ssp) as zf:
         members = set(zf.namelist())
-    assert {f"resources/atvsim_{n}.fmu" for n in ("plant", "wsm", "signals")} <= members
+    fmus = ("plant", "sensors", "estimator", "wsm", "controller", "signals")
+    assert {f"resources/atvsim_{n}.fmu" for n in fmus} <= members
+    # the sensors' preset travels as their parameters: the ideal grade of the scenario
+    sensors = {
+        p.name: p.value
+        for p in read_ssv(str(ssp), PARAMETERS_SSV).parameters
+        if p.name.startswith("sensors.")
+    }
+    assert (
+        float(sensors["sensors.gyro_rate"]) == 1000.0 and float(sensors["sensors.gyro_noise_density"]) == 0.0
+    )
     plant = ssd.system.elements[0]
     names = {
         p.name: p.value for b in plant.parameterBindings for s in b.parameterValues for p in s.parameters
