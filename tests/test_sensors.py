@@ -549,8 +549,8 @@ def test_the_ideal_sensors_on_the_plant_read_its_outputs_bit_for_bit():
 
 
 def test_a_scenario_takes_a_sensors_section():
-    """The catalog gives scenarios a [sensors] section (the standard systems do not use
-    the sensors yet, so its parameters are not checked against a run)."""
+    """The catalog gives scenarios a [sensors] section (its own keys, the preset, the seed
+    and the mount: tests/test_scenario_sensors.py)."""
     from atvsim.scenario import DEVICES, parse_scenario
 
     assert "sensors" in DEVICES
