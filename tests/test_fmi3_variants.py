@@ -104,14 +104,18 @@ def test_fmi3_controller_reproduces_the_shared_vectors(fmi3, case):
 
 
 def test_fmi3_indicator_and_controller_with_the_fmi2_plant(fmi3, tmp_path):
-    """Fig. 6 closed loop: FMI 3.0 WSM and controller next to the FMI 2.0 plant."""
+    """Fig. 6 closed loop: FMI 3.0 WSM and controller next to the FMI 2.0 plant, sensors and
+    estimator."""
     doc = load_scenario(ROOT / "scenarios/control/fig06_closed_loop.toml")
     spec2 = scenario_system(doc)
     wsm_params = read_model_description(str(fmi3["wsm"]))  # same variables, other FMI version
     assert {v.name for v in wsm_params.modelVariables} - {"time"} == {
-        v.name for v in read_model_description(str(spec2.components[1].fmu)).modelVariables
+        v.name
+        for v in read_model_description(
+            str(next(c.fmu for c in spec2.components if c.name == "wsm"))
+        ).modelVariables
     }
-    comps = [c if c.name == "plant" else dataclasses.replace(c, fmu=fmi3[c.name]) for c in spec2.components]
+    comps = [dataclasses.replace(c, fmu=fmi3[c.name]) if c.name in fmi3 else c for c in spec2.components]
     spec3 = dataclasses.replace(spec2, components=comps)
     r2, r3 = simulate(spec2), simulate(spec3)
     assert r2.steps == r3.steps == 2000 and r3.status.value == "completed"  # no rollover
