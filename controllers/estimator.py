@@ -8,8 +8,10 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
 [rad/s], the GNSS speed [m/s] and the steering angle [rad]. Outputs (:data:`OUTPUTS`):
 
 - ``speed`` [m/s]: the rear-axle centre's forward speed, from the pickups of the undriven
-  axle (2WD drives the rear: the front wheels, their mean times the wheel radius, times
-  cos(steering) to carry the front axle's speed to the rear's); with all four driven
+  axle (2WD drives the rear: the front wheels, their mean times the wheel radius, carried
+  to the rear axle on a rigid body, v_rear = sqrt(v_front^2 - (L r)^2) with L the
+  ``wheelbase`` and r the yaw rate: the front axle's speed has the rear's and the yaw's
+  L r across it); with all four driven
   (4WD), of the axle whose mean is the smaller (a driven wheel's slip makes it read fast
   while the vehicle pulls). ``gnss_weight`` blends in the GNSS speed (0: none). That
   speed is the slow part of a complementary filter whose fast part is the IMU's forward
@@ -42,6 +44,12 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
   ``still_accel`` of its mean over the still period, for ``still_time`` seconds on end;
   the bias is then the mean of the gyro over that still period (a running mean, weighted
   at least dt / ``tau_bias`` per step), held while the vehicle moves.
+
+The steering angle is an input but no estimate reads it: the front axle's speed is carried
+to the rear by the gyro's yaw rate rather than by cos(steering), which is as exact on a
+rolling turn and better in a slide (Fig. 14's slide: 0.013 m/s RMS against 0.060 m/s, ideal
+sensors), and a closed loop through the steering (controller, plant, steering sensor,
+estimator, controller) is then no algebraic loop.
 
 Pure functions, as the other models: ``initial_state(params)``, then ``step(state,
 readings, dt, params) -> (state, outputs)`` once per step of ``dt`` [s] with the readings
@@ -100,6 +108,7 @@ class EstimatorParams:
 
     Attributes:
         wheel_radius_front, wheel_radius_rear: the wheels' rolling radius [m].
+        wheelbase: L, from the rear axle to the front [m].
         drive: 2 (rear wheels driven) or 4 (all four).
         roll_gradient: K, the chassis' roll against the ground per unit of lateral
             specific force [rad/(m/s2)] (the vehicle's; ``ROLL_GRADIENTS``).
@@ -124,6 +133,7 @@ class EstimatorParams:
 
     wheel_radius_front: float = 0.33
     wheel_radius_rear: float = 0.33
+    wheelbase: float = 1.25
     drive: int = 2
     roll_gradient: float = 0.0084
     gnss_weight: float = 0.0
@@ -156,6 +166,7 @@ class EstimatorParams:
 RANGES: dict[str, Range] = {
     "wheel_radius_front": Range(0.15, 0.6, "m"),  # the plant's own range
     "wheel_radius_rear": Range(0.15, 0.6, "m"),
+    "wheelbase": Range(0.5, 3.0, "m"),
     "drive": Range(2, 4, integer=True),
     # 0: the suspension's roll ignored; 0.1 rad per m/s2 is a body that rolls 60 deg at 1 g
     "roll_gradient": Range(0.0, 0.1, "rad.s2/m"),
@@ -248,20 +259,24 @@ def _norm3(x: float, y: float, z: float) -> float:
     return math.sqrt(x * x + y * y + z * z)
 
 
-def wheel_speed(readings: Sequence[float], p: EstimatorParams) -> float:
+def wheel_speed(readings: Sequence[float], yaw_rate: float, p: EstimatorParams) -> float:
     """The rear-axle centre's forward speed the pickups give [m/s] (C: ``wheel_speed``):
-    the front axle's mean times cos(steering) (its speed carried to the rear axle on a
-    rigid body), the rear axle's mean; 2WD takes the front, 4WD the smaller in magnitude."""
-    front = p.wheel_radius_front * (0.5 * (readings[6] + readings[7])) * math.cos(readings[11])
+    the front axle's mean, carried to the rear axle on a rigid body turning at
+    ``yaw_rate`` [rad/s] (sqrt(v^2 - (L r)^2), its sign kept), the rear axle's mean; 2WD
+    takes the front, 4WD the smaller in magnitude."""
+    front = p.wheel_radius_front * (0.5 * (readings[6] + readings[7]))
+    across = p.wheelbase * yaw_rate
+    carried = math.sqrt(max(front * front - across * across, 0.0))
+    front = carried if front >= 0.0 else -carried
     if p.drive == 2:
         return front
     rear = p.wheel_radius_rear * (0.5 * (readings[8] + readings[9]))
     return front if abs(front) <= abs(rear) else rear
 
 
-def _raw_speed(readings: Sequence[float], p: EstimatorParams) -> float:
+def _raw_speed(readings: Sequence[float], yaw_rate: float, p: EstimatorParams) -> float:
     w = p.gnss_weight
-    return (1.0 - w) * wheel_speed(readings, p) + w * readings[10]
+    return (1.0 - w) * wheel_speed(readings, yaw_rate, p) + w * readings[10]
 
 
 def _rotate(u: tuple[float, float, float], wx: float, wy: float, wz: float, dt: float):
@@ -335,7 +350,7 @@ def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> Estima
     stationary = still and dt >= p.still_time
     bias = mean if stationary else zero
     rate = (readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2])
-    raw = _raw_speed(readings, p)
+    raw = _raw_speed(readings, rate[2], p)
     state = EstimatorState(True, 1 if still else 0, mean, accel, bias, up, raw, raw, fy, rate, ())
     return replace(state, outputs=_outputs(state, readings[2] - state.bias[2], p, stationary))
 
@@ -350,10 +365,6 @@ def step(
     if not state.started:
         new = _turn_on(readings, dt, p)
         return new, new.outputs
-    # the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative)
-    raw = _raw_speed(readings, p)
-    wheel_dot = (raw - state.wheel) / (p.tau_wheel + dt)
-    wheel = state.wheel + dt * wheel_dot
     # at rest: the gyro's mean over the still period is its bias
     n_still, mean, accel, bias = state.n_still, state.mean, state.accel, state.bias
     if _still(readings, bias, accel, n_still, p):
@@ -367,6 +378,10 @@ def step(
     if stationary:
         bias = mean
     wx, wy, wz = readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2]
+    # the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative)
+    raw = _raw_speed(readings, wz, p)
+    wheel_dot = (raw - state.wheel) / (p.tau_wheel + dt)
+    wheel = state.wheel + dt * wheel_dot
     lx, ly, lz = (0.0, 0.0, 0.0) if stationary else _lever_arm((wx, wy, wz), state.rate, dt, p)
     # the attitude: turned by the gyro, pulled toward the specific force less the IMU's own
     # acceleration, the rear axle's (a point moving at (v, 0, 0) in the turning chassis:

@@ -74,11 +74,24 @@ class TableModel:
     data_header: Path  # declares data_type
     sources: tuple[Path, ...]  # the model's own C files (model.c, cores)
     include_dirs: tuple[Path, ...]
-    #: whether an output may depend directly on an input (FMI's ModelStructure: every input,
-    #: as the model description then declares no dependencies). False: a sampled-data model
-    #: whose outputs change only in its step (the sensors, the estimator), declared with
-    #: empty dependencies, so a master finds no algebraic loop through it.
-    feedthrough: bool = True
+    #: each output's inputs (by name) in the model description's ModelStructure; None: not
+    #: declared, which FMI reads as every input. A master takes them for its algebraic loops
+    #: and its Gauss-Seidel order (cosim/validation.py), so a model declares what it really
+    #: reads: the sensors' each reading its own truth, the estimator nothing of the steering.
+    dependencies: Mapping[str, tuple[str, ...]] | None = None
+
+    def __post_init__(self) -> None:
+        if self.dependencies is None:
+            return
+        names = {v.name: v.causality for v in self.variables}
+        outputs = {n for n, c in names.items() if c == "output"}
+        bad = [n for n in self.dependencies if n not in outputs]
+        bad += [i for ins in self.dependencies.values() for i in ins if names.get(i) != "input"]
+        missing = outputs - set(self.dependencies)
+        if bad or missing:
+            raise ValueError(
+                f"{self.identifier}: dependencies name {bad} (not outputs or inputs), miss {sorted(missing)}"
+            )
 
 
 VEHICLE_PARAMETERS = (
@@ -420,11 +433,20 @@ def model_description_fmi3(model: TableModel, starts: Mapping[str, float | int],
             outputs.append(vr)
         etree.SubElement(variables, FMI3_TYPES[var.type], {**attrs, **type_attrs})
     structure = etree.SubElement(root, "ModelStructure")
+    vrs = {var.name: FMI3_BASE[var.type] + refs[var.name] for var in model.variables}
     for kind in ("Output", "InitialUnknown"):
-        for vr in outputs:
-            extra = {"dependencies": ""} if kind == "Output" and not model.feedthrough else {}
-            etree.SubElement(structure, kind, valueReference=str(vr), **extra)
+        for var in (v for v in model.variables if v.causality == "output"):
+            extra = _dependencies(model, var.name, vrs) if kind == "Output" else {}
+            etree.SubElement(structure, kind, valueReference=str(vrs[var.name]), **extra)
     return _serialize(root)
+
+
+def _dependencies(model: TableModel, output: str, index: Mapping[str, int]) -> dict[str, str]:
+    """The ``dependencies`` attribute of ``output``'s ModelStructure element (the inputs'
+    indices or value references, as ``index`` numbers them), if the model declares them."""
+    if model.dependencies is None:
+        return {}
+    return {"dependencies": " ".join(str(index[name]) for name in model.dependencies[output])}
 
 
 def model_description(model: TableModel, starts: Mapping[str, float | int], guid: str) -> str:
@@ -435,14 +457,15 @@ def model_description(model: TableModel, starts: Mapping[str, float | int], guid
     for i, var in enumerate(model.variables, start=1):
         attrs, type_attrs = _attributes(var, refs[var.name], starts)
         if var.causality == "output":
-            outputs.append(i)
+            outputs.append((i, var.name))
         scalar = etree.SubElement(variables, "ScalarVariable", attrs)
         etree.SubElement(scalar, var.type, type_attrs)
     structure = etree.SubElement(root, "ModelStructure")
+    index = {var.name: i for i, var in enumerate(model.variables, start=1)}
     for kind in ("Outputs", "InitialUnknowns"):
         unknowns = etree.SubElement(structure, kind)
-        for i in outputs:
-            extra = {"dependencies": ""} if kind == "Outputs" and not model.feedthrough else {}
+        for i, name in outputs:
+            extra = _dependencies(model, name, index) if kind == "Outputs" else {}
             etree.SubElement(unknowns, "Unknown", index=str(i), **extra)
     return _serialize(root)
 

@@ -76,3 +76,18 @@ def test_the_ground_bank_wired_into_the_wsm_is_refused():
     ]
     before = sc.StandardSystem(("plant", "wsm"), (("plant.yaw_rate", "wsm.yaw_rate_measured", False),))
     assert len(device_input_problems(before)) == 1
+
+
+@pytest.mark.compiler
+@pytest.mark.exudyn
+@pytest.mark.parametrize("name", ["plant+wsm", "plant+wsm+controller"])
+def test_the_standard_systems_have_no_algebraic_loop_and_step_in_data_flow_order(name):
+    """The master's validation finds no algebraic loop (the sensors declare each reading
+    on its own truth, the estimator nothing on the steering) and orders Gauss-Seidel as
+    the data flows: the plant, the sensors, the estimator, then the devices. (Declared with
+    no dependencies at all, the sensors and the estimator would have had no place in the
+    order, and the closed loop stepped them before the plant, a step late.)"""
+    from cosim import validate_system
+
+    spec = sc.scenario_system(sc.parse_scenario({"system": name, "stop": 0.1, "__source__": "o.toml"}))
+    assert validate_system(spec).order == list(sc.SYSTEMS[name].components)

@@ -70,8 +70,9 @@ def test_a_vehicle_at_rest_on_a_bank_gives_back_the_bank():
 def test_a_steady_level_turn_gives_no_bank():
     """A steady left turn at 6 m/s and 0.34 rad/s on level ground: the accelerometer reads
     the centripetal v r and the chassis' roll K fy, the gyro the yaw rate tilted with the
-    chassis. The bank comes back 0 within 1e-6 rad (the centripetal part removed), the
-    roll the chassis' within 1e-6, the speed from the front pickups (cos of the steering)."""
+    chassis, the front pickups the front axle's speed (the rear's and L r across it). The
+    bank comes back 0 within 1e-6 rad (the centripetal part removed), the roll the
+    chassis' within 1e-6, the speed the rear axle's to 1e-12."""
     v, r, delta = 6.0, 0.34, 0.07
     p = e.with_values(P, imu_x=0.0, imu_z=0.0)  # a mount on the rear axle: no lever arm
     roll = 0.0
@@ -79,8 +80,9 @@ def test_a_steady_level_turn_gives_no_bank():
         roll = p.roll_gradient * (v * r * math.cos(roll) + G * math.sin(roll))
     fy = v * r * math.cos(roll) + G * math.sin(roll)
     fz = G * math.cos(roll) - v * r * math.sin(roll)
-    wf = v / p.wheel_radius_front / math.cos(delta)
-    readings = [0.0, r * math.sin(roll), r * math.cos(roll), 0.0, fy, fz, wf - 0.3, wf + 0.3]
+    wz = r * math.cos(roll)  # the gyro's z: the chassis rolled in the turn
+    wf = math.hypot(v, p.wheelbase * wz) / p.wheel_radius_front
+    readings = [0.0, r * math.sin(roll), wz, 0.0, fy, fz, wf - 0.3, wf + 0.3]
     readings += [1.2 * v / 0.33, 1.2 * v / 0.33, v, delta]  # the driven rear wheels slip
     got = dict(zip(e.OUTPUTS, run_python(p, [readings] * 4001, 0.01)[-1], strict=True))
     assert got["bank_angle"] == pytest.approx(0.0, abs=1e-6)
@@ -125,11 +127,11 @@ def test_speed_from_the_undriven_wheels_when_the_driven_axle_slips():
     readings = [0.0, 0.0, 0.0, 0.0, 0.0, G, v / 0.33, v / 0.33, 1.5 * v / 0.33, 1.5 * v / 0.33, 0.0, 0.0]
     for drive in (2, 4):
         p = e.with_values(P, drive=drive)
-        assert e.wheel_speed(readings, p) == pytest.approx(v, rel=1e-12)
+        assert e.wheel_speed(readings, 0.0, p) == pytest.approx(v, rel=1e-12)
         out = run_python(p, [readings] * 200, 0.01)[-1]
         assert out[0] == pytest.approx(v, rel=1e-9)
     front_slips = [*readings[:6], 1.5 * v / 0.33, 1.5 * v / 0.33, v / 0.33, v / 0.33, 0.0, 0.0]
-    assert e.wheel_speed(front_slips, e.with_values(P, drive=4)) == pytest.approx(v, rel=1e-12)
+    assert e.wheel_speed(front_slips, 0.0, e.with_values(P, drive=4)) == pytest.approx(v, rel=1e-12)
 
 
 def test_a_drive_other_than_2_or_4_is_refused():
@@ -180,10 +182,12 @@ def run_fmu(fmu: Path, case: dict) -> np.ndarray:
 
 
 @pytest.mark.compiler
-def test_fmu_validates_and_declares_no_direct_feedthrough(estimator_fmu):
+def test_fmu_validates_and_declares_no_output_reads_the_steering(estimator_fmu):
     assert validate_fmu(str(estimator_fmu)) == []
     md = read_model_description(str(estimator_fmu))
-    assert md.outputs and all(u.dependencies == [] for u in md.outputs)
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    reads = [v.name for v in inputs if v.name != "steering_angle"]
+    assert md.outputs and all([d.name for d in u.dependencies] == reads for u in md.outputs)
 
 
 @pytest.mark.compiler

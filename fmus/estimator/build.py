@@ -9,8 +9,9 @@ ISM without pilot, 2WD).
 The inputs are the sensor FMU's readings, named as its outputs (``gyro_x``, ``accel_x``,
 ``wheel_speed_FL``, ``gnss_speed``, ``steering_angle``, ...), the outputs the estimates
 (``speed``, ``yaw_rate``, ``bank_angle``, ``roll``, ``pitch``, ``gyro_bias_*``,
-``stationary``). The outputs change only in ``fmi2DoStep`` (a sampled-data device): the
-model description says that no output depends directly on an input.
+``stationary``). The model description declares that no output depends on the steering
+angle (the speed's kinematics take the gyro's yaw rate): so a closed loop through the
+steering (controller, plant, steering sensor) is no algebraic loop.
 
 Call order: ``build_estimator_fmu(dest, values=None) -> Path`` of ``atvsim_estimator.fmu``.
 """
@@ -35,6 +36,7 @@ MODEL_IDENTIFIER = "atvsim_estimator"
 _PARAMETERS = {
     "wheel_radius_front": "front wheels' rolling radius",
     "wheel_radius_rear": "rear wheels' rolling radius",
+    "wheelbase": "L, from the rear axle to the front",
     "drive": "driven wheels: 2 (rear) or 4 (all)",
     "roll_gradient": "K: the chassis' roll against the ground per unit of lateral specific force",
     "gnss_weight": "the GNSS speed's share of the speed (0: the pickups alone)",
@@ -97,7 +99,8 @@ MODEL = TableModel(
     data_header=HERE / "estimator_data.h",
     sources=(HERE / "estimator_core.c", HERE / "model.c"),
     include_dirs=(HERE,),
-    feedthrough=False,
+    # every estimate reads every reading but the steering angle (which it does not use)
+    dependencies={name: tuple(i for i in INPUTS if i != "steering_angle") for name in OUTPUTS},
 )
 
 

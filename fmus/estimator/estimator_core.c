@@ -14,16 +14,20 @@
 
 static double norm3(double x, double y, double z) { return sqrt(x * x + y * y + z * z); }
 
-static double wheel_speed(const double *r, const EstimatorParams *p) {
-    double front = p->wheel_radius_front * (0.5 * (r[6] + r[7])) * cos(r[11]);
+static double wheel_speed(const double *r, double yaw_rate, const EstimatorParams *p) {
+    double front = p->wheel_radius_front * (0.5 * (r[6] + r[7]));
+    double across = p->wheelbase * yaw_rate;
+    double square = front * front - across * across;
+    double carried = sqrt(square > 0.0 ? square : 0.0);
+    front = front >= 0.0 ? carried : -carried;
     if (p->drive == 2) return front;
     double rear = p->wheel_radius_rear * (0.5 * (r[8] + r[9]));
     return fabs(front) <= fabs(rear) ? front : rear;
 }
 
-static double raw_speed(const double *r, const EstimatorParams *p) {
+static double raw_speed(const double *r, double yaw_rate, const EstimatorParams *p) {
     double w = p->gnss_weight;
-    return (1.0 - w) * wheel_speed(r, p) + w * r[10];
+    return (1.0 - w) * wheel_speed(r, yaw_rate, p) + w * r[10];
 }
 
 /* u (a world-fixed vector in chassis axes) after the chassis turned at w for dt */
@@ -99,7 +103,7 @@ static void turn_on(EstimatorState *s, const double *r, double dt, const Estimat
     for (int i = 0; i < 3; i++) s->rate[i] = r[i] - s->bias[i];
     s->started = 1;
     s->n_still = is_still ? 1 : 0;
-    s->wheel = raw_speed(r, p);
+    s->wheel = raw_speed(r, s->rate[2], p);
     s->speed = s->wheel;
     s->lateral = fy;
     outputs(s, r[2] - s->bias[2], p, stationary, out, still_out);
@@ -125,10 +129,6 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
         turn_on(s, r, dt, p, out, still_out);
         return;
     }
-    /* the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative) */
-    double raw = raw_speed(r, p);
-    double wheel_dot = (raw - s->wheel) / (p->tau_wheel + dt);
-    double wheel = s->wheel + dt * wheel_dot;
     /* at rest: the gyro's mean over the still period is its bias */
     if (still(r, s->bias, s->accel, s->n_still, p)) {
         s->n_still = s->n_still + 1;
@@ -143,6 +143,10 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
     if (stationary)
         for (int i = 0; i < 3; i++) s->bias[i] = s->mean[i];
     double w[3] = {r[0] - s->bias[0], r[1] - s->bias[1], r[2] - s->bias[2]};
+    /* the pickups' speed, low-passed, and its rate of change (the low-pass' own derivative) */
+    double raw = raw_speed(r, w[2], p);
+    double wheel_dot = (raw - s->wheel) / (p->tau_wheel + dt);
+    double wheel = s->wheel + dt * wheel_dot;
     double l[3] = {0.0, 0.0, 0.0};
     if (!stationary) lever_arm(w, s->rate, dt, p, l);
     /* the attitude: turned by the gyro, pulled toward the specific force less the IMU's own

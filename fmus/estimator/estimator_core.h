@@ -12,6 +12,7 @@
 /* estimator.EstimatorParams, in its order */
 typedef struct {
     double wheel_radius_front, wheel_radius_rear; /* [m] */
+    double wheelbase;                             /* L [m] */
     int drive;                                    /* 2: rear wheels driven; 4: all four */
     double roll_gradient;                         /* K [rad/(m/s2)] */
     double gnss_weight;                           /* [1] */

@@ -116,7 +116,7 @@ MODEL = TableModel(
     data_header=HERE / "sensors_data.h",
     sources=(HERE / "sensors_core.c", HERE / "model.c"),
     include_dirs=(HERE,),
-    feedthrough=False,  # a reading changes only in fmi2DoStep (a sampled-data device)
+    dependencies={reading: (truth,) for reading, _, truth in CHANNELS},  # each its own truth
 )
 
 
