@@ -899,18 +899,18 @@ def _device_parameters(scenario: Scenario) -> dict[str, dict[str, Any]]:
     """Each device's parameters before its section's ``parameters``: the WSM's and the
     controller's learnt for the vehicle (:func:`_learnt_parameters`), the sensors' preset
     and seed (``[sensors]``), and the estimator's from the vehicle: its drive, its wheels'
-    radii, its roll gradient (``controllers.estimator.ROLL_GRADIENTS``, measured on each
+    radii, its roll model (``controllers.estimator.ROLL_MODELS``, measured on each
     of the four vehicles) and the IMU's mount, as the plant has them."""
-    from controllers.estimator import ROLL_GRADIENTS
+    from controllers.estimator import ROLL_MODELS
     from fmus.sensors.build import preset_values
 
     veh = scenario.vehicle
     estimator: dict[str, Any] = {"drive": DRIVES[veh.drive]}
     key = f"{veh.morphology}_{'pilot' if veh.pilot else 'nopilot'}"
-    if key in ROLL_GRADIENTS:
-        estimator["roll_gradient"] = ROLL_GRADIENTS[key]
+    if key in ROLL_MODELS:
+        estimator.update(ROLL_MODELS[key].values())
     plant = _plant_parameters(scenario)
-    for name in ("wheel_radius_front", "wheel_radius_rear", *MOUNT_KEYS.values()):
+    for name in ("wheel_radius_front", "wheel_radius_rear", "wheelbase", *MOUNT_KEYS.values()):
         if name in plant:
             estimator[name] = plant[name]
     sensors = preset_values(scenario.sensors.preset, scenario.sensors.seed)

@@ -33,11 +33,12 @@ left, z up; at rest on level ground accel_z = +g) [m/s2], the four wheel-speed p
   v r is the turn's centripetal part: in a left turn (r > 0) accel_y > 0 with the
   vehicle level; on a bank raising the left, accel_y = +g sin(bank) at rest.
 - ``bank_angle`` [rad]: the ground's bank across the heading (> 0 raises the left side:
-  the plant's ``cross_slope`` convention) = roll - K lat, with lat the lateral specific
-  force low-passed at ``tau_suspension`` (the body's roll lag) and K = ``roll_gradient``
-  [rad/(m/s2)]: the chassis rolls against the ground by +K accel_y, toward the side the
-  lateral specific force does not push (measured on the plant, a static slope and a
-  steady turn alike: docs/sensors.md).
+  the plant's ``cross_slope`` convention) = roll - s, with s the suspension's roll against
+  the ground: the chassis rolls against the ground by +K accel_y in a steady state, toward
+  the side the lateral specific force does not push (K = ``roll_gradient`` [rad/(m/s2)],
+  measured on the plant, a static slope and a steady turn alike), and gets there as a
+  damped oscillator of ``roll_frequency`` [Hz] and ``roll_damping`` (the body's roll mode,
+  fitted on the plant: docs/sensors.md), s'' = w^2 (K accel_y - s) - 2 zeta w s'.
 - ``gyro_bias_x/y/z`` [rad/s] and ``stationary`` (1 at rest): the device calibrates its
   gyro at rest. It is at rest once every pickup reads at most ``still_wheel``, each gyro
   axis less its bias is within ``still_gyro`` and the specific force within
@@ -111,14 +112,14 @@ class EstimatorParams:
         wheelbase: L, from the rear axle to the front [m].
         drive: 2 (rear wheels driven) or 4 (all four).
         roll_gradient: K, the chassis' roll against the ground per unit of lateral
-            specific force [rad/(m/s2)] (the vehicle's; ``ROLL_GRADIENTS``).
+            specific force [rad/(m/s2)] (the vehicle's: ``ROLL_MODELS``).
+        roll_frequency, roll_damping: the body's roll mode against the ground [Hz], [1].
         gnss_weight: the GNSS speed's share of the pickups' speed [1].
         tau_speed: the speed's pull toward the pickups' speed, against the integrated
             forward acceleration [s] (0: the pickups' speed as it is).
         tau_wheel: the pickups' speed's low-pass, whose derivative is the rear axle's
             dv/dt in the attitude's correction [s] (0: none).
         tau_roll: the attitude's pull toward the accelerometer [s].
-        tau_suspension: the lateral specific force's low-pass for the suspension's roll [s].
         accel_gate: no pull where the corrected specific force's norm is further than this
             from ``gravity`` [m/s2].
         still_time: at rest after this long still [s].
@@ -136,11 +137,12 @@ class EstimatorParams:
     wheelbase: float = 1.25
     drive: int = 2
     roll_gradient: float = 0.0084
+    roll_frequency: float = 3.0
+    roll_damping: float = 0.41
     gnss_weight: float = 0.0
     tau_speed: float = 0.3
     tau_wheel: float = 0.1
     tau_roll: float = 0.5
-    tau_suspension: float = 0.1
     accel_gate: float = 2.0
     still_time: float = 0.2
     still_wheel: float = 0.5
@@ -170,12 +172,14 @@ RANGES: dict[str, Range] = {
     "drive": Range(2, 4, integer=True),
     # 0: the suspension's roll ignored; 0.1 rad per m/s2 is a body that rolls 60 deg at 1 g
     "roll_gradient": Range(0.0, 0.1, "rad.s2/m"),
+    # from a body that takes 10 s to roll to one that follows at once
+    "roll_frequency": Range(0.1, 20.0, "Hz"),
+    "roll_damping": Range(0.01, 5.0),
     "gnss_weight": Range(0.0, 1.0),
     "tau_speed": Range(0.0, 10.0, "s"),
     "tau_wheel": Range(0.0, 10.0, "s"),
     # a pull of at least a millisecond: the attitude is then the accelerometer's alone
     "tau_roll": Range(1e-3, 1e3, "s"),
-    "tau_suspension": Range(0.0, 10.0, "s"),
     "accel_gate": Range(0.0, 100.0, "m/s2"),
     "still_time": Range(0.0, 100.0, "s"),
     "still_wheel": Range(0.0, 100.0, "rad/s"),
@@ -191,16 +195,35 @@ RANGES: dict[str, Range] = {
 PARAMETERS = tuple(f.name for f in fields(EstimatorParams))
 assert tuple(RANGES) == PARAMETERS, "every parameter has its range, in the same order"
 
-#: K [rad/(m/s2)] of the four vehicles, the chassis' roll against the ground over the
-#: lateral specific force at the IMU, measured on the plant (``tests/test_estimator.py``
-#: measures them again: at rest on a 0.1 rad bank and in a steady 6 m/s turn, the mean of
-#: the two, which agree within 5 %; docs/sensors.md). Keyed as the WSM's learnt files
-#: (``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json``).
-ROLL_GRADIENTS: dict[str, float] = {
-    "ISM_nopilot": 0.0084,
-    "ISM_pilot": 0.0122,
-    "SISM_nopilot": 0.0034,
-    "SISM_pilot": 0.0050,
+
+@dataclass(frozen=True)
+class RollModel:
+    """A vehicle's roll against the ground: K [rad/(m/s2)], the mode's frequency [Hz] and
+    damping [1] (the estimator's ``roll_gradient``, ``roll_frequency``, ``roll_damping``)."""
+
+    gradient: float
+    frequency: float
+    damping: float
+
+    def values(self) -> dict[str, float]:
+        return {
+            "roll_gradient": self.gradient,
+            "roll_frequency": self.frequency,
+            "roll_damping": self.damping,
+        }
+
+
+#: The four vehicles' roll models, measured on the plant and keyed as the WSM's learnt files
+#: (``fmus/wsm/vehicles/<morphology>_<pilot|nopilot>.json``). K: the chassis' roll against
+#: the ground over accel_y at the IMU, at rest on a 0.1 rad bank and in a steady 6 m/s
+#: turn, their mean (they agree within 5 %; ``tests/test_estimator.py`` measures them
+#: again). The mode: fitted to the plant's roll against accel_y on Fig. 6's inputs (ideal
+#: sensors, 8 s to 0.3 s before |LLT| 0.9; docs/sensors.md).
+ROLL_MODELS: dict[str, RollModel] = {
+    "ISM_nopilot": RollModel(0.0084, 3.03, 0.41),
+    "ISM_pilot": RollModel(0.0122, 2.29, 0.29),
+    "SISM_nopilot": RollModel(0.0034, 4.35, 0.28),
+    "SISM_pilot": RollModel(0.0050, 3.51, 0.28),
 }
 
 
@@ -225,7 +248,8 @@ class EstimatorState:
             accelerometer's means over them [rad/s], [m/s2].
         bias: the gyro's bias [rad/s]. up: the up vector in chassis axes (unit).
         wheel: the pickups' speed low-passed [m/s]. speed: the estimated speed [m/s].
-        lateral: the low-passed accel_y [m/s2].
+        suspension, suspension_rate: the suspension's roll against the ground [rad] and
+            its rate [rad/s].
         rate: the last bias-corrected gyro [rad/s] (its difference is the angular acceleration).
         outputs: the last outputs (:data:`OUTPUTS` order).
     """
@@ -238,7 +262,8 @@ class EstimatorState:
     up: tuple[float, float, float]
     wheel: float
     speed: float
-    lateral: float
+    suspension: float
+    suspension_rate: float
     rate: tuple[float, float, float]
     outputs: tuple[float, ...]
 
@@ -251,7 +276,7 @@ def initial_state(params: EstimatorParams) -> EstimatorState:
         raise ValueError("; ".join(problems))
     zero = (0.0, 0.0, 0.0)
     return EstimatorState(
-        False, 0, zero, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, zero, (0.0,) * len(OUTPUTS)
+        False, 0, zero, zero, zero, (0.0, 0.0, 1.0), 0.0, 0.0, 0.0, 0.0, zero, (0.0,) * len(OUTPUTS)
     )
 
 
@@ -307,11 +332,25 @@ def _lever_arm(w: Sequence[float], w_prev: Sequence[float], dt: float, p: Estima
     return lx, ly, lz
 
 
+def _suspension(s: float, rate: float, accel_y: float, dt: float, p: EstimatorParams) -> tuple[float, float]:
+    """The suspension's roll against the ground [rad] and its rate [rad/s] after ``dt``
+    (C: ``suspension``): s'' = w^2 (K accel_y - s) - 2 zeta w s', semi-implicit Euler in
+    ``n`` equal substeps of w dt / n <= 0.2 (stable to w dt / n = 2)."""
+    w = 2.0 * math.pi * p.roll_frequency
+    n = max(1, math.ceil(w * dt / 0.2))
+    h = dt / n
+    target = p.roll_gradient * accel_y
+    for _ in range(n):
+        rate = rate + h * (w * w * (target - s) - 2.0 * p.roll_damping * w * rate)
+        s = s + h * rate
+    return s, rate
+
+
 def _outputs(state: EstimatorState, yaw_rate: float, p: EstimatorParams, stationary: bool):
     ux, uy, uz = state.up
     roll = math.atan2(uy, uz)
     pitch = math.atan2(-ux, math.sqrt(uy * uy + uz * uz))
-    bank = roll - p.roll_gradient * state.lateral
+    bank = roll - state.suspension
     b = state.bias
     return (state.speed, yaw_rate, bank, roll, pitch, b[0], b[1], b[2], 1.0 if stationary else 0.0)
 
@@ -338,8 +377,8 @@ def _still(
 
 def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> EstimatorState:
     """The estimator turned on with the first step's readings (C: ``turn_on``): up along
-    the specific force (level if it reads nothing), the speed and the lateral force as
-    read, no bias known; still for one step if the readings are."""
+    the specific force (level if it reads nothing), the speed as read, the suspension's
+    roll at K accel_y, no bias known; still for one step if the readings are."""
     fx, fy, fz = readings[3], readings[4], readings[5]
     n = _norm3(fx, fy, fz)
     up = (fx / n, fy / n, fz / n) if n > 0.5 * p.gravity else (0.0, 0.0, 1.0)
@@ -351,7 +390,10 @@ def _turn_on(readings: Sequence[float], dt: float, p: EstimatorParams) -> Estima
     bias = mean if stationary else zero
     rate = (readings[0] - bias[0], readings[1] - bias[1], readings[2] - bias[2])
     raw = _raw_speed(readings, rate[2], p)
-    state = EstimatorState(True, 1 if still else 0, mean, accel, bias, up, raw, raw, fy, rate, ())
+    suspension = p.roll_gradient * fy  # at rest, or in a steady state
+    state = EstimatorState(
+        True, 1 if still else 0, mean, accel, bias, up, raw, raw, suspension, 0.0, rate, ()
+    )
     return replace(state, outputs=_outputs(state, readings[2] - state.bias[2], p, stationary))
 
 
@@ -401,7 +443,9 @@ def step(
     forward = 0.0 if stationary else readings[3] - p.gravity * u[0] - lx
     predicted = v + dt * forward
     speed = predicted + dt / (p.tau_speed + dt) * (raw - predicted)
-    lateral = state.lateral + dt / (p.tau_suspension + dt) * (readings[4] - state.lateral)
-    new = EstimatorState(True, n_still, mean, accel, bias, u, wheel, speed, lateral, (wx, wy, wz), ())
+    suspension, suspension_rate = _suspension(state.suspension, state.suspension_rate, readings[4], dt, p)
+    new = EstimatorState(
+        True, n_still, mean, accel, bias, u, wheel, speed, suspension, suspension_rate, (wx, wy, wz), ()
+    )
     out = _outputs(new, wz, p, stationary)
     return replace(new, outputs=out), out

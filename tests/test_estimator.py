@@ -208,7 +208,7 @@ def test_fmi3_variant_validates(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.exudyn
-@pytest.mark.parametrize("vehicle", sorted(e.ROLL_GRADIENTS))
+@pytest.mark.parametrize("vehicle", sorted(e.ROLL_MODELS))
 def test_the_roll_gradients_are_the_plants(vehicle):
     """K = the chassis' roll against the ground over accel_y at the IMU, on the plant: at
     rest on a 0.1 rad bank and in a steady 6 m/s turn (3-4 deg of steering); each within
@@ -241,4 +241,4 @@ def test_the_roll_gradients_are_the_plants(vehicle):
         result = run_scenario(parse_scenario(doc))
         measured.append(result["plant.roll"][-1] / result["plant.specific_force_y"][-1])
     for k in measured:
-        assert k == pytest.approx(e.ROLL_GRADIENTS[vehicle], rel=0.06), measured
+        assert k == pytest.approx(e.ROLL_MODELS[vehicle].gradient, rel=0.06), measured

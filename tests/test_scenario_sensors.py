@@ -9,7 +9,7 @@ import pytest
 
 from atvsim import scenario as sc
 from controllers import sensors
-from controllers.estimator import ROLL_GRADIENTS
+from controllers.estimator import ROLL_MODELS
 from cosim.errors import InvalidInputError
 from fmus.sensors.build import preset_values
 
@@ -78,12 +78,7 @@ def test_the_default_is_the_automotive_grade_and_the_section_sets_the_devices():
     assert scenario.sensors == sc.Sensors("consumer", 7, (0.6, None, 0.4))
     base = sc._device_parameters(scenario)
     assert base["sensors"] == preset_values("consumer", 7)
-    assert base["estimator"] == {
-        "drive": 4,
-        "roll_gradient": ROLL_GRADIENTS["SISM_pilot"],
-        "imu_x": 0.6,
-        "imu_z": 0.4,
-    }
+    assert base["estimator"] == {"drive": 4, **ROLL_MODELS["SISM_pilot"].values(), "imu_x": 0.6, "imu_z": 0.4}
     plant = sc._plant_parameters(scenario)
     assert (plant["imu_x"], plant["imu_z"]) == (0.6, 0.4) and "imu_y" not in plant
     assert scenario.settings["sensors"].parameters == {"gyro_noise_density": 0.01}

@@ -2,7 +2,7 @@
  * estimator_core.c -- the device's estimator, a line-by-line port of
  * controllers/estimator.py (see its docstring for the equations; docs/sensors.md for
  * their reasons). Every function here has its Python twin (wheel_speed, raw_speed,
- * rotate: _rotate, lever_arm: _lever_arm, outputs: _outputs, still: _still,
+ * rotate: _rotate, lever_arm: _lever_arm, suspension: _suspension, outputs: _outputs, still: _still,
  * turn_on: _turn_on, estimator_step: step, estimator_check: EstimatorParams.problems'
  * rule), with the same operations in the same order.
  */
@@ -56,6 +56,22 @@ static void lever_arm(const double *w, const double *w_prev, double dt, const Es
     l[2] = (dx * ry - dy * rx) + (w[0] * cy - w[1] * cx);
 }
 
+/* the suspension's roll against the ground: s'' = w^2 (K accel_y - s) - 2 zeta w s' */
+static void suspension(EstimatorState *s, double accel_y, double dt, const EstimatorParams *p) {
+    double w = 2.0 * 3.14159265358979323846 * p->roll_frequency;
+    int n = (int)ceil(w * dt / 0.2);
+    if (n < 1) n = 1;
+    double h = dt / (double)n;
+    double target = p->roll_gradient * accel_y;
+    double x = s->suspension, rate = s->suspension_rate;
+    for (int i = 0; i < n; i++) {
+        rate = rate + h * (w * w * (target - x) - 2.0 * p->roll_damping * w * rate);
+        x = x + h * rate;
+    }
+    s->suspension = x;
+    s->suspension_rate = rate;
+}
+
 static void outputs(const EstimatorState *s, double yaw_rate, const EstimatorParams *p, int stationary,
                     double *out, int *still_out) {
     double ux = s->up[0], uy = s->up[1], uz = s->up[2];
@@ -63,7 +79,7 @@ static void outputs(const EstimatorState *s, double yaw_rate, const EstimatorPar
     double pitch = atan2(-ux, sqrt(uy * uy + uz * uz));
     out[0] = s->speed;
     out[1] = yaw_rate;
-    out[2] = roll - p->roll_gradient * s->lateral;
+    out[2] = roll - s->suspension;
     out[3] = roll;
     out[4] = pitch;
     for (int i = 0; i < 3; i++) out[5 + i] = s->bias[i];
@@ -105,7 +121,8 @@ static void turn_on(EstimatorState *s, const double *r, double dt, const Estimat
     s->n_still = is_still ? 1 : 0;
     s->wheel = raw_speed(r, s->rate[2], p);
     s->speed = s->wheel;
-    s->lateral = fy;
+    s->suspension = p->roll_gradient * fy;
+    s->suspension_rate = 0.0;
     outputs(s, r[2] - s->bias[2], p, stationary, out, still_out);
 }
 
@@ -175,7 +192,7 @@ void estimator_step(EstimatorState *s, const EstimatorParams *p, const double *r
     double predicted = v + dt * forward;
     s->speed = predicted + dt / (p->tau_speed + dt) * (raw - predicted);
     s->wheel = wheel;
-    s->lateral = s->lateral + dt / (p->tau_suspension + dt) * (r[4] - s->lateral);
+    suspension(s, r[4], dt, p);
     for (int i = 0; i < 3; i++) s->rate[i] = w[i];
     outputs(s, w[2], p, stationary, out, still_out);
 }

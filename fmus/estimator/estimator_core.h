@@ -15,8 +15,9 @@ typedef struct {
     double wheelbase;                             /* L [m] */
     int drive;                                    /* 2: rear wheels driven; 4: all four */
     double roll_gradient;                         /* K [rad/(m/s2)] */
+    double roll_frequency, roll_damping;          /* the roll mode [Hz], [1] */
     double gnss_weight;                           /* [1] */
-    double tau_speed, tau_wheel, tau_roll, tau_suspension; /* [s] */
+    double tau_speed, tau_wheel, tau_roll;        /* [s] */
     double accel_gate;                            /* [m/s2] */
     double still_time;                            /* [s] */
     double still_wheel, still_gyro, still_accel;  /* [rad/s], [rad/s], [m/s2] */
@@ -30,7 +31,7 @@ typedef struct {
     int started;
     long long n_still;
     double mean[3], accel[3], bias[3], up[3];
-    double wheel, speed, lateral;
+    double wheel, speed, suspension, suspension_rate;
     double rate[3];
 } EstimatorState;
 

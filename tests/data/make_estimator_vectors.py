@@ -55,7 +55,7 @@ def cases():
     )  # fmt: skip
     yield (
         {"name": "ideal, no filters, half the GNSS speed", "preset": "ideal", "seed": 0, "dt": 0.01,
-         "values": {"tau_speed": 0.0, "tau_suspension": 0.0, "gnss_weight": 0.5, "still_time": 0.0}},
+         "values": {"tau_speed": 0.0, "roll_frequency": 20.0, "gnss_weight": 0.5, "still_time": 0.0}},
         at_rest_first(t, 0.3, 0.0, yaw_max=-0.6),
     )  # fmt: skip
     bumpy = at_rest_first(t, 0.5, 0.2, v_max=3.0)
