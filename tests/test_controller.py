@@ -45,7 +45,12 @@ def test_max_safe_speed_is_where_the_steady_llt_meets_the_limit():
     assert lim.max_safe_speed(0.0, vehicle, high, 0.8, 1.0, 15.0) == 15.0  # straight: no limit
 
 
-@pytest.mark.parametrize("case", VECTORS["cases"], ids=lambda c: c["name"])
+#: the vectors' cases the default tier keeps: a class change, and the rough slope (the bank
+#: and the allowance); the slow tier runs the two others
+DEFAULT_VECTORS = ("steps and a class change", "left-hand ramp on a rough slope")
+
+
+@pytest.mark.parametrize("case", split(VECTORS["cases"], DEFAULT_VECTORS, lambda c: c["name"]))
 def test_python_reference_reproduces_the_vectors(case):
     state, rows = lim.initial_state(PARAMS), []
     for v, d, vm, c, bank, r in case["inputs"]:

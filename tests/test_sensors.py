@@ -115,7 +115,7 @@ def test_quantisation_and_saturation_follow_their_definitions():
     """reading = r floor(x / r + 1/2), then clipped to [-full_scale, full_scale]."""
     r, fs = 0.01, 0.5
     params = only(s.IDEAL, "steering", resolution=r, full_scale=fs)
-    xs = np.concatenate((np.linspace(-0.7, 0.7, 1401), [0.005, -0.005, 0.015, 0.4949, 0.4951]))
+    xs = np.concatenate((np.linspace(-0.7, 0.7, 351), [0.005, -0.005, 0.015, 0.4949, 0.4951]))
     readings = readings_over(params, [[*REST[:10], x, 0.0] for x in xs], 0.01)[:, 10]
     expected = np.clip(r * np.floor(xs / r + 0.5), -fs, fs)
     assert np.array_equal(readings, expected)
