@@ -25,9 +25,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
+
+if TYPE_CHECKING:
+    import control
 
 
 @dataclass(frozen=True)
@@ -61,12 +64,16 @@ class Margins:
 
 
 def _margins(loop) -> Margins:
+    import control  # here, not at import: python-control takes 1.8 s to import
+
     gm, pm, wpc, wgc = control.margin(loop)
     return Margins(float(gm), float(pm), float(wgc), float(wpc))
 
 
 def inner_loop(veh: Longitudinal, kp: float, ki: float) -> tuple[control.TransferFunction, Margins]:
     """(T_in(s) = CP/(1 + CP), margins of CP) of the plant's PI driver on the vehicle."""
+    import control  # here, not at import: python-control takes 1.8 s to import
+
     s = control.tf("s")
     P = (1.0 / veh.r) / (veh.m_eff * s + veh.c)
     C = kp + ki / s
@@ -83,6 +90,8 @@ def outer_loop(
     t_in: control.TransferFunction, ts: float, closing_time: float
 ) -> tuple[control.TransferFunction, Margins]:
     """(L(z) = λ T_in(z), its margins) of the limiter's feedback through v_measured."""
+    import control  # here, not at import: python-control takes 1.8 s to import
+
     t_in_z = control.sample_system(t_in, ts, method="zoh")
     L = pfc_lambda(ts, closing_time) * t_in_z
     return L, _margins(L)
@@ -97,6 +106,8 @@ def peak_gain(loop, n: int = 2000) -> float:
 
 def pfc_matches_zoh_lag(ts: float, closing_time: float) -> float:
     """|λ − pole of the ZOH-sampled lag 1/((T_close/3) s + 1)|: 0 when they are the same."""
+    import control  # here, not at import: python-control takes 1.8 s to import
+
     lag = control.tf([1.0], [closing_time / 3.0, 1.0])
     pole = control.sample_system(lag, ts, method="zoh").poles()[0]
     return abs(pfc_lambda(ts, closing_time) - float(np.real(pole)))
