@@ -103,15 +103,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"atvsim: run failed at t = {partial.end_time:.6g} s after {partial.steps} steps: {err}",
             file=sys.stderr,
         )
+        if is_scenario_file(system):
+            from .scenario import outcome, outcome_line
+
+            print(outcome_line(outcome(partial)), file=sys.stderr)
         print(f"partial results written to {outdir}/", file=sys.stderr)
         return EXIT_FAILED
     print(
         f"{result.status.value}: {result.reason} at t = {result.end_time:.6g} s "
         f"({result.steps} steps, {result.wall_time:.2f} s wall)"
     )
+    said = ""
+    if is_scenario_file(system):
+        from .scenario import outcome, outcome_line
+
+        said = outcome_line(outcome(result))  # the last line: what happened
     if result.signal is not None:  # everything recorded is written; the exit code says why it stopped
         for kind, path in result.files.items():
             print(f"  {kind:8s} {path}")
+        if said:
+            print(said)
         return 128 + result.signal
     if args.plot:
         from .plotting import plot_results
@@ -125,6 +136,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return EXIT_INVALID
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
+    if said:
+        print(said)
     return EXIT_OK
 
 

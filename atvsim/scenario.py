@@ -128,6 +128,10 @@ DEVICES = tuple(name for name in STANDARD_FMUS if name != "plant")
 #: two base steps
 BASE_STEP_DEVICES = ("sensors", "estimator")
 ROLLOVER_STOP = "plant.rollover >= 1"  #: added to every system with a plant
+#: What a standard system's run reports on (``SimulationSpec.watch``; summary.json's
+#: ``watch`` and ``outcome``): the rollover, the LLT's peak, the alarm's and the
+#: controller's every change (events.jsonl), those of its components that exist.
+OUTCOME_WATCH = ("plant.rollover", "plant.LLT", "wsm.alarm", "controller.intervening")
 
 
 # ------------------------------------------------------------------ the records
@@ -974,7 +978,13 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
         names += [n for n in [*(f"plant.{n}" for n in POSE_UNITS), *shown] if n not in names]
     interval = scenario.outputs.interval
     record = RecordSpec(tuple(names), interval if interval is not None else 2 * dt)
-    sim = SimulationSpec(step=dt, stop=stop, start=0.0, algorithm=scenario.algorithm, stop_when=stop_when)
+    present = {c.name for c in base.components}
+    watch = base.simulation.watch
+    if scenario.standard:
+        watch = (*watch, *(w for w in OUTCOME_WATCH if w.split(".")[0] in present and w not in watch))
+    sim = SimulationSpec(
+        step=dt, stop=stop, start=0.0, algorithm=scenario.algorithm, stop_when=stop_when, watch=watch
+    )
     return SystemSpec(
         base.components, sim, base.connections, [*base.inputs, *inputs], record, scenario.source
     )
@@ -1007,15 +1017,108 @@ def run_scenario(
                 for c in spec.components
             ],
         )
-    return simulate(
-        spec,
-        outdir,
-        progress=progress,
-        metadata=metadata,
-        trace_fmi=trace_fmi,
-        log_categories=log_categories,
-        step_timeout=step_timeout,
-    )
+    from cosim.errors import CosimError
+
+    try:
+        result = simulate(
+            spec,
+            outdir,
+            progress=progress,
+            metadata=metadata,
+            trace_fmi=trace_fmi,
+            log_categories=log_categories,
+            step_timeout=step_timeout,
+        )
+    except CosimError as err:
+        partial = getattr(err, "result", None)
+        if partial is not None:
+            _write_outcome(partial, outdir)
+        raise
+    _write_outcome(result, outdir)
+    return result
+
+
+def outcome(result: Any) -> dict[str, Any]:
+    """What happened in a run (a :class:`cosim.result.RunResult` of a standard system, its
+    ``watch``: :data:`OUTCOME_WATCH`): the rollover and when; the first alarm and the
+    number of alarm episodes (rising edges of ``wsm.alarm``); the first intervention and
+    their number; the peak |LLT| and its time; the failure and its cause. A quantity of a
+    component the system lacks is None."""
+    from cosim.observers import EventKind
+    from cosim.result import RunStatus
+
+    watch = result.watch
+
+    def rises(ref: str) -> tuple[float | None, int | None]:
+        if ref not in watch:
+            return None, None
+        comp, var = ref.split(".", 1)
+        times = [
+            e.time
+            for e in result.events
+            if e.kind is EventKind.CHANGE and e.component == comp and e.message == f"{var}: false -> true"
+        ]
+        if watch[ref]["initial"]:
+            times.insert(0, 0.0)  # on from the start
+        return (times[0] if times else None), len(times)
+
+    rolled = watch.get("plant.rollover")
+    first_alarm, alarms = rises("wsm.alarm")
+    first_intervention, interventions = rises("controller.intervening")
+    llt = watch.get("plant.LLT")
+    return {
+        "status": result.status.value,
+        "rollover": None if rolled is None else bool(rolled["final"]),
+        "rollover_time": None if rolled is None else rolled["first_change"],
+        "first_alarm": first_alarm,
+        "alarm_episodes": alarms,
+        "first_intervention": first_intervention,
+        "interventions": interventions,
+        "peak_abs_llt": None if llt is None else llt["peak_abs"],
+        "peak_abs_llt_time": None if llt is None else llt["peak_time"],
+        "end_time": result.end_time,
+        "failure": result.reason if result.status is RunStatus.FAILED else None,
+    }
+
+
+def outcome_line(o: Mapping[str, Any]) -> str:
+    """:func:`outcome` in one line, as ``atvsim run`` ends."""
+    parts = []
+    if o["rollover"] is not None:
+        parts.append(f"rollover at {o['rollover_time']:.6g} s" if o["rollover"] else "no rollover")
+    if o["alarm_episodes"] is not None:
+        parts.append(
+            f"first alarm at {o['first_alarm']:.6g} s ({o['alarm_episodes']} alarm episode"
+            f"{'s' if o['alarm_episodes'] != 1 else ''})"
+            if o["alarm_episodes"]
+            else "no alarm"
+        )
+    if o["interventions"] is not None:
+        parts.append(
+            f"first intervention at {o['first_intervention']:.6g} s ({o['interventions']} in all)"
+            if o["interventions"]
+            else "no intervention"
+        )
+    if o["peak_abs_llt"] is not None:
+        parts.append(f"peak |LLT| {o['peak_abs_llt']:.3f} at {o['peak_abs_llt_time']:.6g} s")
+    if o["failure"]:
+        parts.append(f"failed: {o['failure'].splitlines()[0]}")
+    return "outcome: " + ("; ".join(parts) if parts else o["status"])
+
+
+def _write_outcome(result: Any, outdir: Path | str | None) -> None:
+    """Put :func:`outcome` into the run's summary.json."""
+    import json
+
+    from cosim.observers import atomic_write
+
+    path = Path(outdir) / "summary.json" if outdir is not None else None
+    if path is None or not path.is_file():
+        return
+    summary = json.loads(path.read_text(encoding="utf-8"))
+    summary["outcome"] = outcome(result)
+    with atomic_write(path) as f:
+        json.dump(summary, f, indent=2)
 
 
 __all__ = [

@@ -102,6 +102,59 @@ class _StopConditions:
         return None
 
 
+class _Watch:
+    """The watched variables (``SimulationSpec.watch``), read at every communication point:
+    a change of a Boolean, Integer or String one is an event (kind ``change``), a Real
+    one's largest magnitude is kept with its time. :meth:`summary` is what
+    ``summary.json`` gives of each."""
+
+    def __init__(self, resolved: ResolvedSystem, slaves: dict[str, Slave]) -> None:
+        self.refs = list(resolved.watched)
+        self.kinds = {ref: resolved.variable(ref).kind for ref in self.refs}
+        by_comp: dict[str, list[str]] = {}
+        for ref in self.refs:
+            comp, var = split_ref(ref)
+            by_comp.setdefault(comp, []).append(var)
+        self._readers = [(comp, vars_, slaves[comp].accessor(vars_)) for comp, vars_ in by_comp.items()]
+        self.stats: dict[str, dict[str, Any]] = {}
+
+    def _values(self) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for comp, vars_, accessor in self._readers:
+            values.update({f"{comp}.{v}": x for v, x in zip(vars_, accessor.get(), strict=True)})
+        return values
+
+    def start(self, t: float) -> None:
+        for ref, value in self._values().items():
+            if self.kinds[ref] == "real":
+                self.stats[ref] = {"initial": value, "final": value, "peak_abs": abs(value), "peak_time": t}
+            else:
+                self.stats[ref] = {"initial": value, "final": value, "changes": 0, "first_change": None}
+
+    def update(self, t: float, events: EventLog) -> None:
+        for ref, value in self._values().items():
+            st = self.stats[ref]
+            if self.kinds[ref] == "real":
+                if abs(value) > st["peak_abs"]:  # a NaN never passes: the peak stays finite
+                    st["peak_abs"], st["peak_time"] = abs(value), t
+            elif value != st["final"]:
+                comp, var = split_ref(ref)
+                events.add(t, EventKind.CHANGE, comp, f"{var}: {_shown(st['final'])} -> {_shown(value)}")
+                st["changes"] += 1
+                if st["first_change"] is None:
+                    st["first_change"] = t
+            st["final"] = value
+
+    def summary(self) -> dict[str, dict[str, Any]]:
+        return {ref: dict(st) for ref, st in self.stats.items()}
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(value) if isinstance(value, str) else str(value)
+
+
 class Execution:
     """One run of a validated system; see the module docstring for the call order."""
 
@@ -122,6 +175,8 @@ class Execution:
         #: the longest wall time [s] one macro step may take (None: no limit); see :meth:`_watchdog`
         self.step_timeout = step_timeout
         self._stepping: tuple[float, float, str] | None = None  # (wall start, t, who) of the step under way
+        #: the FMUs' messages of the step under way (:meth:`_stamp_pending`)
+        self._pending: list[tuple[EventKind, str, str]] = []
         self._who = ", ".join(f"'{c.name}'" for c in resolved.spec.components)
         self.log_categories = _check_categories(resolved, log_categories)
         # the C kernel calls the FMUs' functions itself, where no call can be traced
@@ -167,7 +222,10 @@ class Execution:
     def _on_log(self, component: str, status: int, category: str, message: str) -> None:
         if status >= Status.WARNING:
             kind = EventKind.WARNING if status <= Status.DISCARD else EventKind.ERROR
-            self.events.add(self.time, kind, component, message)
+            if self._stepping is not None:  # during a step: stamped with its end, when it is known
+                self._pending.append((kind, component, message))
+            else:
+                self.events.add(self.time, kind, component, message)
         elif category in self.log_categories.get(component, ()):
             # a category the user asked for (--log-categories): its messages are shown
             log.warning(
@@ -216,6 +274,8 @@ class Execution:
             slave.exit_initialization()
         self.algorithm.after_initialization()
         self._stop = _StopConditions(self.resolved, self.slaves)
+        self._watch = _Watch(self.resolved, self.slaves)
+        self._watch.start(self.time)
         for o in self.observers:
             o.start(self.view)
         self._started = True
@@ -241,8 +301,10 @@ class Execution:
         outcome = self.algorithm.do_step(self.k)
         self._stepping = None
         self.k += outcome.steps
+        self._stamp_pending()
         for o in self.observers:
             o.after_step(self.k, self.time)
+        self._watch.update(self.time, self.events)
         if outcome.terminated:
             self._end(
                 RunStatus.TERMINATED,
@@ -254,6 +316,13 @@ class Execution:
             self._end(RunStatus.STOPPED, f"stop condition met: {met}", EventKind.STOP_CONDITION)
         elif self.k >= self.n_steps:
             self._end(RunStatus.COMPLETED, "reached the stop time", EventKind.COMPLETED)
+
+    def _stamp_pending(self) -> None:
+        """The FMUs' messages of the step just taken, stamped with the communication point
+        it reached (as the stop condition it may have set off and the row it recorded)."""
+        pending, self._pending = self._pending, []
+        for kind, component, message in pending:
+            self.events.add(self.time, kind, component, message)
 
     def _end(self, status: RunStatus, reason: str, kind: EventKind, component: str | None = None) -> None:
         self.status, self.reason = status, reason
@@ -358,6 +427,7 @@ class Execution:
         self._end(RunStatus.INTERRUPTED, f"interrupted by {name}", EventKind.INTERRUPTED)
 
     def _fail(self, err: CosimError) -> None:
+        self._stamp_pending()  # the failed step's messages, at its start as its failure
         self.status, self.reason = RunStatus.FAILED, str(err)
         failures = (
             err.failures
@@ -385,6 +455,7 @@ class Execution:
         result.data = self.recorder.columns() if self._started else {}
         result.units = dict(self.recorder.units)
         result.files = dict(self.recorder.files)
+        result.watch = self._watch.summary() if self._started else {}
         result.events = list(self.events.events)
         result.wall_time = time.monotonic() - self._wall0
         if self.outdir is not None:
@@ -421,6 +492,7 @@ class Execution:
             "rows": len(self.recorder.rows),
             "files": {k: p.name for k, p in result.files.items()},
             "notes": result.notes,
+            "watch": result.watch,
             "provenance": self.run_provenance,
         }
         self._write_summary_file(summary)

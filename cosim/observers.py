@@ -80,6 +80,7 @@ class EventKind(StrEnum):
     ERROR = "error"
     COMPLETED = "completed"
     INTERRUPTED = "interrupted"
+    CHANGE = "change"  #: a watched variable changed (``SimulationSpec.watch``)
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,9 @@ class Event:
     """One entry of the event log.
 
     ``time`` [s] is simulation time: for an FMU's log message, the communication point
-    at the start of the step (or of initialization) during which the FMU logged it.
+    that the step during which the FMU logged it reached (as the row recorded there and a
+    stop condition it set off); during initialization, the start time; during a step that
+    failed, that step's start, as its failure.
     """
 
     time: float | None
@@ -104,7 +107,9 @@ class EventLog:
         self.echo = echo
 
     def add(self, time: float | None, kind: EventKind, component: str | None, message: str) -> None:
-        event = Event(time, kind, component, message)
+        """``time``: rounded to 1e-12 s, so that t0 + k h prints as the step's time (13.37, not
+        13.370000000000001)."""
+        event = Event(None if time is None else round(time, 12), kind, component, message)
         self.events.append(event)
         if self.echo is not None:
             self.echo(event)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,8 @@ class RunResult:
     notes: list[str] = field(default_factory=list)
     units: dict[str, str | None] = field(default_factory=dict)
     signal: int | None = None  #: the signal that interrupted the run (INTERRUPTED)
+    #: each watched variable's report (``SimulationSpec.watch``; summary.json's ``watch``)
+    watch: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]

@@ -108,6 +108,7 @@ def _settings(spec: SystemSpec, signals: str | None = None) -> dict[str, Any]:
             "algorithm": str(sim.algorithm),
             "extrapolation": str(sim.extrapolation),
             "stop_when": list(sim.stop_when),
+            "watch": list(sim.watch),
         },
         "steps": {c.name: c.step for c in spec.components if c.step is not None},
         "delays": [[c.source, c.target] for c in spec.connections if c.delay],
@@ -425,6 +426,7 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
             sim_cfg, "extrapolation", f"{config} simulation", Extrapolation, Extrapolation.HOLD
         ),
         stop_when=p.strings(sim_cfg, "stop_when", f"{config} simulation"),
+        watch=p.strings(sim_cfg, "watch", f"{config} simulation"),
     )
     inputs = []
     for i, item in enumerate(settings.get("inputs", [])):

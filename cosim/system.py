@@ -135,6 +135,11 @@ class SimulationSpec:
 
     ``stop_when`` holds stop conditions such as ``"abs(plant.LLT) >= 1"``; the run
     stops cleanly after the first communication step at which any is true.
+
+    ``watch`` names variables (``component.variable``) the run reports on in
+    ``summary.json`` whether recorded or not: each change of a Boolean, Integer or
+    Enumeration one is an event (``events.jsonl``, kind ``change``, at the communication
+    point where it is first seen), and a Real one's largest magnitude is kept with its time.
     """
 
     step: float
@@ -143,6 +148,7 @@ class SimulationSpec:
     algorithm: CouplingScheme = CouplingScheme.JACOBI
     extrapolation: Extrapolation = Extrapolation.HOLD
     stop_when: tuple[str, ...] = ()
+    watch: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -180,7 +186,7 @@ class SystemSpec:
 # --------------------------------------------------------------------------- TOML
 
 _TOP_KEYS = {"simulation", "components", "connections", "inputs", "record", "description"}
-_SIM_KEYS = {"step", "start", "stop", "algorithm", "extrapolation", "stop_when"}
+_SIM_KEYS = {"step", "start", "stop", "algorithm", "extrapolation", "stop_when", "watch"}
 _COMP_KEYS = {"fmu", "parameters", "start", "step"}
 _CONN_KEYS = {"from", "to", "gain", "offset", "delay"}
 _INPUT_KEYS = {"target", "times", "values", "interpolation"}
@@ -208,6 +214,7 @@ def _read_simulation(r: Problems, doc: Mapping[str, Any]) -> SimulationSpec:
         algorithm=r.enum(sim, "algorithm", "simulation", CouplingScheme, _DEFAULT.algorithm),
         extrapolation=r.enum(sim, "extrapolation", "simulation", Extrapolation, _DEFAULT.extrapolation),
         stop_when=r.strings(sim, "stop_when", "simulation", _DEFAULT.stop_when),
+        watch=r.strings(sim, "watch", "simulation", _DEFAULT.watch),
     )
 
 

@@ -8,6 +8,7 @@ their model descriptions read.
 
 from __future__ import annotations
 
+import difflib
 import fnmatch
 from collections import defaultdict
 from dataclasses import dataclass, field, replace
@@ -35,6 +36,7 @@ class ResolvedSystem:
         order: the Gauss-Seidel order of the components.
         recorded: the ``component.variable`` names to record, in column order.
         conditions: the parsed stop conditions.
+        watched: the watched variables (``simulation.watch``).
     """
 
     spec: SystemSpec
@@ -48,6 +50,8 @@ class ResolvedSystem:
     #: the spec's connections, those between convertible units with the conversion as
     #: their gain and offset: what the algorithms move values along
     connections: list[Connection] = field(default_factory=list)
+    #: ``simulation.watch``'s variables, each once, in its order
+    watched: list[str] = field(default_factory=list)
 
     def variable(self, ref: str) -> Variable:
         comp, var = split_ref(ref)
@@ -94,8 +98,16 @@ class _Checker(Problems):
             )
             return None
         if var not in variables:
-            close = fnmatch.filter(variables, f"*{var[:3]}*")[:5]
-            hint = f"; similar: {', '.join(close)}" if close else ""
+            close = difflib.get_close_matches(var, list(variables), n=5, cutoff=0.6)
+            close += [v for v in fnmatch.filter(variables, f"*{var[:3]}*") if v not in close][
+                : 5 - len(close)
+            ]
+            if close:
+                hint = f"; similar: {', '.join(close)}"
+            elif len(variables) <= 12:
+                hint = f"; its variables: {', '.join(variables)}"
+            else:
+                hint = f"; `atvsim info` on its FMU lists its {len(variables)} variables"
             self.add(where, f"component '{comp}' has no variable '{var}'{hint}")
             return None
         return comp, variables[var]
@@ -314,6 +326,13 @@ class _Checker(Problems):
             out.extend(h for h in hits if h not in out)
         return out
 
+    def watched(self) -> list[str]:
+        out: list[str] = []
+        for i, ref in enumerate(self.spec.simulation.watch):
+            if self.resolve(ref, f"simulation.watch[{i}] '{ref}'") is not None and ref not in out:
+                out.append(ref)
+        return out
+
     def conditions(self) -> list[Condition]:
         result = []
         for i, text in enumerate(self.spec.simulation.stop_when):
@@ -365,6 +384,7 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
     order = checker.loops_and_order()
     recorded = checker.recorded()
     conditions = checker.conditions()
+    watched = checker.watched()
     checker.raise_if_any()
     connections = []
     for c in spec.connections:  # a unit conversion becomes the connection's gain and offset
@@ -373,5 +393,5 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
             c if gain_offset is None else replace(c, gain=gain_offset[0], offset=gain_offset[1])
         )
     return ResolvedSystem(
-        spec, checker.packages, factors, n_steps, every, order, recorded, conditions, connections
+        spec, checker.packages, factors, n_steps, every, order, recorded, conditions, connections, watched
     )

@@ -78,8 +78,10 @@ def test_termination_request_is_a_clean_stop(fmus, tmp_path):
     kinds = [(e.kind, e.component) for e in r.events]
     assert (EventKind.TERMINATED, "t") in kinds
     warnings = [e for e in r.events if e.kind is EventKind.WARNING]
-    # Logged during the step 0.2 -> 0.3: stamped with the step's start.
-    assert any("passed warn_time" in e.message and e.time == pytest.approx(0.2) for e in warnings)
+    # Logged during the step 0.2 -> 0.3: stamped with the point it reached, as its message
+    # says and as the row recorded there (one time everywhere); the termination at 0.7 too.
+    assert any("passed warn_time" in e.message and e.time == pytest.approx(0.3) for e in warnings)
+    assert [e.time for e in r.events if e.kind is EventKind.TERMINATED] == [pytest.approx(0.7)]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "terminated"
 
