@@ -205,7 +205,7 @@ class Recorder:
 
     def _sample(self, k: int, t: float) -> None:
         row: list[Any] = [None] * (len(self.names) + 1)
-        row[0] = t
+        row[0] = round(t, 12)  # the step's time, as the events carry it: 0.35, not 0.35000000000000003
         for accessor, cols in self._readers:
             for col, value in zip(cols, accessor.get(), strict=True):
                 row[col + 1] = value

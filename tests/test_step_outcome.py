@@ -91,7 +91,7 @@ def test_the_execution_observers_and_manipulators_follow_the_reported_steps(fmus
     assert spy.calls == [(k, 0 + k * H, 0 + k * H) for k in (2, 4, 6, 8, 9)]
     assert spy.finished == (9, 0 + 9 * H)
     # one row per communication point reached (the record interval is the base step)
-    assert list(result["time"]) == [0 + k * H for k in (0, 2, 4, 6, 8, 9)]
+    assert list(result["time"]) == [round(0 + k * H, 12) for k in (0, 2, 4, 6, 8, 9)]
     # the profile set gain.u at each point the execution reached, and at no other: a row
     # reads the value set at the point before it
     assert list(result["gain.u"]) == [0 + k * H for k in (0, 0, 2, 4, 6, 8)]
@@ -100,7 +100,7 @@ def test_the_execution_observers_and_manipulators_follow_the_reported_steps(fmus
 
 def test_the_recorder_takes_the_first_point_at_or_past_each_record_point(fmus):
     _, _, result = run(fmus, stop=0.9, interval=3 * H)  # a row due every 3 base steps
-    assert list(result["time"]) == [0 + k * H for k in (0, 4, 6, 9)]
+    assert list(result["time"]) == [round(0 + k * H, 12) for k in (0, 4, 6, 9)]
 
 
 def test_the_fixed_step_algorithms_take_one_base_step():
