@@ -441,7 +441,9 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="plots and a Markdown report of a campaign directory")
     report.add_argument("campaign", metavar="CAMPAIGN_DIR")
     report.add_argument("-o", "--output", help="report folder (default: CAMPAIGN_DIR/report)")
-    report.add_argument("--metric", default="llt_ss", help="the metric mapped (default llt_ss)")
+    report.add_argument(
+        "--metric", help="the metric mapped: one of the campaign's (default: its first declared one)"
+    )
     report.set_defaults(func=_cmd_report)
     ev = sub.add_parser(
         "evaluate",

@@ -2,15 +2,22 @@
 
 From the campaign store (``index.sqlite`` and ``runs/<id>.parquet``):
 
-- for a sweep over two numeric keys or more, a heat map of a metric (default the steady
-  LLT, ``llt_ss``) over two of them (speed and steering first, else the first two by
-  name) for each configuration (every other swept key), on one colour scale, and the
+- for a sweep over two numeric keys or more, a heat map of a metric (one of the
+  campaign's ``[[metric]]``, by default its first; another is refused naming them) over
+  two of them (speed and steering first, else the first two by name) for each
+  configuration (every other swept key), on one colour scale, and the
   difference of each configuration against the first (the paper's Fig. 16–19 style);
   over one numeric key, the metric against it, one curve per configuration; every axis
   with its unit (:func:`axis_label`);
 - LLT-versus-time plots of the most loaded run of each configuration (Fig. 8, 20 style);
 - a table like the paper's Table 3: the metric of each configuration where the nominal
-  one (the first value declared in the campaign file) reaches 0.7, and its improvement.
+  one (the first value declared in the campaign file) reaches 0.7, and its improvement,
+  when the campaign has configurations to compare;
+- ``runs.csv``: every run's id, status, outcome (rollover), parameters and metrics.
+
+The heat maps' cells are centred on the swept values (the ticks), each with its value and
+"R" where the plant ended the run by rollover; the colour bar names the metric, its kind,
+its variable and the variable's unit.
 
 A run the plant ended by rollover has no steady state: its LLT metrics count as 1.
 
@@ -112,6 +119,48 @@ def axis_label(key: str, base: Mapping[str, Any] | None = None) -> str:
     return f"{label} [{unit}]" if unit else label
 
 
+class ReportError(SystemFileError):
+    """A report that cannot be made as asked (an unknown metric), saying what is valid."""
+
+
+def declared_metrics(root: Path) -> list[dict[str, Any]]:
+    """The campaign's ``[[metric]]`` tables (its copy of the campaign file), in its order."""
+    return [m for m in _read_toml(root / "campaign.toml").get("metric", []) if isinstance(m, dict)]
+
+
+def choose_metric(root: Path, runs: list[CampaignRun], metric: str | None) -> str:
+    """``metric``, or the campaign's first declared metric (else the first any run has);
+    :class:`ReportError` naming the campaign's metrics when it has no such one."""
+    have = [m["name"] for m in declared_metrics(root) if "name" in m]
+    have += [k for r in runs for k in r.metrics if k not in have]
+    if metric is None:
+        if not have:
+            raise ReportError(f"{root}: the campaign defines no metric ([[metric]]) and no run has one")
+        return have[0]
+    if metric not in have:
+        listing = ", ".join(have) or "none"
+        raise ReportError(f"{root}: the campaign has no metric {metric!r}; its metrics: {listing}")
+    return metric
+
+
+def metric_label(root: Path, metric: str) -> str:
+    """``metric`` with what it measures and its unit, for an axis or a colour bar:
+    ``llt_ss (mean_last of plant.LLT) [1]``. The unit is the variable's as the plant
+    declares it (``plant_exudyn.outputs.OUTPUT_UNITS``); none for another component's."""
+    for m in declared_metrics(root):
+        if m.get("name") == metric and isinstance(m.get("variable"), str):
+            var = m["variable"]
+            comp, _, name = var.partition(".")
+            unit = None
+            if comp == "plant":
+                from plant_exudyn.outputs import OUTPUT_UNITS
+
+                unit = OUTPUT_UNITS.get(name) or None
+            kind = m.get("kind", "")
+            return f"{metric} ({kind} of {var})" + (f" [{unit}]" if unit else "")
+    return metric
+
+
 def value(run: CampaignRun, metric: str) -> float:
     """The run's metric; a run the plant ended by rollover counts as LLT-type value 1."""
     if run.sim_status == "terminated" and metric.startswith("llt"):
@@ -145,55 +194,67 @@ def _label(run: CampaignRun, config_keys: list[str]) -> str:
     return ", ".join(f"{k.split('.')[-1]}={run.parameters.get(k)}" for k in config_keys) or "all"
 
 
-def _heatmaps(groups, x, y, metric, path: Path, base: Mapping[str, Any] | None = None) -> Path:
+def _heatmaps(
+    groups, x, y, metric, path: Path, base: Mapping[str, Any] | None = None, label: str | None = None
+) -> Path:
+    """One map per configuration, and each one's difference against the first: a cell per
+    swept pair, centred on its values (the swept values are the ticks, whatever their
+    spacing), its value written in it, and a rollover run marked "R"."""
     plt = pyplot()
 
     labels = list(groups)
     xs = sorted({r.parameters[x] for g in groups.values() for r in g})
     ys = sorted({r.parameters[y] for g in groups.values() for r in g})
-    grids = {}
-    for label, runs in groups.items():
+    grids, rolled = {}, {}
+    for name, runs in groups.items():
         z = np.full((len(ys), len(xs)), np.nan)
+        mark = np.zeros((len(ys), len(xs)), dtype=bool)
         for r in runs:
-            z[ys.index(r.parameters[y]), xs.index(r.parameters[x])] = value(r, metric)
-        grids[label] = z
+            i, j = ys.index(r.parameters[y]), xs.index(r.parameters[x])
+            z[i, j] = value(r, metric)
+            mark[i, j] = r.sim_status == "terminated"
+        grids[name], rolled[name] = z, mark
     n = len(labels) + (len(labels) - 1)
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
-    vmax = np.nanmax([np.nanmax(np.abs(g)) for g in grids.values()]) if grids else 1.0
-    for ax, label in zip(axes[0], labels, strict=False):
-        im = ax.imshow(
-            grids[label],
-            origin="lower",
-            aspect="auto",
-            vmin=0.0,
-            vmax=vmax,
-            cmap="viridis",
-            extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
-        )
-        ax.set_title(label, fontsize=8)
+    fig, axes = plt.subplots(1, n, figsize=(max(3.6, 0.55 * len(xs) + 2.2) * n, 3.6), squeeze=False)
+    finite = [np.nanmax(np.abs(g)) for g in grids.values() if np.isfinite(g).any()]
+    vmax = max(finite) if finite else 1.0
+
+    def draw(ax, z, mark, vmin, vmax_, cmap, title, bar_label, ink="w"):
+        im = ax.imshow(z, origin="lower", aspect="auto", vmin=vmin, vmax=vmax_, cmap=cmap)
+        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], fontsize=7)
+        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys], fontsize=7)
+        for (i, j), v in np.ndenumerate(z):
+            if np.isfinite(v):
+                text = f"{v:.2f}" + ("\nR" if mark is not None and mark[i, j] else "")
+                ax.text(j, i, text, ha="center", va="center", fontsize=5.5, color=ink)
+        ax.set_title(title, fontsize=8)
         ax.set_xlabel(axis_label(x, base))
         ax.set_ylabel(axis_label(y, base))
-        fig.colorbar(im, ax=ax, label=metric)
-    for ax, label in zip(axes[0][len(labels) :], labels[1:], strict=False):
-        diff = grids[label] - grids[labels[0]]
-        lim = np.nanmax(np.abs(diff)) or 1.0
-        im = ax.imshow(
+        fig.colorbar(im, ax=ax, label=bar_label)
+
+    for ax, name in zip(axes[0], labels, strict=False):
+        draw(ax, grids[name], rolled[name], 0.0, vmax, "viridis", f"{name} (R: rollover)", label or metric)
+    for ax, name in zip(axes[0][len(labels) :], labels[1:], strict=False):
+        diff = grids[name] - grids[labels[0]]
+        lim = np.nanmax(np.abs(diff)) if np.isfinite(diff).any() else 1.0
+        draw(
+            ax,
             diff,
-            origin="lower",
-            aspect="auto",
-            vmin=-lim,
-            vmax=lim,
-            cmap="RdBu_r",
-            extent=(xs[0], xs[-1], ys[0], ys[-1]) if len(xs) > 1 and len(ys) > 1 else None,
+            None,
+            -(lim or 1.0),
+            lim or 1.0,
+            "RdBu_r",
+            f"{name}\nminus {labels[0]}",
+            f"difference of {label or metric}",
+            ink="k",
         )
-        ax.set_title(f"{label}\nminus {labels[0]}", fontsize=8)
-        ax.set_xlabel(axis_label(x, base))
-        fig.colorbar(im, ax=ax)
     fig.tight_layout()
     return save_png(fig, path, dpi=100)
 
 
-def _lines(groups, x, metric, path: Path, base: Mapping[str, Any] | None = None) -> Path:
+def _lines(
+    groups, x, metric, path: Path, base: Mapping[str, Any] | None = None, label: str | None = None
+) -> Path:
     """The metric against the one swept numeric key, one curve per configuration."""
     plt = pyplot()
 
@@ -202,12 +263,39 @@ def _lines(groups, x, metric, path: Path, base: Mapping[str, Any] | None = None)
         pts = sorted((r.parameters[x], value(r, metric)) for r in runs)
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", lw=1.2, label=label)
     ax.set_xlabel(axis_label(x, base))
-    ax.set_ylabel(metric)
+    ax.set_ylabel(label or metric)
     ax.grid(alpha=0.3)
     if len(groups) > 1:
         ax.legend(fontsize=7)
     fig.tight_layout()
     return save_png(fig, path, dpi=100)
+
+
+def _runs_csv(runs: list[CampaignRun], metric: str, path: Path) -> Path:
+    """One row per run: its id, status, outcome (``rollover``: the plant ended it), every
+    swept parameter and every metric."""
+    import csv
+    import io
+
+    keys = sorted({k for r in runs for k in r.parameters})
+    metrics = sorted({k for r in runs for k in r.metrics}, key=lambda k: (k != metric, k))
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["id", "status", "sim_status", "rollover", *keys, *metrics])
+    for r in runs:
+        w.writerow(
+            [r.id, r.status, r.sim_status or "", int(r.sim_status == "terminated")]
+            + [
+                json.dumps(r.parameters[k])
+                if isinstance(r.parameters.get(k), list | dict)
+                else r.parameters.get(k, "")
+                for k in keys
+            ]
+            + [repr(r.metrics[k]) if k in r.metrics else "" for k in metrics]
+        )
+    with atomic_write(path) as f:
+        f.write(buf.getvalue())
+    return path
 
 
 def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: Path) -> Path | None:
@@ -267,13 +355,17 @@ def improvement_table(
 
 
 def write_report(
-    root: Path | str, outdir: Path | str | None = None, metric: str = "llt_ss", variable: str = "plant.LLT"
+    root: Path | str, outdir: Path | str | None = None, metric: str | None = None, variable: str = "plant.LLT"
 ) -> Path:
-    """Write ``report.md`` and its PNGs for the campaign directory ``root``."""
+    """Write ``report.md``, its PNGs and ``runs.csv`` for the campaign directory ``root``.
+    ``metric``: one of the campaign's (default its first declared one; another is refused,
+    :class:`ReportError`, naming them)."""
     root = Path(root)
+    runs = read_campaign(root)
+    metric = choose_metric(root, runs, metric)
+    label = metric_label(root, metric)
     out = Path(outdir) if outdir else root / "report"
     out.mkdir(parents=True, exist_ok=True)
-    runs = read_campaign(root)
     done = [r for r in runs if r.status == "done"]
     x, y, config = _axes(done)
     groups: dict[str, list[CampaignRun]] = {}
@@ -299,7 +391,7 @@ def write_report(
     ]
     base = _read_toml(root / "base.toml")  # the base scenario as run: its profiles' units
     if x and y:
-        png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png", base)
+        png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png", base, label)
         lines += [
             f"## {metric} over {axis_label(x, base)} × {axis_label(y, base)}",
             "",
@@ -307,7 +399,7 @@ def write_report(
             "",
         ]
     elif x:
-        png = _lines(groups, x, metric, out / f"{root.name}_{metric}.png", base)
+        png = _lines(groups, x, metric, out / f"{root.name}_{metric}.png", base, label)
         lines += [f"## {metric} against {axis_label(x, base)}", "", f"![{metric}]({png.name})", ""]
     picks = {
         label: max(g, key=lambda r: r.metrics.get("llt_max", r.metrics.get(metric, -math.inf)))
@@ -321,6 +413,13 @@ def write_report(
             f"![time]({png.name})",
             "",
         ]
+    csv_path = _runs_csv(runs, metric, out / "runs.csv")
+    lines += [f"Every run, its parameters, metrics and outcome: [{csv_path.name}]({csv_path.name}).", ""]
+    if len(groups) < 2:  # one configuration: nothing to compare
+        report = out / "report.md"
+        with atomic_write(report) as f:
+            f.write("\n".join(lines) + "\n")
+        return report
     where, rows = improvement_table(groups, metric, x, y)
     lines += [
         "## Improvement against the nominal configuration (the paper's Table 3)",

@@ -92,7 +92,8 @@ def test_a_grip_by_steering_sweep_gets_a_heat_map_with_units_and_no_none(tmp_pat
     md = write_report(tmp_path / "c").read_text()
     assert "None" not in md, md
     assert "## llt_ss over steering to [deg] × μ [1]" in md, md  # fig16's steering is in degrees
-    assert "At inputs.steering.to = 8.0, ground.mu = 0.8 (nominal llt_ss 0.620)" in md, md
+    # one configuration: no table of configurations against the nominal one
+    assert "Improvement against the nominal" not in md, md
     assert (tmp_path / "c" / "report" / "c_llt_ss.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -102,7 +103,7 @@ def test_one_swept_key_gets_a_line_plot(tmp_path):
     _store(tmp_path / "c", [{"ground.mu": mu} for mu in (0.4, 0.6, 0.8)], lambda p: p["ground.mu"])
     md = write_report(tmp_path / "c").read_text()
     assert "None" not in md and "## llt_ss against μ [1]" in md, md
-    assert "At ground.mu = 0.6 (nominal llt_ss 0.600)" in md, md
+    assert "Improvement against the nominal" not in md, md
     assert (tmp_path / "c" / "report" / "c_llt_ss.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -115,3 +116,39 @@ def test_axis_labels_carry_units():
     assert axis_label("inputs.steering.end") == "steering end [s]"
     assert axis_label("ground.patch.0.mu") == "μ (patch.0) [1]"
     assert axis_label("vehicle.pilot") == "vehicle.pilot"
+
+
+def test_the_metric_is_the_campaigns_own_and_an_unknown_one_is_refused_naming_them(tmp_path):
+    from atvsim.report import ReportError, write_report
+
+    pts = [{"ground.mu": mu, "vehicle.morphology": m} for mu in (0.4, 0.8) for m in ("ISM", "SISM")]
+    _store(
+        tmp_path / "c", pts, lambda p: p["ground.mu"] + (0.1 if p["vehicle.morphology"] == "SISM" else 0.0)
+    )
+    with (tmp_path / "c" / "campaign.toml").open("a") as f:
+        f.write('[[metric]]\nname = "llt_ss"\nkind = "mean_last"\nvariable = "plant.LLT"\nseconds = 2.0\n')
+    md = write_report(tmp_path / "c").read_text()  # no --metric: the campaign's first
+    assert "## llt_ss against μ [1]" in md, md
+    # two configurations: the comparison is there, the SISM's 0.1 above at the nominal grip
+    assert "Improvement against the nominal" in md and "| morphology=SISM |" in md, md
+    with pytest.raises(ReportError) as err:
+        write_report(tmp_path / "c", metric="nope")
+    assert "no metric 'nope'; its metrics: llt_ss" in str(err.value)
+
+
+def test_every_run_is_a_row_of_runs_csv_with_its_parameters_metrics_and_outcome(tmp_path):
+    import csv
+
+    from atvsim.report import write_report
+
+    pts = [{"ground.mu": mu} for mu in (0.4, 0.6, 0.8)]
+    _store(tmp_path / "c", pts, lambda p: 2 * p["ground.mu"])
+    write_report(tmp_path / "c")
+    rows = list(csv.DictReader((tmp_path / "c" / "report" / "runs.csv").open()))
+    assert [float(r["ground.mu"]) for r in sorted(rows, key=lambda r: float(r["ground.mu"]))] == [
+        0.4,
+        0.6,
+        0.8,
+    ]
+    assert {r["status"] for r in rows} == {"done"} and {r["rollover"] for r in rows} == {"0"}
+    assert all(float(r["llt_ss"]) == pytest.approx(2 * float(r["ground.mu"])) for r in rows)
