@@ -85,6 +85,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from .scenario import load_scenario, run_scenario
 
             scenario = load_scenario(system)
+            for note in scenario.notes:
+                print(f"atvsim: note: {note}", file=sys.stderr)
             if args.pose:
                 import dataclasses
 

@@ -7,7 +7,8 @@ turns it into the master's ``(times, values, interpolation)``. :data:`KINDS` reg
 them. Adding a kind means one class here, added to :data:`KINDS`, with its line in
 ``docs/scenarios.md`` and a test; nothing else changes.
 
-Angles: ``unit = "deg"`` scales the values by pi/180; otherwise values are SI.
+Units: ``unit = "deg"`` scales the values by pi/180, ``"km/h"`` by 1/3.6, any unit of
+:data:`UNITS` by its factor to SI; without one, values are SI.
 """
 
 from __future__ import annotations
@@ -25,7 +26,24 @@ from cosim.system import Interpolation
 from cosim.units import KNOWN, unit_of
 
 Table = tuple[tuple[float, ...], tuple[float, ...], Interpolation]
-UNITS = ("si", "deg")
+#: A profile's ``unit``: ``"si"`` (the default: values as the FMUs take them) or any unit
+#: of ``cosim.units.KNOWN`` that is a pure scale (``"deg"``, ``"km/h"``, ``"deg/s"``, ...)
+UNITS = ("si", *(name for name, u in KNOWN.items() if u.offset == 0.0))
+
+
+def _same_unit(a: str, b: str) -> bool:
+    """Whether the unit names ``a`` and ``b`` are one unit (``"si"`` is none of them)."""
+    ua, ub = unit_of(a), unit_of(b)
+    return (
+        ua is not None
+        and ub is not None
+        and (ua.dimension, ua.factor, ua.offset)
+        == (
+            ub.dimension,
+            ub.factor,
+            ub.offset,
+        )
+    )
 
 
 def _key(f: Any) -> str:
@@ -34,7 +52,7 @@ def _key(f: Any) -> str:
 
 @dataclass(frozen=True)
 class Profile:
-    """Base of the profile kinds. ``unit`` is ``"si"`` or ``"deg"``."""
+    """Base of the profile kinds. ``unit``: one of :data:`UNITS`."""
 
     KIND: ClassVar[str]
     #: sampled at the base step over the whole run (its table grows with stop / step)
@@ -43,7 +61,8 @@ class Profile:
 
     @property
     def scale(self) -> float:
-        return math.pi / 180.0 if self.unit == "deg" else 1.0
+        """The factor to SI of :attr:`unit`."""
+        return 1.0 if self.unit == "si" else KNOWN[self.unit].factor
 
     def table(self, stop: float, dt: float) -> Table:
         """``(times [s], values, interpolation)`` of the profile over ``[0, stop]``; ``dt`` is
@@ -303,6 +322,13 @@ class Measured(Profile):
             problems.add(Problems.join(key, "path"), str(err))
             return None
         unit = table.get("unit", "si")
+        if file_unit and "unit" in table and not _same_unit(unit, file_unit):
+            problems.add(
+                Problems.join(key, "unit"),
+                f"{unit!r}, but {path}'s column '{names['column']}' says {file_unit!r}: the file's "
+                "unit is used; remove 'unit' or make it the file's",
+            )
+            return None
         if file_unit:  # to SI, as the FMUs take them (cosim.units: FMI's unit model)
             known = unit_of(file_unit)
             if known is None:

@@ -292,6 +292,8 @@ class Scenario:
     #: ``[sensors]``' preset, seed and mount (its step and parameters are in ``settings``)
     sensors: Sensors = Sensors()
     document: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    #: what the checks noticed without refusing the file (a file profile ending before stop)
+    notes: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def angle_unit(self) -> str:
@@ -566,6 +568,64 @@ def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
 MAX_SAMPLES = 2_000_000
 
 
+#: Each named input's SI unit (a profile's ``unit`` must have its dimension) and the
+#: largest magnitude a quad bike gives it, with the unit a value past it was probably
+#: written in: 30 m/s (108 km/h) is past any quad bike's top speed; the front wheels lock
+#: at about 35-40 deg of steering; a slope of 60 deg is past any a vehicle can stand on.
+INPUT_LIMITS: dict[str, tuple[str, float, str]] = {
+    "speed": ("m/s", 30.0, "km/h"),
+    "steering": ("rad", math.radians(45.0), "deg"),
+    "tilt": ("rad", math.radians(60.0), "deg"),
+}
+
+
+def _check_profiles(p: Problems, scenario: Scenario) -> list[str]:
+    """Each named input's profile against its dimension and a quad bike's physical limits
+    (:data:`INPUT_LIMITS`), with a hint at the unit meant ("steering reaches 229 deg; did
+    you mean unit = "deg"?"); a file profile that ends before ``stop`` is a note (its last
+    value is held). Returns the notes."""
+    from cosim.units import unit_of
+
+    notes = []
+    for name, profile in scenario.inputs.items():
+        key = f"inputs.{name}"
+        limit = INPUT_LIMITS.get(name)
+        if limit is not None and profile.unit != "si":
+            want, have = unit_of(limit[0]), unit_of(profile.unit)
+            if want is not None and have is not None and want.exponents != have.exponents:
+                p.add(
+                    f"{key}.unit",
+                    f"{profile.unit!r} is not a unit of {name}; give {limit[0]} or a unit of its kind",
+                )
+                continue
+        too_long = profile.SAMPLED and scenario.stop / scenario.step > MAX_SAMPLES  # refused apart
+        if scenario.stop > 0 and limit is not None and not too_long:
+            _, values = (np.asarray(a, dtype=float) for a in profile.table(scenario.stop, scenario.step)[:2])
+            peak = float(np.max(np.abs(values))) if values.size else 0.0
+            si_unit, most, meant = limit
+            if peak > most:
+                shown = (
+                    f"{peak / unit_of(profile.unit).factor:.4g} {profile.unit}"
+                    if profile.unit != "si"
+                    else f"{peak:.4g} {si_unit}"
+                )
+                hint = ""
+                guess = unit_of(meant)
+                if profile.unit in ("si", si_unit) and guess is not None and peak * guess.factor <= most:
+                    hint = f'; did you mean unit = "{meant}"? (then it reaches {peak:.4g} {meant})'
+                if si_unit == "rad" and profile.unit in ("si", "rad"):
+                    shown += f" ({math.degrees(peak):.4g} deg)"
+                most_shown = f"{most / guess.factor:.4g} {meant}" if guess is not None else f"{most:g}"
+                p.add(key, f"{name} reaches {shown}, past a quad bike's {most_shown}{hint}")
+        times = getattr(profile, "times", ())
+        if profile.KIND == "file" and times and times[-1] < scenario.stop - 1e-9:
+            notes.append(
+                f"{key}: {profile.path} ends at t = {times[-1]:.6g} s, before stop = {scenario.stop:g} s: "
+                "its last value is held to the end"
+            )
+    return notes
+
+
 def _check_sampled_size(p: Problems, scenario: Scenario) -> None:
     """Refuse a run whose sampled profiles would not fit in memory, before anything runs."""
     sampled = [f"inputs.{k} ({prof.KIND})" for k, prof in scenario.inputs.items() if prof.SAMPLED]
@@ -720,11 +780,12 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
         sensors=_parse_sensors(p, doc),
         document=copy.deepcopy(dict(doc)),
     )
+    notes = _check_profiles(p, scenario)
     _check_sampled_size(p, scenario)
     _check_ground(p, scenario)
     _check_parameters(p, scenario)
     p.raise_if_any()
-    return scenario
+    return dataclasses.replace(scenario, notes=tuple(notes)) if notes else scenario
 
 
 def read_document(path: Path | str) -> dict[str, Any]:

@@ -99,7 +99,7 @@ def test_profiles_become_tables():
         ({"kind": "step", "time": 1, "from": 0, "to": 1, "offset": 2}, "inputs.x.offset: unknown key"),
         ({"kind": "sine", "amplitude": 1, "frequency": -1}, "inputs.x.frequency: must be a finite number in"),
         ({"kind": "table", "times": [0, 2, 1], "values": [0, 1, 2]}, "inputs.x.times: must not decrease"),
-        ({"kind": "constant", "value": 1, "unit": "rad"}, "inputs.x.unit: 'rad' is not valid"),
+        ({"kind": "constant", "value": 1, "unit": "furlong"}, "inputs.x.unit: 'furlong' is not valid"),
         (
             "fast",
             "inputs.x: must be a number or a table with 'kind' (constant, table, ramp, step, sine, file)",
