@@ -291,6 +291,14 @@ class QuadBikeModel:
         self._outputs = self._compute_outputs()
         return self._outputs
 
+    def _internal_steps(self, h: float) -> tuple[int, float]:
+        """(n, dt): the internal steps a communication step of ``h`` [s] takes, n equal steps
+        of dt = h / n <= the internal step (dt is the internal step itself when h is a
+        multiple of it)."""
+        n = max(1, math.ceil(h / self._internal_step - 1e-9))
+        dt = h / n
+        return n, self._internal_step if abs(dt - self._internal_step) <= 1e-12 * self._internal_step else dt
+
     def _solve(self, solver: exu.MainSolverImplicitSecondOrder, t: float, h: float, fine: bool) -> bool:
         """``SolveSteps`` from ``t`` to ``t + h`` [s]; ``fine``: with internal steps of
         1 / ``_RETRY_DIVISION`` of the usual and full Newton, the usual ones restored after."""
@@ -298,8 +306,24 @@ class QuadBikeModel:
         it.startTime = t  # without this SolveSteps re-integrates from the initial start time
         it.endTime = t + h
         if not fine:
+            dt = self._internal_steps(h)[1]
+            if dt == self._internal_step:  # h a multiple of the internal step: as always
+                solver.it = it
+                return bool(solver.SolveSteps(self._mbs, self._settings))
+            # any other h: n equal internal steps of at most the usual one, ending at t + h
+            # (fixed steps of the usual size would pass it: 3 x 2 ms for a 5 ms step)
+            usual = (it.maxStepSize, it.currentStepSize, it.minStepSize)
+            it.maxStepSize = it.currentStepSize = dt
+            it.minStepSize = min(it.minStepSize, dt)
             solver.it = it
-            return bool(solver.SolveSteps(self._mbs, self._settings))
+            self._current_internal_step = dt
+            try:
+                return bool(solver.SolveSteps(self._mbs, self._settings))
+            finally:
+                self._current_internal_step = self._internal_step
+                it = solver.it
+                it.maxStepSize, it.currentStepSize, it.minStepSize = usual
+                solver.it = it
         usual = (it.maxStepSize, it.currentStepSize, it.minStepSize)
         it.maxStepSize = it.currentStepSize = self._internal_step / _RETRY_DIVISION
         it.minStepSize = min(it.minStepSize, it.maxStepSize)
@@ -822,7 +846,7 @@ class QuadBikeModel:
         its number of calls rather than of points. On smooth terrain (no bump, no height
         field) the planes at the start and at the end are interpolated between: their
         curvature is small against a tire's."""
-        mbs, n = self._mbs, max(1, round(h / self._internal_step))
+        mbs, n = self._mbs, self._internal_steps(h)[0]
         centres, velocities, axes = [], [], []
         for node in self._a.wheel_nodes:
             centres.append(mbs.GetNodeOutput(node, _OUT.Position))
