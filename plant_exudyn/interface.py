@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 
 from .errors import PlantParameterError
 from .outputs import OUTPUT_UNITS, POSE_UNITS, PlantInputs
@@ -262,6 +263,92 @@ GROUND_PARAMETERS = {
 }
 
 
+_WHEELS = {"FL": "front left", "FR": "front right", "RL": "rear left", "RR": "rear right"}
+
+#: Every input's and output's description, with its sign convention (axes: ISO, x forward,
+#: y left, z up; "left" is the driver's left), as the model description carries it.
+DESCRIPTIONS: dict[str, str] = {
+    "steering": "front wheels' steering angle command, > 0 turns left",
+    "speed_ref": "the PI driver's speed reference (speed_control true), > 0 forward",
+    "drive_torque": "total drive torque at the driven wheels when speed_control is false, > 0 forward",
+    "brake": "brake command, 0 (none) to 1 (the full brake torque)",
+    "lean_lateral": "the pilot's commanded torso lean, > 0 to the left (into a left turn)",
+    "lean_fore_aft": "the pilot's commanded torso lean, > 0 forward",
+    "ground_tilt": "a tilt of the ground added to bank_angle, > 0 raises the left side (a tilt table)",
+    "speed_control": "true: the PI driver follows speed_ref; false: drive_torque is applied as given",
+    "LLT": "lateral load transfer (right - left) / total of the normal forces: > 0 loads the right "
+    "wheels (a left turn), +-1 when one side carries everything",
+    "yaw_rate": "chassis angular velocity about the chassis z axis, > 0 turning left",
+    "roll": "chassis roll against the ground, > 0 with the left side up",
+    "pitch": "chassis pitch against the ground, > 0 nose down (ISO: about y, left)",
+    "yaw": "chassis heading against the world x axis, > 0 to the left",
+    "speed": "horizontal speed of the rear-axle centre, >= 0",
+    "forward_speed": "rear-axle centre velocity along the chassis heading, > 0 forward",
+    "lateral_acceleration": "rear-axle centre acceleration to the heading's horizontal left (kinematic, "
+    "without gravity), > 0 in a left turn",
+    "lateral_acceleration_cg": "the same acceleration at the chassis CG, > 0 to the left",
+    "x": "rear-axle centre x in the world frame (the start heading)",
+    "y": "rear-axle centre y in the world frame, > 0 left of the start",
+    "z": "rear-axle centre height in the world frame",
+    "drive_torque_applied": "total drive torque applied at the wheels during the step, > 0 forward",
+    "cross_slope": "the ground's bank across the heading (an inclinometer's reading), > 0 with the left "
+    "side higher",
+    "seat_acc_z": "the seat's vertical acceleration against gravity (kinematic), > 0 up",
+    "steering_angle": "steering angle sensor: the steering applied, > 0 left",
+    "rollover": "rollover declared (two wheels of one side lifted, or roll past tipping); latched",
+    **{
+        f"omega_{a}": f"chassis angular velocity about the chassis {a} axis (a gyro's truth), right-handed"
+        for a in "xyz"
+    },
+    **{
+        f"specific_force_{a}": "specific force (acceleration minus gravity) at the IMU mount along the "
+        f"chassis {a} axis (an accelerometer's truth): +9.81 along z at rest on level ground"
+        for a in "xyz"
+    },
+    **{
+        f"Fn_{w}": f"{n} tire normal force, unclamped (< 0: the penalty contact pulls)"
+        for w, n in _WHEELS.items()
+    },
+    **{
+        f"alpha_{w}": f"{n} tire sideslip angle atan(V_y / V_x), > 0 when it slides left"
+        for w, n in _WHEELS.items()
+    },
+    **{
+        f"g_{w}": f"{n} longitudinal slip (R omega - V_x) / max(|V_x|, |R omega|), > 0 driving"
+        for w, n in _WHEELS.items()
+    },
+    **{
+        f"lifted_{w}": f"{n} wheel lifted (its normal force below the lift threshold)"
+        for w, n in _WHEELS.items()
+    },
+    **{
+        f"wheel_spin_{w}": f"{n} wheel's spin about its axle, > 0 rolling forward" for w, n in _WHEELS.items()
+    },
+    "patch_x_min": "a grip patch across the whole path from x = patch_x_min ...",
+    "patch_x_max": "... to x = patch_x_max (none when patch_x_max <= patch_x_min)",
+    "patch_mu": "the grip patch's friction coefficient",
+}
+
+
+#: The inputs' and outputs' ranges by definition, declared as their min and max (a
+#: parameter's are its :data:`RANGES`)
+SIGNAL_RANGES: dict[str, tuple[float, float]] = {
+    "brake": (0.0, 1.0),
+    "LLT": (-1.0, 1.0),
+    **{f"g_{w}": (-1.0, 1.0) for w in _WHEELS},
+}
+
+
+def _pose_description(name: str) -> str:
+    """``pose_chassis_qw`` -> "replay pose: chassis orientation quaternion w (world frame)"."""
+    body, _, axis = name.removeprefix("pose_").rpartition("_")
+    body = body.replace("wheel_", "wheel ").replace("travel", "suspension travel")
+    if name.startswith("pose_travel_"):
+        return f"replay pose: {_WHEELS.get(axis, axis)} suspension travel"
+    what = "orientation quaternion " + axis[1:] if axis.startswith("q") else "position " + axis
+    return f"replay pose: {body} {what} (world frame)"
+
+
 def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
     """Every variable as ``(type, name, causality, variability, extra)``, in value-reference
     order: type ``Real``, ``Integer`` or ``Boolean``; causality ``parameter``, ``input`` or
@@ -269,21 +356,33 @@ def variables(plant) -> list[tuple[str, str, str, str | None, dict]]:
     the description and, for the steering sensor, the getter reading ``plant``'s input.
     An FMU script maps these onto its library's variable classes."""
     out: list[tuple[str, str, str, str | None, dict]] = []
-    out += [("Real", n, "parameter", "fixed", {}) for n in (*REAL_PARAMETERS, *PATCH_PARAMETERS)]
+    out += [("Real", n, "parameter", "fixed", {"description": d}) for n, (_, _, d) in REAL_PARAMETERS.items()]
+    out += [("Real", n, "parameter", "fixed", {"description": DESCRIPTIONS[n]}) for n in PATCH_PARAMETERS]
     out += [("Integer", n, "parameter", "fixed", {"description": d}) for n, d in INTEGER_PARAMETERS.items()]
     out += [("Boolean", n, "parameter", "fixed", {"description": d}) for n, d in BOOLEAN_PARAMETERS.items()]
-    out += [("Real", n, "input", None, {}) for n in INPUTS]
-    out.append(("Boolean", "speed_control", "input", "discrete", {}))
-    out += [("Real", n, "output", None, {}) for n in OUTPUTS_REAL]
+    out += [("Real", n, "input", None, {"description": DESCRIPTIONS[n]}) for n in INPUTS]
+    out.append(
+        ("Boolean", "speed_control", "input", "discrete", {"description": DESCRIPTIONS["speed_control"]})
+    )
+    out += [("Real", n, "output", None, {"description": DESCRIPTIONS[n]}) for n in OUTPUTS_REAL]
     sensor = {
-        "description": "steering angle sensor: the steering input applied",
+        "description": DESCRIPTIONS["steering_angle"],
         "getter": lambda: plant.steering,
     }
     out.append(("Real", "steering_angle", "output", None, sensor))
-    out += [("Boolean", n, "output", "discrete", {}) for n in OUTPUTS_BOOL]
+    out += [("Boolean", n, "output", "discrete", {"description": DESCRIPTIONS[n]}) for n in OUTPUTS_BOOL]
     # the poses for a replay: locals, read on demand, so that "*" (every output) leaves
     # them out and only a run that asks for them pays for them
-    out += [("Real", n, "local", None, {"getter": lambda n=n: plant.pose_value(n)}) for n in POSE_UNITS]
+    out += [
+        (
+            "Real",
+            n,
+            "local",
+            None,
+            {"description": _pose_description(n), "getter": lambda n=n: plant.pose_value(n)},
+        )
+        for n in POSE_UNITS
+    ]
     out += [
         (typ, n, "parameter", "fixed", {"description": d}) for n, (typ, _, d) in SOLUTION_PARAMETERS.items()
     ]
@@ -308,7 +407,7 @@ class FlatPlant:
     description = "Exudyn multibody quad bike (ISM/SISM) with tire contact, pilot, anti-roll bars, drivetrain"
     atvsim_units = units()
     atvsim_output_dependencies = OUTPUT_DEPENDENCIES
-    atvsim_ranges = DECLARED_RANGES
+    atvsim_ranges = MappingProxyType({**DECLARED_RANGES, **SIGNAL_RANGES})
 
     def register_variables(self, types: dict, causality: type, variability: type) -> None:
         """Register :func:`variables` with an FMU library: ``types`` maps ``Real``,

@@ -70,3 +70,18 @@ def test_the_plant_takes_any_step_in_fmpy_and_agrees_across_steps_and_with_atvsi
     ours = simulate(spec, tmp_path)
     for k in OUTPUTS:  # the same FMU, the same inputs at the same points: the same run
         assert np.max(np.abs(ours[f"plant.{k}"] - runs[0.01][k])) < 1e-9, k
+
+
+@pytest.mark.exudyn
+def test_every_plant_variable_says_what_it_is_and_the_fmu_has_a_default_experiment():
+    from fmpy import read_model_description
+
+    md = read_model_description(str(standard_fmu("plant")))
+    assert [v.name for v in md.modelVariables if not v.description] == []
+    by_name = {v.name: v for v in md.modelVariables}
+    assert "> 0 loads the right" in by_name["LLT"].description  # its sign convention
+    assert "> 0 turns left" in by_name["steering"].description
+    assert (by_name["LLT"].min, by_name["LLT"].max) == ("-1.0", "1.0")
+    assert (by_name["brake"].min, by_name["brake"].max) == ("0.0", "1.0")
+    d = md.defaultExperiment
+    assert (d.startTime, d.stopTime, d.stepSize) == ("0.0", "10.0", "0.01")

@@ -16,6 +16,7 @@ numpy (see docs/plant.md).
 from __future__ import annotations
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from plant_exudyn.interface import FlatPlant
@@ -27,6 +28,8 @@ class atvsim_plant(FlatPlant, Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
+        # what a master uses when told nothing: 10 s at the 10 ms step of atvsim's scenarios
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
         self.register_variables(TYPES, Fmi2Causality, Fmi2Variability)
 
     def exit_initialization_mode(self):

@@ -13,6 +13,7 @@ The module name is unique to this FMU (pythonfmu issue #228).
 from __future__ import annotations
 
 from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32, String
+from pythonfmu3.default_experiment import DefaultExperiment
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
 from plant_exudyn.interface import FlatPlant
@@ -24,6 +25,8 @@ class atvsim_plant3(FlatPlant, Fmi3Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
+        # what a master uses when told nothing: 10 s at the 10 ms step of atvsim's scenarios
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
         self.time = 0.0
         self.register_variables(TYPES, Fmi3Causality, Fmi3Variability)
         self.register_variable(
