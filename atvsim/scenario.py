@@ -260,6 +260,8 @@ class Outputs:
     variables: tuple[str, ...] = ("*",)
     interval: float | None = None
     pose: bool = False
+    #: results.csv's header names each column's unit (``plant.LLT [1]``)
+    header_units: bool = False
 
 
 @dataclass(frozen=True)
@@ -554,12 +556,13 @@ def _parse_sensors(p: Problems, doc: Mapping[str, Any]) -> Sensors:
 
 def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
     out = p.table(doc, "outputs")
-    p.keys(out, {"variables", "interval", "pose"}, "outputs")
+    p.keys(out, {"variables", "interval", "pose", "header_units"}, "outputs")
     d = _DEFAULT.outputs
     return Outputs(
         p.strings(out, "variables", "outputs", d.variables),
         p.number(out, "interval", "outputs", lo=1e-6),
         p.choice(out, "pose", "outputs", (True, False), d.pose),
+        p.choice(out, "header_units", "outputs", (True, False), d.header_units),
     )
 
 
@@ -1038,7 +1041,9 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
         shown = [n for n in REPLAY_OUTPUTS if n.split(".")[0] in present]
         names += [n for n in [*(f"plant.{n}" for n in POSE_UNITS), *shown] if n not in names]
     interval = scenario.outputs.interval
-    record = RecordSpec(tuple(names), interval if interval is not None else 2 * dt)
+    record = RecordSpec(
+        tuple(names), interval if interval is not None else 2 * dt, scenario.outputs.header_units
+    )
     present = {c.name for c in base.components}
     watch = base.simulation.watch
     if scenario.standard:

@@ -199,7 +199,9 @@ class Execution:
                 e.message,
             )
         )
-        self.recorder = Recorder(resolved.recorded, resolved.record_every, self.outdir)
+        self.recorder = Recorder(
+            resolved.recorded, resolved.record_every, self.outdir, self.spec.record.header_units
+        )
         self.observers: list[Observer] = [self.recorder, *(extra_observers or [])]
         if progress:
             self.observers.append(Progress())

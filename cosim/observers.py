@@ -138,8 +138,12 @@ class Recorder:
     #: the longest wall time [s] a recorded row waits before it is on disk
     FLUSH_SECONDS = 1.0
 
-    def __init__(self, names: list[str], every: int, outdir: Path | None = None) -> None:
+    def __init__(
+        self, names: list[str], every: int, outdir: Path | None = None, header_units: bool = False
+    ) -> None:
         self.names = names
+        #: the CSV header names each column's unit, ``plant.LLT [1]`` (``RecordSpec.header_units``)
+        self.header_units = header_units
         self.every = every
         self.outdir = outdir
         self.rows: list[list[Any]] = []
@@ -176,10 +180,18 @@ class Recorder:
         self._csv = open(path, "w", newline="")  # noqa: SIM115 - open from start to finish
         os.chmod(path, FILE_MODE)
         self._csv_writer = csv.writer(self._csv)
-        self._csv_writer.writerow(["time", *self.names])
+        self._csv_writer.writerow(self._header())
         self._csv.flush()
         self.files = {"csv": path, "units": self._write_units(outdir)}
         self._flushed_at = time.monotonic()
+
+    def _header(self) -> list[str]:
+        """The CSV's header: the names, each with `` [unit]`` when :attr:`header_units` (and
+        the unit is declared), as atvsim's own file profiles read them."""
+        names = ["time", *self.names]
+        if not self.header_units:
+            return names
+        return [f"{n} [{self.units[n]}]" if self.units.get(n) else n for n in names]
 
     def _write_units(self, outdir: Path) -> Path:
         """``results.units.json``: the CSV's units beside it (its header stays FMPy's)."""
@@ -256,7 +268,7 @@ class Recorder:
         else:  # not streamed (no start): the whole table at once
             with atomic_write(csv_path) as f:
                 w = csv.writer(f)
-                w.writerow(["time", *self.names])
+                w.writerow(self._header())
                 w.writerows(self._csv_rows(self.rows))
             units_path = self._write_units(outdir)
         units = self.units

@@ -163,6 +163,8 @@ class RecordSpec:
 
     variables: tuple[str, ...] = ("*",)
     interval: float | None = None
+    #: results.csv's header names each column's unit, ``plant.LLT [1]`` (off: FMPy's plain names)
+    header_units: bool = False
 
 
 @dataclass(frozen=True)
@@ -190,7 +192,7 @@ _SIM_KEYS = {"step", "start", "stop", "algorithm", "extrapolation", "stop_when",
 _COMP_KEYS = {"fmu", "parameters", "start", "step"}
 _CONN_KEYS = {"from", "to", "gain", "offset", "delay"}
 _INPUT_KEYS = {"target", "times", "values", "interpolation"}
-_RECORD_KEYS = {"variables", "interval"}
+_RECORD_KEYS = {"variables", "interval", "header_units"}
 
 
 _DEFAULT = SimulationSpec(step=1.0, stop=0.0)  #: the defaults of the optional keys, from the record
@@ -312,6 +314,7 @@ def _read_record(r: Problems, doc: Mapping[str, Any]) -> RecordSpec:
     return RecordSpec(
         variables=r.strings(rec, "variables", "record", ("*",)),
         interval=r.number(rec, "interval", "record", positive=True),
+        header_units=r.choice(rec, "header_units", "record", (True, False), False),
     )
 
 

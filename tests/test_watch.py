@@ -82,3 +82,23 @@ def test_the_system_file_takes_watch(fmus, tmp_path):
     assert spec.simulation.watch == ("t.done",)
     r = simulate(spec)
     assert r.watch["t.done"]["first_change"] == pytest.approx(0.5)
+
+
+def test_the_csv_header_carries_the_units_when_asked_and_a_file_profile_reads_them_back(fmus, tmp_path):
+    import csv
+
+    from atvsim.profiles import read_measured
+
+    spec = _spec(fmus, ())
+    spec = SystemSpec(
+        spec.components, spec.simulation, record=RecordSpec(("t.time", "t.count"), header_units=True)
+    )
+    simulate(spec, tmp_path)
+    header = next(csv.reader((tmp_path / "results.csv").open()))
+    assert header[:2] == ["time [s]", "t.time [s]"]  # t.count has no unit: its name alone
+    assert header[2] == "t.count"
+    _, v, unit = read_measured(tmp_path / "results.csv", "time", "t.time")
+    assert unit == "s" and v[-1] == pytest.approx(0.7)
+    plain = tmp_path / "plain"
+    simulate(_spec(fmus, ()), plain)
+    assert next(csv.reader((plain / "results.csv").open())) == ["time", "t.count"]  # FMPy's plain names
