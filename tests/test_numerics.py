@@ -101,7 +101,8 @@ def test_time_comes_from_the_step_counter(fmus):
         record=spec.record,
     )
     times = simulate(spec)["time"]
-    np.testing.assert_array_equal(times, t0 + np.arange(n + 1) * h)
+    # t0 + k h, rounded to 1e-12 s (the step's time: 0.35, not 0.35000000000000003)
+    np.testing.assert_array_equal(times, [round(t0 + k * h, 12) for k in range(n + 1)])
     accumulated = t0 + np.cumsum(np.full(n, h))  # what t += h would have given
     assert np.any(accumulated != times[1:])
 
