@@ -11,6 +11,7 @@ Commands::
     atvsim export-ssp SYSTEM.toml|SCENARIO.toml [-o X.ssp]
     atvsim build-fmus [-o DIR] [--fmi-version 3.0]
     atvsim evaluate [FOLDER] [-o OUTDIR] [--only NAME ...] [--subset FILE]   (atvsim.evaluation)
+        [--sensors PRESET [--seeds N|a,b,c] [--against DIR]]
     atvsim campaign run|plan CAMPAIGN.toml ...   (atvsim.campaign.cli)
 
 Exit codes (also in the README):
@@ -305,8 +306,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluation import evaluate, read_subset
+    from .evaluation import Grade, evaluate, parse_seeds, read_subset
 
+    if args.sensors is None and (args.seeds is not None or args.against is not None):
+        print("atvsim evaluate: --seeds and --against go with --sensors PRESET", file=sys.stderr)
+        return EXIT_USAGE
+    grade = None
+    if args.sensors is not None:
+        try:
+            grade = Grade(args.sensors, parse_seeds(args.seeds or "5"))
+        except ValueError as err:
+            print(f"atvsim evaluate: {err}", file=sys.stderr)
+            return EXIT_USAGE
     only = [*args.only, *(read_subset(args.subset) if args.subset else [])]
     ev = evaluate(
         args.folder,
@@ -315,6 +326,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.no_progress,
+        grade=grade,
+        against=args.against,
     )
     width = max(len(g.name) for g in ev.goals)
     for g in ev.goals:
@@ -351,6 +364,13 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
     for path in built:
         print(f"built {path}")
     return EXIT_OK
+
+
+def sensor_presets() -> tuple[str, ...]:
+    """The sensor presets (``controllers.sensors.PRESETS``), for ``--sensors``."""
+    from controllers.sensors import PRESETS
+
+    return tuple(PRESETS)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -449,6 +469,22 @@ def _parser() -> argparse.ArgumentParser:
         "--docs", action="store_true", help="also put the tables into docs/indicator.md, controller.md"
     )
     ev.add_argument("--check", action="store_true", help="exit 5 if a goal is not met (as atvsim check)")
+    ev.add_argument(
+        "--sensors",
+        choices=sensor_presets(),
+        help="run every case on this sensor preset, once per seed (the files state ideal)",
+    )
+    ev.add_argument(
+        "--seeds",
+        metavar="N|a,b,c",
+        help="with --sensors: N seeds 0..N-1 (default 5), or the seeds listed",
+    )
+    ev.add_argument(
+        "--against",
+        metavar="DIR",
+        help="with --sensors: the ideal evaluation whose median lead is the reference "
+        "(default: the ideal runs, made into OUTDIR too)",
+    )
     ev.set_defaults(func=_cmd_evaluate)
     build = sub.add_parser("build-fmus", help="build atvsim's FMUs")
     build.add_argument("-o", "--output", default=str(DEFAULT_FMU_DIR), help="destination folder")

@@ -37,11 +37,12 @@ if a goal is not met; else 0.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import tomllib
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,7 @@ import numpy as np
 from controllers.evaluation import indicator_metrics
 from cosim.errors import SystemFileError
 
-from .campaign.spec import RunSpec, run_id
+from .campaign.spec import RunSpec, apply_override, run_id
 from .profiles import Ramp
 from .scenario import Scenario, model_identity, parse_scenario, read_document
 
@@ -66,6 +67,7 @@ GOAL_MEDIAN_LEAD = 1.5  #: [s]
 GOAL_RMS = 0.05
 GOAL_CLOSED_LLT = 0.9
 GOAL_TERRAIN_FALSE_ALARMS = 1  #: benign runs on natural ground that may alarm
+GOAL_LEAD_DISTANCE = 0.2  #: [s] a graded set's median lead from the ideal preset's, at most
 #: A terrain file's tag line (``scenarios/evaluation/make_set.py`` TAG): a TOML table.
 TAG = "# evaluation = "
 HAZARDS = ("build-up", "impact", "none")
@@ -139,6 +141,7 @@ class Row:
     hazard: str = ""  #: "build-up", "impact", "none" on natural ground; "" on flat ground
     t_impact: float = math.nan  #: an impact's time (the tag's) [s]
     t_rolled: float = math.nan  #: the open loop's rollover [s]
+    seed: int | None = None  #: the sensors' seed of a graded set's run (None: the file's own)
 
     @property
     def terrain(self) -> bool:
@@ -168,12 +171,28 @@ class Goal:
     measured: str
 
 
+@dataclass(frozen=True)
+class Grade:
+    """A sensor grade to run the set on (``--sensors``, ``--seeds``): every case once per
+    seed, with ``sensors.preset`` and ``sensors.seed`` overridden."""
+
+    preset: str  #: one of ``controllers.sensors.PRESETS``
+    seeds: tuple[int, ...]  #: each in ``controllers.sensors.SEED``
+
+    @property
+    def label(self) -> str:
+        return f"{self.preset}, seeds {', '.join(map(str, self.seeds))}"
+
+
 @dataclass
 class Evaluation:
-    rows: list[Row]
+    rows: list[Row]  #: one per run of a case: one per seed on a graded set
     goals: list[Goal] = field(default_factory=list)
     failed_runs: list[str] = field(default_factory=list)
     outdir: Path | None = None
+    grade: Grade | None = None  #: None: as the files state (``preset = "ideal"``)
+    #: the ideal preset's median leads, "flat" and "terrain" (a graded set's reference)
+    reference: dict[str, float] = field(default_factory=dict)
 
 
 def impact_class(t_alarm: float, t_impact: float, t1: float, t_rolled: float, failed: bool = False) -> str:
@@ -244,15 +263,43 @@ def read_subset(path: Path | str) -> list[str]:
     return [line.split("#")[0].strip() for line in lines if line.split("#")[0].strip()]
 
 
-def _runs(cases: Sequence[Case]) -> list[RunSpec]:
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``--seeds``: ``N`` is the seeds 0 .. N−1, ``a,b,c`` those seeds (``3,`` the seed 3
+    alone). Raises ValueError on anything else, or a seed twice."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        if len(parts) == 1:
+            n = int(parts[0])
+            if n < 1:
+                raise ValueError
+            return tuple(range(n))
+        seeds = tuple(int(p) for p in parts if p)
+    except ValueError:
+        raise ValueError(f"--seeds {text!r}: a count N >= 1 (seeds 0 .. N-1) or a list a,b,c") from None
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"--seeds {text!r}: the seeds must be distinct integers >= 0")
+    return seeds
+
+
+def _runs(cases: Sequence[Case], grade: Grade | None = None) -> list[RunSpec]:
+    """Each case open and closed loop; on a ``grade``, once per seed, its document's
+    ``sensors.preset`` and ``sensors.seed`` overridden (the campaign engine's
+    :func:`apply_override`), the two in the run's parameters."""
     out = []
     for case in cases:
-        for system in (OPEN, CLOSED):
-            doc = dict(case.scenario.document)
-            doc["system"] = system
-            params = {"scenario": case.name, "class": case.cls, "system": system}
-            models = model_identity(replace(case.scenario, system=system))  # the record: no second parse
-            out.append(RunSpec(run_id(doc, models), params, doc))
+        for seed in grade.seeds if grade else (None,):
+            for system in (OPEN, CLOSED):
+                doc = copy.deepcopy(dict(case.scenario.document))
+                doc["system"] = system
+                params: dict[str, Any] = {"scenario": case.name, "class": case.cls, "system": system}
+                if grade is not None:
+                    doc.setdefault("sensors", {})
+                    for key, value in (("sensors.preset", grade.preset), ("sensors.seed", seed)):
+                        apply_override(doc, key, value)
+                        params[key] = value
+                # the models are the same whatever the sensors' grade: the record, no second parse
+                models = model_identity(replace(case.scenario, system=system))
+                out.append(RunSpec(run_id(doc, models), params, doc))
     return out
 
 
@@ -276,48 +323,113 @@ def _measure(row: Row, system: str, data: dict[str, np.ndarray]) -> None:
         row.intervened_s = float(np.sum(on) * dt)
 
 
-def _goals(rows: Sequence[Row]) -> list[Goal]:
+def _seeded(rows: Sequence[Row]) -> bool:
+    """Rows of a set run on a sensor grade, once per seed (:class:`Grade`)."""
+    return any(r.seed is not None for r in rows)
+
+
+def by_case(rows: Sequence[Row]) -> dict[str, list[Row]]:
+    """``rows`` grouped by scenario, in their order: a case's runs, one per seed."""
+    out: dict[str, list[Row]] = {}
+    for r in rows:
+        out.setdefault(r.name, []).append(r)
+    return out
+
+
+def median_lead(rows: Sequence[Row]) -> float:
+    """The median lead over the hazardous ``rows`` [s]; a run without an alarm counts as
+    −inf, so a median over runs that mostly never alarmed is −inf (NaN without rows)."""
+    leads = [r.lead if not math.isnan(r.lead) else -math.inf for r in rows if r.cls == "hazardous"]
+    return float(np.median(leads)) if leads else math.nan
+
+
+def _goals(rows: Sequence[Row], reference: Mapping[str, float] | None = None) -> list[Goal]:
     """The goals of the flat set (``role: ...``), then those of the terrain cases
-    (``role, terrain: ...``), each on its own rows."""
+    (``role, terrain: ...``), each on its own rows. ``rows`` may hold several runs of a
+    case (one per seed): a case misses if any of its runs misses, every other goal counts
+    runs. ``reference``: the ideal preset's median leads, ``"flat"`` and ``"terrain"``
+    (:func:`reference_medians`), for the graded set's goal of a median lead within
+    GOAL_LEAD_DISTANCE of the ideal's."""
     flat = [r for r in rows if not r.terrain]
     terrain = [r for r in rows if r.terrain]
-    return _flat_goals(flat) + (_terrain_goals(terrain) if terrain else [])
+    ref = reference or {}
+    return _flat_goals(flat, ref.get("flat")) + (
+        _terrain_goals(terrain, ref.get("terrain")) if terrain else []
+    )
 
 
-def _flat_goals(rows: Sequence[Row]) -> list[Goal]:
+def _missed_goal(name: str, rows: Sequence[Row]) -> Goal:
+    """No missed alarm over hazardous ``rows``: a case misses if any of its runs does."""
+    cases = by_case(rows)
+    missed = {n: sum(r.missed for r in rs) for n, rs in cases.items() if any(r.missed for r in rs)}
+    measured = f"{len(missed)} of {len(cases)} missed"
+    if _seeded(rows):
+        runs = sum(missed.values())
+        measured = f"{len(missed)} of {len(cases)} cases missed on some seed ({runs} of {len(rows)} runs)"
+    return Goal(name, not missed, measured)
+
+
+def _false_alarm_goal(prefix: str, rows: Sequence[Row], allowed: int) -> Goal:
+    """At most ``allowed`` false alarms over the benign ``rows`` of a set run once: with
+    several runs a case, ``allowed`` per as many runs as the set has benign cases."""
+    false = [r for r in rows if r.false_alarm]
+    if not _seeded(rows):
+        return Goal(
+            f"{prefix}: at most {allowed} false alarm",
+            len(false) <= allowed,
+            f"{len(false)} of {len(rows)} benign runs alarmed",
+        )
+    n_cases = len(by_case(rows))
+    most = allowed * len(rows) / n_cases if n_cases else 0.0
+    return Goal(
+        f"{prefix}: at most {allowed} false alarm per {n_cases} benign runs",
+        len(false) <= most,
+        f"{len(false)} of {len(rows)} benign runs alarmed (at most {most:g}), "
+        f"on {len({r.name for r in false})} cases",
+    )
+
+
+def _distance_goal(name: str, rows: Sequence[Row], ideal: float | None) -> Goal:
+    """The median lead of the hazardous ``rows`` within GOAL_LEAD_DISTANCE of ``ideal``."""
+    median = median_lead(rows)
+    if ideal is None or math.isnan(ideal):
+        return Goal(name, False, f"{median:.2f} s; no ideal run to compare it with")
+    return Goal(
+        name,
+        abs(median - ideal) <= GOAL_LEAD_DISTANCE,
+        f"{median:.2f} s against the ideal preset's {ideal:.2f} s ({median - ideal:+.2f} s)",
+    )
+
+
+def _flat_goals(rows: Sequence[Row], ideal_median: float | None = None) -> list[Goal]:
     haz = [r for r in rows if r.cls == "hazardous"]
     ben = [r for r in rows if r.cls == "benign"]
-    goals = []
-    missed = [r.name for r in haz if r.missed]
-    goals.append(Goal("indicator: no missed alarm", not missed, f"{len(missed)} of {len(haz)} missed"))
-    false = [r.name for r in ben if r.false_alarm]
-    goals.append(
-        Goal(
-            f"indicator: at most {GOAL_FALSE_ALARMS} false alarm",
-            len(false) <= GOAL_FALSE_ALARMS,
-            f"{len(false)} of {len(ben)} benign runs alarmed",
-        )
-    )
+    seeded = _seeded(rows)
+    runs = " runs" if seeded else ""
+    goals = [_missed_goal("indicator: no missed alarm", haz)]
+    goals.append(_false_alarm_goal("indicator", ben, GOAL_FALSE_ALARMS))
     # a file's ramp times are written to 4 digits: a 1 deg/s ramp may read 1.0005
     slow = [r for r in haz if r.ramp_rate is not None and r.ramp_rate <= GOAL_SLOW_RAMP * 1.01]
     short = [r for r in slow if not r.lead >= GOAL_SLOW_LEAD]
-    leads = [r.lead if not math.isnan(r.lead) else -math.inf for r in haz]
     goals.append(
         Goal(
             f"indicator: lead >= {GOAL_SLOW_LEAD:g} s on ramps up to {GOAL_SLOW_RAMP:g} deg/s",
             bool(slow) and not short,
-            f"{len(slow) - len(short)} of {len(slow)}; shortest "
+            f"{len(slow) - len(short)} of {len(slow)}{runs}; shortest "
             f"{min((r.lead for r in slow), default=math.nan):.2f} s",
         )
     )
-    median = float(np.median(leads)) if leads else math.nan
+    median = median_lead(haz)
     goals.append(
         Goal(
             f"indicator: median lead >= {GOAL_MEDIAN_LEAD:g} s",
             median >= GOAL_MEDIAN_LEAD,
-            f"{median:.2f} s over {len(haz)}",
+            f"{median:.2f} s over {len(haz)}{runs}",
         )
     )
+    if seeded:
+        name = f"indicator: median lead within {GOAL_LEAD_DISTANCE:g} s of the ideal preset's"
+        goals.append(_distance_goal(name, haz, ideal_median))
     for vehicle in sorted({r.vehicle for r in haz}):
         mine = [r.rms for r in haz if r.vehicle == vehicle and not r.open_failed]
         pooled = float(np.sqrt(np.mean(np.square(mine)))) if mine else math.nan
@@ -325,65 +437,73 @@ def _flat_goals(rows: Sequence[Row]) -> list[Goal]:
             Goal(
                 f"indicator: RMS <= {GOAL_RMS:g}, {vehicle}",
                 pooled <= GOAL_RMS,
-                f"{pooled:.3f} (runs: max {max(mine, default=math.nan):.3f})",
+                f"{pooled:.3f} ({runs.strip() or 'runs'}: max {max(mine, default=math.nan):.3f})",
             )
         )
     rolled = [r.name for r in haz if r.closed_rolled or r.closed_failed]
-    goals.append(Goal("controller: no closed-loop rollover", not rolled, f"{len(rolled)} of {len(haz)}"))
+    goals.append(
+        Goal("controller: no closed-loop rollover", not rolled, f"{len(rolled)} of {len(haz)}{runs}")
+    )
     high = [r for r in haz if r.closed_failed or not r.closed_llt <= GOAL_CLOSED_LLT]
     largest = max((r.closed_llt for r in haz), default=math.nan)
     goals.append(
         Goal(
             f"controller: max |LLT| <= {GOAL_CLOSED_LLT:g}",
             not high,
-            f"{len(high)} of {len(haz)} above; largest {largest:.3f}",
+            f"{len(high)} of {len(haz)}{runs} above; largest {largest:.3f}",
         )
     )
     meddled = [r.name for r in ben if r.intervened_s > 0 or r.closed_failed]
     goals.append(
-        Goal("controller: no intervention on a benign run", not meddled, f"{len(meddled)} of {len(ben)}")
+        Goal(
+            "controller: no intervention on a benign run", not meddled, f"{len(meddled)} of {len(ben)}{runs}"
+        )
     )
     return goals
 
 
-def _terrain_goals(rows: Sequence[Row]) -> list[Goal]:
+def _terrain_goals(rows: Sequence[Row], ideal_median: float | None = None) -> list[Goal]:
     """The goals on natural ground: a build-up hazard alarms before t1 and does not roll
     over closed loop; an impact alarms before the impact; at most
-    GOAL_TERRAIN_FALSE_ALARMS benign runs alarm, and the controller leaves them alone."""
+    GOAL_TERRAIN_FALSE_ALARMS benign runs alarm, and the controller leaves them alone.
+    On a graded set (several runs a case): a build-up case misses if any of its runs
+    does, the other goals count runs, and the build-ups' median lead is held within
+    GOAL_LEAD_DISTANCE of the ideal preset's."""
     build = [r for r in rows if r.cls == "hazardous" and r.hazard != "impact"]
     impacts = [r for r in rows if r.cls == "hazardous" and r.hazard == "impact"]
     ben = [r for r in rows if r.cls == "benign"]
-    missed = [r for r in build if r.missed]
+    seeded = _seeded(rows)
+    runs = " runs" if seeded else ""
     early = [r for r in impacts if r.impact == IMPACT_CLASSES[0]]
     counts = ", ".join(f"{c} {sum(r.impact == c for r in impacts)}" for c in IMPACT_CLASSES)
-    false = [r for r in ben if r.false_alarm]
     rolled = [r for r in build if r.closed_rolled or r.closed_failed]
     meddled = [r for r in ben if r.intervened_s > 0 or r.closed_failed]
-    return [
-        Goal(
-            "indicator, terrain: no missed alarm (build-up)",
-            not missed,
-            f"{len(missed)} of {len(build)} missed",
-        ),
+    goals = [
+        _missed_goal("indicator, terrain: no missed alarm (build-up)", build),
         Goal(
             "indicator, terrain: alarm before the impact",
             len(early) == len(impacts),
-            f"{len(early)} of {len(impacts)} ({counts})",
+            f"{len(early)} of {len(impacts)}{runs} ({counts})",
         ),
-        Goal(
-            f"indicator, terrain: at most {GOAL_TERRAIN_FALSE_ALARMS} false alarm",
-            len(false) <= GOAL_TERRAIN_FALSE_ALARMS,
-            f"{len(false)} of {len(ben)} benign runs alarmed",
-        ),
+        _false_alarm_goal("indicator, terrain", ben, GOAL_TERRAIN_FALSE_ALARMS),
+    ]
+    if seeded:
+        name = (
+            f"indicator, terrain: median lead (build-up) within {GOAL_LEAD_DISTANCE:g} s "
+            "of the ideal preset's"
+        )
+        goals.append(_distance_goal(name, build, ideal_median))
+    return [
+        *goals,
         Goal(
             "controller, terrain: no closed-loop rollover (build-up)",
             not rolled,
-            f"{len(rolled)} of {len(build)}",
+            f"{len(rolled)} of {len(build)}{runs}",
         ),
         Goal(
             "controller, terrain: no intervention on a benign run",
             not meddled,
-            f"{len(meddled)} of {len(ben)}",
+            f"{len(meddled)} of {len(ben)}{runs}",
         ),
     ]
 
@@ -400,11 +520,22 @@ def _f(x: float, fmt: str = ".2f") -> str:
 def report(ev: Evaluation) -> str:
     """The Markdown of an evaluation: the goals, then a table per class, the flat set's
     and then the terrain cases'."""
-    lines = ["# Evaluation set", "", "| goal | met | measured |", "|---|---|---|"]
+    lines = ["# Evaluation set", ""]
+    if ev.grade is not None:
+        lines += [f"Sensors: {ev.grade.label}; each case once per seed, the goals over the runs.", ""]
+    lines += ["| goal | met | measured |", "|---|---|---|"]
     lines += [f"| {g.name} | {'yes' if g.met else 'no'} | {_cell(g.measured)} |" for g in ev.goals]
     if ev.failed_runs:
         lines += ["", "Failed runs (each counted as a failure):", ""]
         lines += [f"- {f}" for f in ev.failed_runs]
+    if ev.grade is not None:
+        for terrain in (False, True):
+            for cls in CLASSES:
+                rows = [r for r in ev.rows if r.cls == cls and r.terrain == terrain]
+                if rows:
+                    title = f"terrain, {cls}" if terrain else cls
+                    lines += ["", f"## {title} ({len(by_case(rows))} cases)", "", *_graded_rows(rows, "all")]
+        return "\n".join(lines) + "\n"
     for cls in CLASSES:
         rows = [r for r in ev.rows if r.cls == cls and not r.terrain]
         if not rows:
@@ -509,20 +640,131 @@ def _terrain_table(ev: Evaluation, role: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _count(rows: Sequence[Row], hit: Any) -> str:
+    """``k of n``: the runs of ``rows`` for which ``hit(row)`` holds."""
+    return f"{sum(bool(hit(r)) for r in rows)} of {len(rows)}"
+
+
+def _span(values: Sequence[float], fmt: str = ".2f") -> str:
+    """``min / median / max`` of the finite ``values`` (one value if they are all equal)."""
+    xs = sorted(x for x in values if not math.isnan(x))
+    if not xs:
+        return ""
+    parts = [format(x, fmt) for x in (xs[0], float(np.median(xs)), xs[-1])]
+    return parts[0] if parts[0] == parts[2] else " / ".join(parts)
+
+
+def _most(values: Sequence[float], fmt: str = ".3f") -> str:
+    return _f(max((x for x in values if not math.isnan(x)), default=math.nan), fmt)
+
+
+def _impacts(rows: Sequence[Row]) -> str:
+    """The impact classes of a case's runs, with their counts, best first."""
+    return ", ".join(f"{c} {n}" for c in IMPACT_CLASSES if (n := sum(r.impact == c for r in rows)))
+
+
+#: a graded set's columns, per role: (heading, the cell of one case's runs, numeric)
+_GRADED_COLUMNS: dict[str, list[tuple[str, Any, bool]]] = {
+    "indicator": [
+        ("max \\|LLT\\|", lambda rs: _most([r.open_llt for r in rs]), True),
+        ("t1 [s]", lambda rs: _f(rs[0].t1), True),
+        ("lead min / median / max [s]", lambda rs: _span([r.lead for r in rs]), True),
+        ("runs missed", lambda rs: _count(rs, lambda r: r.missed) if rs[0].cls == "hazardous" else "", True),
+        ("runs alarmed", lambda rs: _count(rs, lambda r: r.alarm_episodes > 0 or r.open_failed), True),
+        ("episodes (max)", lambda rs: str(max(r.alarm_episodes for r in rs)), True),
+        ("RMS (max)", lambda rs: _most([r.rms for r in rs]), True),
+    ],
+    "controller": [
+        ("open max \\|LLT\\|", lambda rs: _most([r.open_llt for r in rs]), True),
+        ("closed max \\|LLT\\| (max)", lambda rs: _most([r.closed_llt for r in rs]), True),
+        ("runs rolled", lambda rs: _count(rs, lambda r: r.closed_rolled or r.closed_failed), True),
+        ("runs intervening", lambda rs: _count(rs, lambda r: r.intervened_s > 0 or r.closed_failed), True),
+        ("intervening [s]", lambda rs: _span([r.intervened_s for r in rs], ".1f"), True),
+    ],
+}
+_GRADED_TERRAIN = [
+    ("hazard", lambda rs: rs[0].hazard, False),
+    ("impact [s]", lambda rs: _f(rs[0].t_impact), True),
+    ("impact's alarm", lambda rs: _cell(_impacts(rs)), False),
+]
+
+
+def _graded_rows(rows: Sequence[Row], role: str, quiet: bool = False) -> list[str]:
+    """The table of a graded set's ``rows``, a line per case over its runs, for ``role``
+    ("indicator", "controller" or "all"); ``quiet``: leave out the benign cases on which
+    nothing happened (no alarm for the indicator, no intervention for the controller) and
+    say how many."""
+    cols = (
+        [*_GRADED_COLUMNS["indicator"], *_GRADED_COLUMNS["controller"][1:]]
+        if role == "all"
+        else _GRADED_COLUMNS[role]
+    )
+    if any(r.terrain for r in rows):
+        cols = [*_GRADED_TERRAIN, *cols]
+        if not any(r.hazard == "impact" for r in rows):
+            cols = [c for c in cols if c[0] not in ("impact [s]", "impact's alarm")]
+    cases = by_case(rows)
+    if all(r.cls == "hazardous" for r in rows):
+        cols = [c for c in cols if c[0] != "runs alarmed"]
+    else:
+        cols = [c for c in cols if c[0] not in ("runs missed", "lead min / median / max [s]", "t1 [s]")]
+    shown = cases
+    if quiet:
+        busy = {
+            "indicator": lambda r: r.false_alarm,
+            "controller": lambda r: r.intervened_s > 0 or r.closed_failed,
+        }
+        shown = {n: rs for n, rs in cases.items() if rs[0].cls == "hazardous" or any(map(busy[role], rs))}
+    head = "| scenario | manoeuvre | " + " | ".join(c for c, _, _ in cols) + " |"
+    rule = "|---|---|" + "|".join("---:" if numeric else "---" for _, _, numeric in cols) + "|"
+    body = [f"| {n.split('/')[1]} | {rs[0].description} | " + " | ".join(get(rs) for _, get, _ in cols) + " |"
+            for n, rs in shown.items()]  # fmt: skip
+    lines = [head, rule, *body] if shown else []
+    if len(shown) < len(cases):
+        what = "alarm" if role == "indicator" else "intervention"
+        lines += ["", f"The other cases ({len(cases) - len(shown)}): no {what} on any run."]
+    return lines
+
+
+def _graded_table(ev: Evaluation, role: str, terrain: bool) -> str:
+    """A graded set's goals of ``role`` and its cases, the flat set's or the terrain's."""
+    prefix = f"{role}, terrain: " if terrain else f"{role}: "
+    n_seeds = len(ev.grade.seeds) if ev.grade else 1
+    lines = [f"Sensors: {ev.grade.label if ev.grade else 'as the files state'} ({n_seeds} runs a case).", ""]
+    lines += ["| goal | met | measured |", "|---|---|---|"]
+    lines += [f"| {g.name.split(': ', 1)[1]} | {'yes' if g.met else '**no**'} | {_cell(g.measured)} |"
+              for g in ev.goals if g.name.startswith(prefix)]  # fmt: skip
+    if ev.failed_runs:
+        lines += ["", *(f"- failed run (counted as a failure): {f}" for f in ev.failed_runs)]
+    for cls in CLASSES:
+        rows = [r for r in ev.rows if r.cls == cls and r.terrain == terrain]
+        where = " on natural ground" if terrain else ""
+        lines += ["", f"{cls.capitalize()} cases{where} ({len(by_case(rows))}):", ""]
+        lines += _graded_rows(rows, role, quiet=True)
+    return "\n".join(lines) + "\n"
+
+
 def update_docs(ev: Evaluation, docs: Path | str = Path("docs")) -> list[Path]:
     """Put the indicator's and the controller's tables into ``docs/indicator.md`` and
     ``docs/controller.md``, between ``<!-- evaluation:ROLE -->`` and
     ``<!-- /evaluation:ROLE -->`` (the flat set), and between ``<!--
     evaluation:ROLE-terrain -->`` and ``<!-- /evaluation:ROLE-terrain -->`` (the terrain
-    cases, where the set has any) (``atvsim evaluate --docs``)."""
+    cases, where the set has any) (``atvsim evaluate --docs``). A graded set's
+    (``--sensors``) go between ``<!-- evaluation:ROLE-sensors -->`` and
+    ``<!-- evaluation:ROLE-sensors-terrain -->`` markers instead."""
     written = []
     terrain = any(r.terrain for r in ev.rows)
     for role, name in (("indicator", "indicator.md"), ("controller", "controller.md")):
         path = Path(docs) / name
         text = path.read_text(encoding="utf-8")
-        tables = [(role, _table(ev, role))]
-        if terrain:
-            tables.append((f"{role}-terrain", _terrain_table(ev, role)))
+        if ev.grade is not None:
+            tables = [(f"{role}-sensors", _graded_table(ev, role, False))]
+            if terrain:
+                tables.append((f"{role}-sensors-terrain", _graded_table(ev, role, True)))
+        else:
+            tables = [(role, _table(ev, role))]
+            if terrain:
+                tables.append((f"{role}-terrain", _terrain_table(ev, role)))
         for marker, table in tables:
             start, end = f"<!-- evaluation:{marker} -->", f"<!-- /evaluation:{marker} -->"
             if start not in text or end not in text:
@@ -542,43 +784,42 @@ def evaluate(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    grade: Grade | None = None,
+    against: Path | str | None = None,
 ) -> Evaluation:
     """Run the set (what is not in ``outdir`` yet) and measure it; writes
-    ``outdir/evaluation.md`` and ``outdir/evaluation.json``."""
-    import pyarrow.parquet as pq
+    ``outdir/evaluation.md`` and ``outdir/evaluation.json``.
 
+    ``grade``: run each case once per seed on that sensor preset; the goals then count
+    runs, and the median lead is set against the ideal preset's: that of ``against`` (the
+    folder of an ideal evaluation, its ``evaluation.json``) or, without it, of the ideal
+    runs made in the same command (the set as its files state it, into ``outdir`` too).
+
+    Raises SystemFileError: ``against`` holds no evaluation, one on another grade, or
+    one without a case of this set.
+    """
     from .campaign.runner import run_all
     from .campaign.store import CampaignStore
 
     cases = load_set(folder, only)
     outdir = Path(outdir) if outdir is not None else Path("out") / "evaluation"
-    runs = _runs(cases)
+    runs = _runs(cases, grade)
+    ideal = _runs(cases) if grade is not None and against is None else []
+    reference = read_reference(against, cases) if grade is not None and against is not None else {}
     store = CampaignStore(outdir)
-    store.plan(runs)
-    summary = run_all("evaluation", runs, store, (), scheduler, workers, progress=progress)
-    rows = {
-        c.name: Row(c.name, c.cls, c.vehicle, c.scenario.description, c.ramp_rate, "", hazard=c.hazard)
-        for c in cases
-    }
-    for c in cases:
-        rows[c.name].t_impact = c.impact_time
-    failed = []
-    with CampaignStore(outdir) as done:
-        status = {r["id"]: r for r in done.rows()}
-    for run in runs:
-        row, system = rows[run.parameters["scenario"]], run.parameters["system"]
-        info = status.get(run.id, {})
-        if info.get("status") != "done":
-            why = summary.failures.get(run.id) or info.get("error") or info.get("status") or "not run"
-            failed.append(f"{row.name} ({system}): {why.splitlines()[0] if why else 'failed'}")
-            setattr(row, "open_failed" if system == OPEN else "closed_failed", why or "failed")
-            continue
-        data = pq.read_table(store.parquet_path(run.id)).to_pydict()
-        _measure(row, system, {k: np.asarray(v) for k, v in data.items()})
-    ev = Evaluation(list(rows.values()), failed_runs=failed, outdir=outdir)
-    ev.goals = _goals(ev.rows)
+    store.plan([*runs, *ideal])
+    summary = run_all("evaluation", [*runs, *ideal], store, (), scheduler, workers, progress=progress)
+    rows, failed = _collect(cases, runs, outdir, summary.failures)
+    if ideal:
+        ideal_rows, ideal_failed = _collect(cases, ideal, outdir, summary.failures)
+        reference = reference_medians(ideal_rows)
+        failed += [f"ideal reference: {f}" for f in ideal_failed]
+    ev = Evaluation(rows, failed_runs=failed, outdir=outdir, grade=grade, reference=reference)
+    ev.goals = _goals(ev.rows, reference)
     (outdir / "evaluation.md").write_text(report(ev), encoding="utf-8")
     doc: dict[str, Any] = {
+        "sensors": asdict(grade) if grade else None,
+        "reference": reference,
         "goals": [asdict(g) for g in ev.goals],
         "failed_runs": failed,
         "rows": [
@@ -588,3 +829,80 @@ def evaluate(
     }
     (outdir / "evaluation.json").write_text(json.dumps(doc, indent=1, default=str) + "\n", encoding="utf-8")
     return ev
+
+
+def _collect(
+    cases: Sequence[Case], runs: Sequence[RunSpec], outdir: Path, failures: Mapping[str, str]
+) -> tuple[list[Row], list[str]]:
+    """The rows of ``runs`` (one per case and seed, in the runs' order) measured from
+    ``outdir``'s store, and the runs that failed (``failures``: the runner's errors)."""
+    import pyarrow.parquet as pq
+
+    from .campaign.store import CampaignStore
+
+    by_name = {c.name: c for c in cases}
+    rows: dict[tuple[str, int | None], Row] = {}
+    failed = []
+    with CampaignStore(outdir) as done:
+        status = {r["id"]: r for r in done.rows()}
+        for run in runs:
+            c, seed, system = (
+                by_name[run.parameters["scenario"]],
+                run.parameters.get("sensors.seed"),
+                run.parameters["system"],
+            )
+            row = rows.get((c.name, seed))
+            if row is None:
+                row = Row(c.name, c.cls, c.vehicle, c.scenario.description, c.ramp_rate, "", hazard=c.hazard)
+                row.t_impact, row.seed = c.impact_time, seed
+                rows[(c.name, seed)] = row
+            info = status.get(run.id, {})
+            if info.get("status") != "done":
+                why = failures.get(run.id) or info.get("error") or info.get("status") or "not run"
+                where = system if seed is None else f"{system}, seed {seed}"
+                failed.append(f"{row.name} ({where}): {why.splitlines()[0] if why else 'failed'}")
+                setattr(row, "open_failed" if system == OPEN else "closed_failed", why or "failed")
+                continue
+            data = pq.read_table(done.parquet_path(run.id)).to_pydict()
+            _measure(row, system, {k: np.asarray(v) for k, v in data.items()})
+    return list(rows.values()), failed
+
+
+def reference_medians(rows: Sequence[Row]) -> dict[str, float]:
+    """The median leads a graded set is held to: over the flat set's hazardous ``rows``
+    (``"flat"``) and over the terrain build-ups (``"terrain"``), where there are any."""
+    flat = [r for r in rows if not r.terrain]
+    build = [r for r in rows if r.terrain and r.hazard != "impact"]
+    out = {"flat": median_lead(flat)} if any(r.cls == "hazardous" for r in flat) else {}
+    if any(r.cls == "hazardous" for r in build):
+        out["terrain"] = median_lead(build)
+    return out
+
+
+def read_reference(against: Path | str, cases: Sequence[Case]) -> dict[str, float]:
+    """The ideal preset's median leads from the evaluation in ``against``
+    (``evaluation.json``), over the hazardous cases of ``cases`` only.
+
+    Raises SystemFileError: no evaluation there, one on a grade other than ideal (a set
+    its files state, ``preset = "ideal"``, or ``--sensors ideal``), or one that lacks a
+    hazardous case of ``cases``.
+    """
+    path = Path(against) / "evaluation.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise SystemFileError(f"{path}: no evaluation to compare with: {err}") from err
+    preset = (doc.get("sensors") or {}).get("preset", "ideal")
+    if preset != "ideal":
+        raise SystemFileError(f"{path}: an evaluation on the {preset} preset, not the ideal one")
+    names = {c.name for c in cases if c.cls == "hazardous"}
+    keep = {f.name for f in fields(Row)}
+    rows = [
+        Row(**{k: v for k, v in r.items() if k in keep})
+        for r in doc.get("rows", [])
+        if r.get("name") in names
+    ]
+    missing = names - {r.name for r in rows}
+    if missing:
+        raise SystemFileError(f"{path}: the evaluation has no run of {', '.join(sorted(missing))}")
+    return reference_medians(rows)

@@ -209,3 +209,91 @@ def test_the_terrain_subset_runs_and_reports_its_own_goals(tmp_path):
     assert "controller, terrain: no intervention on a benign run" in goals
     md = (out / "evaluation.md").read_text()
     assert "## terrain, hazardous" in md and "impact's alarm" in md
+
+
+# ------------------------------------------------------------------ on a sensor grade, over seeds
+
+
+def _runs_of(name, cls, seeds, hazard="", **per_seed):
+    """One row per seed; ``per_seed``: field -> list of values, one a seed."""
+    return [
+        _row(name, cls, hazard, seed=s, **{k: v[i] for k, v in per_seed.items()}) for i, s in enumerate(seeds)
+    ]
+
+
+def test_a_graded_set_counts_runs_and_a_case_misses_if_any_seed_misses(tmp_path):
+    seeds = (0, 1, 2)
+    haz = {"t1": [5.0] * 3, "open_llt": [0.9] * 3, "rms": [0.01] * 3, "closed_llt": [0.7, 0.95, 0.7]}
+    rows = [
+        *_runs_of("hazardous/a", "hazardous", seeds, t_alarm=[3.0, 5.5, 3.2], lead=[2.0, -0.5, 1.8], **haz),
+        *_runs_of("hazardous/b", "hazardous", seeds, t_alarm=[4.0, 4.1, 4.0], lead=[1.0, 0.9, 1.0], **haz),
+        *_runs_of("benign/c", "benign", seeds, alarm_episodes=[0, 2, 0], intervened_s=[0.0, 0.0, 0.3]),
+        *_runs_of("benign/d", "benign", seeds, alarm_episodes=[0, 0, 0]),
+        *_runs_of("hazardous/terrain_x", "hazardous", seeds, "build-up", t1=[6.0] * 3, t_alarm=[4.0] * 3,
+                  lead=[2.0] * 3),
+        *_runs_of("benign/terrain_w", "benign", seeds, "none", alarm_episodes=[1, 1, 0]),
+    ]  # fmt: skip
+    goals = {g.name: g for g in ev_mod._goals(rows, {"flat": 1.25, "terrain": 2.5})}
+    missed = goals["indicator: no missed alarm"]
+    assert not missed.met and missed.measured == "1 of 2 cases missed on some seed (1 of 6 runs)"
+    false = goals["indicator: at most 1 false alarm per 2 benign runs"]  # 3 over 6 runs of 2 cases
+    assert false.met and false.measured.startswith("1 of 6 benign runs alarmed (at most 3)")
+    # the median over the 6 runs: (1.0 + 1.0) / 2, 0.25 from the ideal's 1.25: outside 0.2 s
+    near = goals["indicator: median lead within 0.2 s of the ideal preset's"]
+    assert not near.met and "1.00 s against the ideal preset's 1.25 s (-0.25 s)" in near.measured
+    assert goals["indicator: median lead >= 1.5 s"].measured == "1.00 s over 6 runs"
+    assert goals["controller: no closed-loop rollover"].met
+    high = goals["controller: max |LLT| <= 0.9"]  # seed 1 of a and of b
+    assert high.measured == "2 of 6 runs above; largest 0.950"
+    assert goals["controller: no intervention on a benign run"].measured == "1 of 6 runs"
+    # the terrain's one benign case: 1 false alarm per run of its 1 case, 3 over its 3 runs
+    terrain_false = goals["indicator, terrain: at most 1 false alarm per 1 benign runs"]
+    assert terrain_false.met and terrain_false.measured.startswith("2 of 3 benign runs alarmed (at most 3)")
+    build_up = goals["indicator, terrain: median lead (build-up) within 0.2 s of the ideal preset's"]
+    assert not build_up.met  # 2.0 s against 2.5 s
+    # the tables: a line per case over its runs
+    ev = ev_mod.Evaluation(rows, list(goals.values()), grade=ev_mod.Grade("automotive", seeds))
+    ind = ev_mod._graded_table(ev, "indicator", terrain=False)
+    assert "| a | " in ind and "| -0.50 / 1.80 / 2.00 | 1 of 3 |" in ind
+    assert "| c | " in ind and "| d | " not in ind
+    assert "The other cases (1): no alarm on any run." in ind
+    ctl = ev_mod._graded_table(ev, "controller", terrain=False)
+    assert "| c | " in ctl and "| 1 of 3 | 0.0 / 0.0 / 0.3 |" in ctl
+    md = ev_mod.report(ev)
+    assert "## terrain, benign (1 cases)" in md and "| terrain_w |" in md
+
+
+def test_the_ideal_reference_is_read_from_an_ideal_evaluation_only(tmp_path):
+    cases = load_set(
+        FOLDER, ["hazardous/ramp1_ism_nopilot", "hazardous/step_sism_pilot", "benign/lane_ism_nopilot"]
+    )
+    rows = [{"name": c.name, "cls": c.cls, "vehicle": c.vehicle, "description": "", "ramp_rate": None,
+             "lead": lead} for c, lead in zip(cases, (2.0, float("nan"), 0.0), strict=True)]  # fmt: skip
+    (tmp_path / "evaluation.json").write_text(json.dumps({"sensors": None, "rows": rows}))
+    assert ev_mod.read_reference(tmp_path, cases) == {"flat": -math.inf}  # no alarm counts as -inf
+    assert ev_mod.read_reference(tmp_path, cases[:1]) == {"flat": 2.0}
+    (tmp_path / "evaluation.json").write_text(json.dumps({"sensors": {"preset": "consumer"}, "rows": rows}))
+    with pytest.raises(SystemFileError, match="consumer preset, not the ideal"):
+        ev_mod.read_reference(tmp_path, cases)
+    (tmp_path / "evaluation.json").write_text(json.dumps({"sensors": None, "rows": rows[1:]}))
+    with pytest.raises(SystemFileError, match="no run of hazardous/ramp1_ism_nopilot"):
+        ev_mod.read_reference(tmp_path, cases)
+
+
+def test_a_grade_runs_each_case_once_per_seed_through_the_overrides():
+    cases = load_set(FOLDER, ["hazardous/ramp1_ism_nopilot"])
+    ideal = ev_mod._runs(cases)
+    graded = ev_mod._runs(cases, ev_mod.Grade("automotive", (0, 3)))
+    assert len(ideal) == 2 and len(graded) == 4 and len({r.id for r in graded + ideal}) == 6
+    assert [(r.parameters["sensors.seed"], r.parameters["system"]) for r in graded] == [
+        (0, ev_mod.OPEN), (0, ev_mod.CLOSED), (3, ev_mod.OPEN), (3, ev_mod.CLOSED)]  # fmt: skip
+    assert all(r.scenario["sensors"]["preset"] == "automotive" for r in graded)
+    assert cases[0].scenario.document["sensors"] == {"preset": "ideal"}  # the case itself untouched
+    assert ev_mod.parse_seeds("3") == (0, 1, 2) and ev_mod.parse_seeds("0,3,7") == (0, 3, 7)
+    assert ev_mod.parse_seeds("4,") == (4,)
+    for bad in ("0", "a", "1,1", "-1,2"):
+        with pytest.raises(ValueError, match="--seeds"):
+            ev_mod.parse_seeds(bad)
+    from atvsim.cli import main
+
+    assert main(["evaluate", "--seeds", "3"]) == 2  # --seeds without --sensors: a usage error
