@@ -34,6 +34,17 @@ side slope), over ISO 8608 class C roughness (seed 1) everywhere the ride goes
 speed bands) are reported, not required, since rough ground lifts wheels for a moment.
 The seat's vertical acceleration (``plant.seat_acc_z``) is reported: its RMS and its
 largest magnitude.
+
+**The device on the ride** (``--device [--seeds 5] [--preset automotive]``): each vehicle's
+ride through ``plant+wsm+controller``, the plant read through the sensors (the preset,
+default automotive, once per seed: seeds 0 .. N-1, or ``--seeds 0,3,7``) and the
+estimator, into ``results/long_ride_device``. The ride is benign throughout, so the goal
+is no alarm and no intervention: reported per ride and per vehicle, alarm episodes (rising
+edges of ``wsm.alarm``) and interventions (rising edges of ``controller.intervening``)
+per hour of riding, and the time spent in each. A ride passes when it completes without
+a rollover, an alarm or an intervention (the speed bands are reported, not required:
+the limiter may hold a speed below the rider's). A ride already in ``--out`` (its
+``ride.json``) is not run again.
 """
 
 from __future__ import annotations
@@ -47,7 +58,7 @@ import platform
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +82,8 @@ RECORDED = (
     "plant.lifted_*",
 )
 AY_LIMIT = 0.3 * 9.81  # the ride's bound on |a_y| [m/s^2] (an expectation)
+DEVICE_SYSTEM = "plant+wsm+controller"  #: --device: the plant through the sensors and the estimator
+DEVICE_RECORDED = ("wsm.alarm", "wsm.llt", "controller.intervening", "controller.v_max")
 
 
 # ------------------------------------------------------------------ the programme
@@ -310,6 +323,17 @@ class RideResult:
     seat_rms: float = math.nan  #: RMS of the seat's vertical acceleration [m/s^2] (rough ride)
     seat_max: float = math.nan  #: its largest magnitude [m/s^2]
     rough: bool = False
+    seed: int | None = None  #: the sensors' seed of a ride through the device (--device)
+    alarm_episodes: int = 0  #: rising edges of wsm.alarm (--device)
+    alarm_s: float = 0.0  #: time with the alarm raised [s]
+    interventions: int = 0  #: rising edges of controller.intervening (--device)
+    intervening_s: float = 0.0  #: time intervening [s]
+    first_alarm: float = math.nan  #: [s]
+    first_intervention: float = math.nan  #: [s]
+
+    @property
+    def device(self) -> bool:
+        return self.seed is not None
 
     @property
     def rtf(self) -> float:
@@ -325,7 +349,15 @@ class RideResult:
     @property
     def ok(self) -> bool:
         """Passed: completed, no error; on the flat ride every expectation met, on the rough
-        ride no rollover (rough ground lifts wheels for a moment)."""
+        ride no rollover (rough ground lifts wheels for a moment), through the device no
+        rollover, no alarm and no intervention."""
+        if self.device:
+            return (
+                self.completed
+                and not self.rollover
+                and not self.error
+                and not self.alarm_episodes + self.interventions
+            )
         if self.rough:
             return self.completed and not self.rollover and not self.error
         return self.completed and not self.expectations_failed and not self.error
@@ -334,6 +366,29 @@ class RideResult:
 def vehicle_name(doc: dict[str, Any]) -> str:
     veh = doc.get("vehicle", {})
     return f"{veh.get('morphology', 'ISM')}{'+pilot' if veh.get('pilot') else ''}"
+
+
+def ride_folder(doc: dict[str, Any]) -> str:
+    """The folder of a ride's results under ``--out``: the vehicle, and its seed through the device."""
+    seed = doc.get("sensors", {}).get("seed") if doc.get("system") == DEVICE_SYSTEM else None
+    return vehicle_name(doc).replace("+", "_") + ("" if seed is None else f"_seed{seed}")
+
+
+def _device(doc: dict[str, Any], preset: str, seed: int) -> dict[str, Any]:
+    """The ride through the device (DEVICE_SYSTEM) on ``preset`` and ``seed``, recording the
+    alarm and the controller's intervening at the WSM's rate."""
+    outputs = dict(doc.get("outputs", {}))
+    outputs["variables"] = [*outputs.get("variables", []), *DEVICE_RECORDED]
+    outputs["interval"] = 0.02  # the WSM's and the controller's step: no episode falls between samples
+    return {**doc, "system": DEVICE_SYSTEM, "sensors": {"preset": preset, "seed": seed}, "outputs": outputs}
+
+
+def _episodes(x: Any) -> int:
+    """Rising edges of a recorded Boolean (one if it starts raised)."""
+    import numpy as np
+
+    on = np.asarray(x, dtype=float) > 0.5
+    return int(on[:1].sum()) + int(np.sum(on[1:] & ~on[:-1]))
 
 
 def vehicles() -> list[dict[str, Any]]:
@@ -360,7 +415,7 @@ def ride(doc: dict[str, Any], outdir: Path | None) -> RideResult:
     error = ""
     try:
         scenario = parse_scenario(doc)
-        result = run_scenario(scenario, outdir / name.replace("+", "_") if outdir else None)
+        result = run_scenario(scenario, outdir / ride_folder(doc) if outdir else None)
     except CosimError as err:
         result = getattr(err, "result", None)
         error = str(err)
@@ -394,7 +449,25 @@ def ride(doc: dict[str, Any], outdir: Path | None) -> RideResult:
         seat_rms=float(np.sqrt(np.mean(seat**2))),
         seat_max=float(np.max(np.abs(seat))),
         rough="terrain" in doc.get("ground", {}),
+        **_device_measures(doc, data),
     )
+
+
+def _device_measures(doc: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
+    """A ride through the device: its seed, alarm episodes and interventions ({} otherwise)."""
+    import numpy as np
+
+    if doc.get("system") != DEVICE_SYSTEM:
+        return {}
+    t = np.asarray(data["time"], dtype=float)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    out: dict[str, Any] = {"seed": int(doc["sensors"]["seed"])}
+    for key, var in (("alarm", "wsm.alarm"), ("intervention", "controller.intervening")):
+        on = np.asarray(data[var], dtype=float) > 0.5
+        out["alarm_episodes" if key == "alarm" else "interventions"] = _episodes(on)
+        out["alarm_s" if key == "alarm" else "intervening_s"] = float(np.sum(on) * dt)
+        out[f"first_{key}"] = float(t[np.argmax(on)]) if on.any() else math.nan
+    return out
 
 
 def _rough(doc: dict[str, Any]) -> dict[str, Any]:
@@ -410,7 +483,19 @@ def _ride_in_child(doc: dict[str, Any], outdir: Path | None) -> RideResult:
     import warnings
 
     warnings.simplefilter("ignore", DeprecationWarning)
-    return ride(doc, outdir)
+    saved = outdir / ride_folder(doc) / "ride.json" if outdir and doc.get("system") == DEVICE_SYSTEM else None
+    if saved is not None and saved.is_file():  # a ride through the device done before: resume
+        fields = json.loads(saved.read_text(encoding="utf-8"))
+        fields["lifted"], fields["expectations_failed"] = (
+            tuple(fields["lifted"]),
+            tuple(fields["expectations_failed"]),
+        )
+        return RideResult(**fields)
+    r = ride(doc, outdir)
+    if saved is not None:
+        saved.parent.mkdir(parents=True, exist_ok=True)
+        saved.write_text(json.dumps(asdict(r), indent=1), encoding="utf-8")
+    return r
 
 
 def run_all(docs: list[dict[str, Any]], jobs: int, outdir: Path | None) -> tuple[list[RideResult], float]:
@@ -427,8 +512,15 @@ def run_all(docs: list[dict[str, Any]], jobs: int, outdir: Path | None) -> tuple
                 r = fut.result()
             except Exception as err:  # a bug, or a worker that died: report it with the others
                 r = RideResult.broken(vehicle_name(doc), f"{type(err).__name__}: {err}")
+                if doc.get("system") == DEVICE_SYSTEM:
+                    r = replace(r, seed=int(doc["sensors"]["seed"]))
             results.append(r)
-            print(f"  {r.vehicle}: {r.status} at t = {r.end_time:g} s, {r.wall_s:.0f} s wall", flush=True)
+            seed = "" if r.seed is None else f" seed {r.seed}"
+            device = f", {r.alarm_episodes} alarms, {r.interventions} interventions" if r.device else ""
+            print(
+                f"  {r.vehicle}{seed}: {r.status} at t = {r.end_time:g} s, {r.wall_s:.0f} s wall{device}",
+                flush=True,
+            )
     return results, time.perf_counter() - wall0
 
 
@@ -463,8 +555,47 @@ def report(results: list[RideResult], total_wall: float, jobs: int) -> str:
     ]
     for r in results:
         for msg in ([r.error] if r.error else []) + list(r.expectations_failed):
-            lines.append(f"- {r.vehicle}: {msg}")
+            lines.append(f"- {r.vehicle}{'' if r.seed is None else f' (seed {r.seed})'}: {msg}")
+    if any(r.device for r in results):
+        lines += ["", *device_report(results)]
     return "\n".join(lines) + "\n"
+
+
+def device_report(results: list[RideResult]) -> list[str]:
+    """The rides through the device: per ride, then per vehicle per hour of riding."""
+    lines = [
+        "Through the device (alarm episodes: rising edges of wsm.alarm; interventions: of"
+        " controller.intervening):",
+        "",
+        "| vehicle | seed | completed | alarm episodes | alarm [s] | first alarm [s] | interventions"
+        " | intervening [s] | first intervention [s] |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r.vehicle} | {r.seed} | {'yes' if r.completed else '**no**'} | {r.alarm_episodes} "
+            f"| {r.alarm_s:.2f} | {_t(r.first_alarm)} | {r.interventions} | {r.intervening_s:.2f} "
+            f"| {_t(r.first_intervention)} |"
+        )
+    lines += [
+        "",
+        "| vehicle | rides | hours ridden | alarm episodes | per hour | interventions | per hour |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for vehicle in dict.fromkeys(r.vehicle for r in results):
+        mine = [r for r in results if r.vehicle == vehicle]
+        hours = sum(r.end_time for r in mine if math.isfinite(r.end_time)) / 3600.0
+        alarms, interventions = sum(r.alarm_episodes for r in mine), sum(r.interventions for r in mine)
+        per_hour = [n / hours if hours else math.nan for n in (alarms, interventions)]
+        lines.append(
+            f"| {vehicle} | {len(mine)} | {hours:.3f} | {alarms} | {per_hour[0]:.1f} "
+            f"| {interventions} | {per_hour[1]:.1f} |"
+        )
+    return lines
+
+
+def _t(x: float) -> str:
+    return "" if math.isnan(x) else f"{x:.2f}"
 
 
 def main() -> int:
@@ -484,6 +615,13 @@ def main() -> int:
         default="flat",
         help="rough: over ISO 8608 class C (ROUGH_GROUND), into results/long_ride_rough by default",
     )
+    parser.add_argument(
+        "--device",
+        action="store_true",
+        help=f"through {DEVICE_SYSTEM}: the sensors, the estimator, the WSM and the controller",
+    )
+    parser.add_argument("--seeds", default="5", help="with --device: N (seeds 0..N-1) or a,b,c (default 5)")
+    parser.add_argument("--preset", default="automotive", help="with --device: the sensor preset")
     args = parser.parse_args()
     if args.write_scenario:
         print(f"wrote {write_scenario()}")
@@ -495,8 +633,18 @@ def main() -> int:
             args.out = ROOT / "results" / "long_ride_rough"
     if not docs:
         parser.error(f"--only {args.only}: no such vehicle (ISM, ISM+pilot, SISM, SISM+pilot)")
+    if args.device:
+        from atvsim.evaluation import parse_seeds
+
+        try:
+            seeds = parse_seeds(args.seeds)
+        except ValueError as err:
+            parser.error(str(err))
+        docs = [_device(d, args.preset, seed) for d in docs for seed in seeds]
+        if args.out == ROOT / "results" / "long_ride":
+            args.out = ROOT / "results" / "long_ride_device"
     print(
-        f"ten-minute ride ({SCENARIO.relative_to(ROOT)}), {len(docs)} vehicles, {args.jobs} at a time",
+        f"ten-minute ride ({SCENARIO.relative_to(ROOT)}), {len(docs)} rides, {args.jobs} at a time",
         flush=True,
     )
     results, total = run_all(docs, args.jobs, args.out)

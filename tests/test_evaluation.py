@@ -297,3 +297,40 @@ def test_a_grade_runs_each_case_once_per_seed_through_the_overrides():
     from atvsim.cli import main
 
     assert main(["evaluate", "--seeds", "3"]) == 2  # --seeds without --sensors: a usage error
+
+
+@pytest.mark.slow
+@pytest.mark.exudyn
+def test_two_cases_on_two_seeds_of_the_automotive_grade_run_and_count_their_runs(tmp_path):
+    out = tmp_path / "ev"
+    names = ["hazardous/ramp5_ism_nopilot", "benign/ramp3_ism_nopilot"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "evaluate", str(FOLDER), "--only", *names, "-o", str(out),
+         "--sensors", "automotive", "--seeds", "0,1", "--workers", "2", "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    doc = json.loads((out / "evaluation.json").read_text())
+    assert not doc["failed_runs"] and doc["sensors"] == {"preset": "automotive", "seeds": [0, 1]}
+    rows = doc["rows"]
+    assert sorted((r["name"], r["seed"]) for r in rows) == sorted((n, s) for n in names for s in (0, 1))
+    haz = [r for r in rows if r["cls"] == "hazardous"]
+    # the open loop's plant does not see the devices: t1 is the seeds' and the ideal's
+    assert haz[0]["t1"] == haz[1]["t1"] and haz[0]["rms"] != haz[1]["rms"]
+    assert "flat" in doc["reference"]  # the ideal runs, made in the same command
+    goals = {g["name"]: g for g in doc["goals"]}
+    assert goals["indicator: at most 1 false alarm per 1 benign runs"]["measured"].startswith("0 of 2")
+    assert (
+        "against the ideal preset's"
+        in goals["indicator: median lead within 0.2 s of the ideal preset's"]["measured"]
+    )
+    # 4 runs of the grade and 2 ideal ones, each open and closed loop, in one resumable store
+    from atvsim.campaign.store import CampaignStore
+
+    with CampaignStore(out) as store:
+        assert len(store.rows()) == 12 and all(r["status"] == "done" for r in store.rows())
+    md = (out / "evaluation.md").read_text()
+    assert "Sensors: automotive, seeds 0, 1" in md and "| ramp5_ism_nopilot |" in md

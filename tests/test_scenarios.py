@@ -288,6 +288,31 @@ def test_the_ten_minute_ride_is_what_its_programme_writes():
     ]
 
 
+def test_the_ride_through_the_device_is_the_ride_on_its_seed_and_counts_alarms_per_hour():
+    """``long_ride.py --device``: the ride's scenario through plant+wsm+controller on a
+    preset and seed, recorded at the WSM's rate; its report counts episodes per hour."""
+    import dataclasses
+
+    from atvsim.scenario import parse_scenario, read_document
+
+    ride = _long_ride_module()
+    doc = ride._device(read_document(ride.SCENARIO), "automotive", 3)
+    scenario = parse_scenario(doc)
+    assert scenario.system == "plant+wsm+controller" and scenario.sensors.seed == 3
+    assert scenario.sensors.preset == "automotive" and doc["outputs"]["interval"] == 0.02
+    assert {"wsm.alarm", "controller.intervening"} <= set(doc["outputs"]["variables"])
+    assert ride.ride_folder(doc) == "ISM_seed3"
+    assert ride._episodes([0, 1, 1, 0, 1, 0]) == 2 and ride._episodes([1, 0]) == 1
+    base = ride.RideResult.broken("ISM", "")
+    rides = [
+        dataclasses.replace(base, end_time=600.0, completed=True, seed=s, alarm_episodes=a, interventions=i)
+        for s, a, i in ((0, 0, 0), (1, 2, 1))
+    ]
+    text = "\n".join(ride.device_report(rides))
+    assert "| ISM | 2 | 0.333 | 2 | 6.0 | 1 | 3.0 |" in text  # 1200 s: 2 episodes are 6 an hour
+    assert rides[0].ok and not rides[1].ok
+
+
 @pytest.mark.exudyn
 def test_a_broken_learnt_parameter_file_is_invalid_input_exit_3(tmp_path, monkeypatch, capsys):
     """A learnt-parameter file that does not parse is the user's input, named with what to
