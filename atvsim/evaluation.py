@@ -1,6 +1,7 @@
 """The evaluation set: the indicator and the controller on manoeuvres they were not tuned on.
 
     atvsim evaluate [FOLDER] [-o OUT] [--only NAME ...] [--subset FILE] [--workers N] [--docs] [--check]
+                    [--sensors PRESET [--seeds N|a,b,c] [--against DIR]]
 
 ``FOLDER`` (default ``scenarios/evaluation``) holds scenario files in ``hazardous/`` (runs
 that reach |LLT| >= 0.8 open loop) and ``benign/`` (runs that stay below 0.5); its
@@ -33,6 +34,20 @@ hazardous runs, no intervention on a benign one. A run that failed counts as a f
 every goal it bears on and is listed. ``OUT/evaluation.md`` holds the tables,
 ``OUT/evaluation.json`` the numbers. Exit codes: 4 if a run failed; with ``--check``, 5
 if a goal is not met; else 0.
+
+**On a sensor grade** (``--sensors automotive --seeds 5``; issue 25 §4): the files state
+``[sensors] preset = "ideal"``; this runs each case once per seed (``N``: 0 .. N−1, or
+``a,b,c``) with the overrides ``sensors.preset`` and ``sensors.seed`` (the campaign
+engine's :func:`~atvsim.campaign.spec.apply_override`: the runs are keyed by their
+documents, so a resume runs only what is missing). The goals then count runs: a
+hazardous case misses if any of its seeds misses (the tables say how many did); the false
+alarms are at most GOAL_FALSE_ALARMS per as many benign runs as the set has benign cases
+(1 per 44: 5 over 220 runs with 5 seeds; 1 per 24 on natural ground); the median lead is
+over every run, and must be within GOAL_LEAD_DISTANCE of the ideal preset's (that of the
+ideal evaluation in ``--against DIR``, or else of the ideal runs, made into ``OUT`` in
+the same command); rollovers, max |LLT| and interventions are per run. The tables
+(``--docs``: between the ``evaluation:ROLE-sensors`` markers) have a line per case over
+its seeds.
 """
 
 from __future__ import annotations
