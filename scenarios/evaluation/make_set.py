@@ -60,10 +60,10 @@ OUTPUTS = (
     '"plant.steering_angle", "wsm.*", "controller.*"]\ninterval = 0.02'
 )
 #: the sensors every file of the set states (issue 25 §3): the plant's truth read exactly,
-#: through the estimator, as the tables of docs/indicator.md and docs/controller.md were
-#: measured (with the truth wired into the devices); to be measured again, with a real grade too
+#: through the estimator; ``atvsim evaluate --sensors PRESET --seeds N`` runs the set on a
+#: real grade (issue 25 §4)
 SENSORS = (
-    "[sensors]\n# the truth read exactly, through the estimator; the docs' tables predate the sensors\n"
+    "[sensors]\n# the truth read exactly, through the estimator (atvsim evaluate --sensors: a real grade)\n"
     'preset = "ideal"'
 )
 
