@@ -193,10 +193,13 @@ class Grade:
 
     preset: str  #: one of ``controllers.sensors.PRESETS``
     seeds: tuple[int, ...]  #: each in ``controllers.sensors.SEED``
+    #: ``[sensors.parameters]`` over the preset, (name, value) pairs (``gyro_latency``, 0.02)
+    parameters: tuple[tuple[str, float], ...] = ()
 
     @property
     def label(self) -> str:
-        return f"{self.preset}, seeds {', '.join(map(str, self.seeds))}"
+        over = "".join(f", {k} = {v:g}" for k, v in self.parameters)
+        return f"{self.preset}{over}, seeds {', '.join(map(str, self.seeds))}"
 
 
 @dataclass
@@ -298,8 +301,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 def _runs(cases: Sequence[Case], grade: Grade | None = None) -> list[RunSpec]:
     """Each case open and closed loop; on a ``grade``, once per seed, its document's
-    ``sensors.preset`` and ``sensors.seed`` overridden (the campaign engine's
-    :func:`apply_override`), the two in the run's parameters."""
+    ``sensors.preset``, ``sensors.seed`` and the grade's ``sensors.parameters.NAME``
+    overridden (the campaign engine's :func:`apply_override`), each in the run's
+    parameters."""
     out = []
     for case in cases:
         for seed in grade.seeds if grade else (None,):
@@ -309,7 +313,11 @@ def _runs(cases: Sequence[Case], grade: Grade | None = None) -> list[RunSpec]:
                 params: dict[str, Any] = {"scenario": case.name, "class": case.cls, "system": system}
                 if grade is not None:
                     doc.setdefault("sensors", {})
-                    for key, value in (("sensors.preset", grade.preset), ("sensors.seed", seed)):
+                    if grade.parameters:
+                        doc["sensors"].setdefault("parameters", {})
+                    over = [("sensors.preset", grade.preset), ("sensors.seed", seed)]
+                    over += [(f"sensors.parameters.{k}", v) for k, v in grade.parameters]
+                    for key, value in over:
                         apply_override(doc, key, value)
                         params[key] = value
                 # the models are the same whatever the sensors' grade: the record, no second parse

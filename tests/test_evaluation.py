@@ -13,6 +13,7 @@ import pytest
 
 from atvsim import evaluation as ev_mod
 from atvsim.evaluation import CLASSES, load_set, read_subset
+from atvsim.scenario import parse_scenario
 from cosim import SystemFileError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -289,6 +290,10 @@ def test_a_grade_runs_each_case_once_per_seed_through_the_overrides():
         (0, ev_mod.OPEN), (0, ev_mod.CLOSED), (3, ev_mod.OPEN), (3, ev_mod.CLOSED)]  # fmt: skip
     assert all(r.scenario["sensors"]["preset"] == "automotive" for r in graded)
     assert cases[0].scenario.document["sensors"] == {"preset": "ideal"}  # the case itself untouched
+    slow = ev_mod._runs(cases, ev_mod.Grade("automotive", (0,), (("gyro_latency", 0.02),)))
+    assert slow[0].scenario["sensors"]["parameters"] == {"gyro_latency": 0.02}
+    assert slow[0].parameters["sensors.parameters.gyro_latency"] == 0.02 and slow[0].id != graded[0].id
+    assert parse_scenario(slow[0].scenario).settings["sensors"].parameters["gyro_latency"] == 0.02
     assert ev_mod.parse_seeds("3") == (0, 1, 2) and ev_mod.parse_seeds("0,3,7") == (0, 3, 7)
     assert ev_mod.parse_seeds("4,") == (4,)
     for bad in ("0", "a", "1,1", "-1,2"):
@@ -314,7 +319,11 @@ def test_two_cases_on_two_seeds_of_the_automotive_grade_run_and_count_their_runs
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     doc = json.loads((out / "evaluation.json").read_text())
-    assert not doc["failed_runs"] and doc["sensors"] == {"preset": "automotive", "seeds": [0, 1]}
+    assert not doc["failed_runs"] and doc["sensors"] == {
+        "preset": "automotive",
+        "seeds": [0, 1],
+        "parameters": [],
+    }
     rows = doc["rows"]
     assert sorted((r["name"], r["seed"]) for r in rows) == sorted((n, s) for n in names for s in (0, 1))
     haz = [r for r in rows if r["cls"] == "hazardous"]
