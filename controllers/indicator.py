@@ -135,10 +135,14 @@ class GroundClass:
 
 #: The default allowance per rad of the ground's roll excitation RMS [1/rad]
 #: (docs/indicator.md, "The indicator on natural ground"): 3 (a Gaussian's peak over a
-#: run) times the plant's LLT RMS per rad of the excitation's RMS, 67 /rad, measured on
+#: run) times the plant's LLT RMS per rad of the excitation's RMS, 47 /rad, measured on
 #: the ISM driven straight at 6 m/s over ISO 8608 class D ground (seed 101, not an
-#: evaluation case; the SISM with pilot's is 109 /rad).
-EXCITATION_GAIN = 200.0
+#: evaluation case; the SISM with pilot's is 76 /rad) with the input the standard systems
+#: give the WSM, the estimator's bank on ideal sensors (``benchmarks/excitation_gain.py``).
+#: On the plant's contact-plane cross slope, the input before the sensors, it was 67 /rad
+#: (a gain of 200): the estimated bank, the body's roll less its suspension's, carries
+#: 1.4 times the contact plane's excitation on that ground.
+EXCITATION_GAIN = 140.0
 
 
 @dataclass(frozen=True)
