@@ -87,7 +87,8 @@ VARIABLES = (
 MODEL = TableModel(
     identifier=MODEL_IDENTIFIER,
     description="Corrective controller: speed limiter from the predicted steady-state LLT, "
-    "bounded steering correction",
+    "bounded steering correction. Parameter defaults: learnt on the ISM without pilot (atvsim "
+    "sets the other vehicles' from a scenario's [vehicle]; their files: fmus/wsm/vehicles/)",
     variables=VARIABLES,
     data_type="CtlData",
     data_header=HERE / "ctl_data.h",

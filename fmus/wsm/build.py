@@ -82,7 +82,9 @@ VARIABLES = (
 
 MODEL = TableModel(
     identifier=MODEL_IDENTIFIER,
-    description="WSM rollover-risk indicator (Bouton et al.): LLT with sliding, predicted 2 s ahead",
+    description="WSM rollover-risk indicator (Bouton et al.): LLT with sliding, predicted 2 s ahead. "
+    "Parameter defaults: learnt on the ISM without pilot (atvsim sets the other vehicles' learnt "
+    "parameters from a scenario's [vehicle]; their files: fmus/wsm/vehicles/)",
     variables=VARIABLES,
     data_type="WsmData",
     data_header=HERE / "wsm_data.h",
