@@ -80,7 +80,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from cosim.ssp import load_ssp
 
             result = simulate(
-                load_ssp(system, step=args.step), outdir, progress=not args.no_progress, **logging_options
+                load_ssp(system, step=args.step, stop=args.stop, algorithm=args.algorithm),
+                outdir,
+                progress=not args.no_progress,
+                **logging_options,
             )
         elif is_scenario_file(system):
             from .scenario import load_scenario, run_scenario
@@ -395,6 +398,14 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario or system file")
     run.add_argument("system", help="the scenario or system TOML file, or an SSP archive (.ssp, .ssd)")
     run.add_argument("--step", type=float, help="communication step of an SSP file that does not give one")
+    run.add_argument(
+        "--stop", type=float, help="stop time [s] of an SSP file (default: its DefaultExperiment's)"
+    )
+    run.add_argument(
+        "--algorithm",
+        choices=("jacobi", "gauss-seidel"),
+        help="coupling of an SSP file (default: atvsim's annotation's, else jacobi, libcosim's)",
+    )
     run.add_argument("-o", "--output", help="output folder (default: out/<system name>)")
     run.add_argument("--no-progress", action="store_true", help="never show the progress bar")
     run.add_argument(

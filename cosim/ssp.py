@@ -303,11 +303,40 @@ def _extract(archive: Path) -> Path:
     return where
 
 
-def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
+#: the OSP (libcosim) annotation's type, and the step, start and stop it may give
+OSP_ANNOTATION = "com.opensimulationplatform"
+
+
+def _osp_algorithm(root: Any) -> dict[str, float]:
+    """``baseStepSize``, ``startTime`` and ``stopTime`` of an OSP ``FixedStepAlgorithm``
+    annotation anywhere in the SSD (libcosim writes it in ``ssd:DefaultExperiment``'s
+    annotations), as floats; {} when there is none."""
+    for note in root.iter(_q("ssc", "Annotation")):
+        if note.get("type") != OSP_ANNOTATION:
+            continue
+        for el in note.iter():
+            if isinstance(el.tag, str) and el.tag.rpartition("}")[2] == "FixedStepAlgorithm":
+                out = {}
+                for key in ("baseStepSize", "startTime", "stopTime"):
+                    try:
+                        if el.get(key) is not None:
+                            out[key] = float(el.get(key))
+                    except ValueError:
+                        continue
+                return out
+    return {}
+
+
+def load_ssp(
+    path: Path | str, step: float | None = None, stop: float | None = None, algorithm: str | None = None
+) -> SystemSpec:
     """Read an ``.ssp`` archive or ``.ssd`` file as a :class:`SystemSpec`.
 
-    ``step`` is the communication step; it is needed only when the file has no
-    ``org.atvsim.system`` annotation (SSP 1.0 has no element for it).
+    ``step`` is the communication step: given, else the ``org.atvsim.system``
+    annotation's, else an OSP ``FixedStepAlgorithm``'s ``baseStepSize`` (SSP 1.0 has no
+    element for it). ``stop``: given, else ``ssd:DefaultExperiment``'s, else the OSP
+    annotation's. ``algorithm`` (``"jacobi"``, ``"gauss-seidel"``): given, else the
+    atvsim annotation's, else Jacobi (libcosim's fixed-step algorithm's coupling).
 
     Raises:
         SystemFileError: the file is missing, not an archive, not well-formed or not valid
@@ -411,17 +440,30 @@ def load_ssp(path: Path | str, step: float | None = None) -> SystemSpec:
         connections.append(Connection(src, dst, gain, offset, (src, dst) in delays))
     exp = root.find("ssd:DefaultExperiment", NS)
     sim_cfg = settings.get("simulation", {})
-    dt = step if step is not None else sim_cfg.get("step")
+    osp = _osp_algorithm(root)
+    dt = step if step is not None else sim_cfg.get("step", osp.get("baseStepSize"))
     if dt is None:
-        p.add("communication step", "SSP 1.0 has none; pass step= (CLI: --step) to load_ssp")
-    if exp is None or exp.get("stopTime") is None:
-        p.add("ssd:DefaultExperiment", "no stopTime; atvsim needs the stop time")
+        p.add(
+            "communication step",
+            "the archive gives none (SSP 1.0 has no element for it; no atvsim or OSP "
+            "FixedStepAlgorithm annotation): pass step= (CLI: --step)",
+        )
+    if stop is None and exp is not None and exp.get("stopTime") is not None:
+        stop = float(exp.get("stopTime"))
+    if stop is None:
+        stop = osp.get("stopTime")
+    if stop is None:
+        p.add("ssd:DefaultExperiment", "no stopTime (nor an OSP annotation's): pass stop= (CLI: --stop)")
+    start = float(exp.get("startTime", 0.0)) if exp is not None else osp.get("startTime", 0.0)
     config = f"annotation {ANNOTATION}"
+    scheme = p.enum(sim_cfg, "algorithm", f"{config} simulation", CouplingScheme, CouplingScheme.JACOBI)
+    if algorithm is not None:
+        scheme = p.enum({"algorithm": algorithm}, "algorithm", "--algorithm", CouplingScheme, scheme)
     sim = SimulationSpec(
         step=float(dt) if dt is not None else 1.0,
-        stop=float(exp.get("stopTime")) if exp is not None and exp.get("stopTime") is not None else 0.0,
-        start=float(exp.get("startTime", 0.0)) if exp is not None else 0.0,
-        algorithm=p.enum(sim_cfg, "algorithm", f"{config} simulation", CouplingScheme, CouplingScheme.JACOBI),
+        stop=float(stop) if stop is not None else 0.0,
+        start=float(start),
+        algorithm=scheme,
         extrapolation=p.enum(
             sim_cfg, "extrapolation", f"{config} simulation", Extrapolation, Extrapolation.HOLD
         ),

@@ -8,6 +8,7 @@ transformation) runs; bad SSP files are clear errors."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import subprocess
 import sys
 import zipfile
@@ -23,6 +24,7 @@ from atvsim.scenario import load_scenario, scenario_system
 from cosim import (
     ComponentSpec,
     Connection,
+    CouplingScheme,
     InputProfile,
     Interpolation,
     InvalidSystemError,
@@ -202,7 +204,7 @@ def _partner_ssp(fmus, path, ssd=SSD_PARTNER):
 
 def test_partner_ssp_with_ssv_and_linear_transformation(fmus, tmp_path):
     ssp = _partner_ssp(fmus, tmp_path / "loop.ssp")
-    with pytest.raises(InvalidSystemError, match=r"communication step: SSP 1\.0 has none"):
+    with pytest.raises(InvalidSystemError, match=r"communication step: the archive gives none"):
         load_ssp(ssp)
     spec = load_ssp(ssp, step=0.001)
     assert spec.components[0].parameters == {"x0": 1.0} and spec.components[1].parameters == {"k": -0.5}
@@ -304,3 +306,38 @@ def test_cli_export_then_run(tmp_path):
     assert run.returncode == 0, run.stderr
     # Fig. 6: the ISM rolls over (paper: near 14 s); the plant requests termination
     assert run.stdout.startswith("terminated: termination requested by plant at t = 14."), run.stdout
+
+
+#: libcosim's way of giving the step: an OSP FixedStepAlgorithm annotation in the
+#: DefaultExperiment (its demo archive's), here with no stop time of the SSP's own
+SSD_OSP = SSD_PARTNER.replace(
+    ' <ssd:DefaultExperiment startTime="0" stopTime="2"/>',
+    ' <ssd:DefaultExperiment startTime="0"><ssd:Annotations>'
+    '<ssc:Annotation type="com.opensimulationplatform">'
+    '<osp:SimulationInformation xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">'
+    '<osp:FixedStepAlgorithm baseStepSize="1e-3"/></osp:SimulationInformation>'
+    "</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>",
+)
+
+
+def test_another_tools_step_annotation_is_read_and_stop_and_algorithm_are_given(fmus, tmp_path):
+    ssp = _partner_ssp(fmus, tmp_path / "osp.ssp", SSD_OSP)
+    with pytest.raises(InvalidSystemError, match=r"no stopTime .*pass stop= \(CLI: --stop\)"):
+        load_ssp(ssp)  # the step is found; the stop time is missing, and said so
+    spec = load_ssp(ssp, stop=2.0)
+    assert spec.simulation.step == 1e-3 and spec.simulation.stop == 2.0
+    assert spec.simulation.algorithm is CouplingScheme.JACOBI  # libcosim's fixed-step coupling
+    r = simulate(spec)
+    assert r["integ.y"][-1] == pytest.approx(np.exp(-2.0), rel=5e-3)
+    gs = load_ssp(ssp, stop=2.0, algorithm="gauss-seidel")
+    assert gs.simulation.algorithm is CouplingScheme.GAUSS_SEIDEL
+    with pytest.raises(InvalidSystemError, match=r"--algorithm"):
+        load_ssp(ssp, stop=2.0, algorithm="runge-kutta")
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "run", str(ssp), "--stop", "0.5", "-o", str(out),
+         "--no-progress"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / "summary.json").read_text())["end_time"] == pytest.approx(0.5)
