@@ -115,13 +115,20 @@ class _Watch:
         for ref in self.refs:
             comp, var = split_ref(ref)
             by_comp.setdefault(comp, []).append(var)
-        self._readers = [(comp, vars_, slaves[comp].accessor(vars_)) for comp, vars_ in by_comp.items()]
+        self._readers = [
+            (comp, vars_, slaves[comp].accessor(vars_), resolved.factors.get(comp, 1))
+            for comp, vars_ in by_comp.items()
+        ]
         self.stats: dict[str, dict[str, Any]] = {}
 
-    def _values(self) -> dict[str, Any]:
+    def _values(self, k: int | None = None) -> dict[str, Any]:
+        """The watched values; at step counter ``k``, only those of components whose own
+        step ends there (a component of decimation factor m > 1 has, between, the values
+        of the end of a step still to come)."""
         values: dict[str, Any] = {}
-        for comp, vars_, accessor in self._readers:
-            values.update({f"{comp}.{v}": x for v, x in zip(vars_, accessor.get(), strict=True)})
+        for comp, vars_, accessor, factor in self._readers:
+            if k is None or k % factor == 0:
+                values.update({f"{comp}.{v}": x for v, x in zip(vars_, accessor.get(), strict=True)})
         return values
 
     def start(self, t: float) -> None:
@@ -131,8 +138,8 @@ class _Watch:
             else:
                 self.stats[ref] = {"initial": value, "final": value, "changes": 0, "first_change": None}
 
-    def update(self, t: float, events: EventLog) -> None:
-        for ref, value in self._values().items():
+    def update(self, k: int, t: float, events: EventLog) -> None:
+        for ref, value in self._values(k).items():
             st = self.stats[ref]
             if self.kinds[ref] == "real":
                 if abs(value) > st["peak_abs"]:  # a NaN never passes: the peak stays finite
@@ -306,7 +313,7 @@ class Execution:
         self._stamp_pending()
         for o in self.observers:
             o.after_step(self.k, self.time)
-        self._watch.update(self.time, self.events)
+        self._watch.update(self.k, self.time, self.events)
         if outcome.terminated:
             self._end(
                 RunStatus.TERMINATED,
