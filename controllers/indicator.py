@@ -11,11 +11,13 @@ is the selected class's *steady-state* LLT at the inputs extrapolated H seconds 
 
 The steering is extrapolated at its rate for no longer than that rate has lasted: over
 min(H, age), where age is the time the filtered steering rate has kept its sign (above
-``rate_floor``). A rider's turn-in that has gone on for 2 s is taken to go on for 2 s
-more, as eq. 11 does; a slalom's or a lane change's rate, which reverses within a second,
-or a brief correction, is not extrapolated beyond what it has shown. The change is also
-bounded by the angle the rider holds, |δ| (a turn is measured from straight ahead:
-``_steering_ahead``). The speed is extrapolated over H, as in eq. 11.
+``rate_floor``; a spell at or below the floor shorter than ``rate_hold`` keeps the sign:
+the staircase a quantised steering sensor reads of a slow ramp). A rider's turn-in that
+has gone on for 2 s is taken to go on for 2 s more, as eq. 11 does; a slalom's or a lane
+change's rate, which reverses within a second, or a brief correction, is not
+extrapolated beyond what it has shown. The change is also bounded by the angle the rider
+holds, |δ| (a turn is measured from straight ahead: ``_steering_ahead``). The speed is
+extrapolated over H, as in eq. 11.
 
 **Natural ground.** The bank input φ_r is what an inclinometer reads of the ground
 under the vehicle: on natural ground it carries a bump's or a hollow's short roll
@@ -43,6 +45,7 @@ params) -> (IndicatorState, IndicatorOutputs)`` once per sample. The C FMU
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -143,6 +146,18 @@ class GroundClass:
 #: (a gain of 200): the estimated bank, the body's roll less its suspension's, carries
 #: 1.4 times the contact plane's excitation on that ground.
 EXCITATION_GAIN = 140.0
+#: The default ``rate_hold`` [s]: one LSB of the standard steering sensor (0.1°,
+#: ``controllers.sensors``) at the default ``rate_floor`` (0.0035 rad/s, 0.2°/s).
+RATE_HOLD = 0.5
+
+
+@dataclass(frozen=True)
+class RateAge:
+    """The age of the steering rate (:func:`_rate_age`)."""
+
+    age: float = 0.0  #: how long the rate has kept its sign [s]
+    sign: float = 0.0  #: the sign of its last value above the floor (0: none)
+    quiet: float = 0.0  #: how long it has been at or below the floor [s]
 
 
 @dataclass(frozen=True)
@@ -162,7 +177,12 @@ class IndicatorParams:
             the gyro's noise never change the class.
         dwell: minimum time between two class changes [s].
         rate_floor: a filtered steering rate below this [rad/s] has no sign: it ends
-            the age of the steering rate (the extrapolation, see the module docstring).
+            the age of the steering rate (the extrapolation, see the module docstring)...
+        rate_hold: ... once it has lasted longer than this [s]; 0: at once. A shorter
+            spell keeps the age counting, with the sign the rate had: a quantised
+            steering sensor reads a slow ramp as a staircase, whose filtered rate falls
+            below the floor between its steps. The default, 0.5 s, is the time a ramp at
+            the floor's rate takes to move one LSB of the standard steering sensor (0.1°).
         substeps: the minimum number of RK4 substeps per sample; more are taken where
             the yaw frame needs them to stay stable (``wsm.substeps_for``).
         tau_bank: time constant of the low-pass of the bank input that the WSM and the
@@ -184,6 +204,7 @@ class IndicatorParams:
     error_floor: float = 1e-4
     dwell: float = 0.5
     rate_floor: float = 0.0035
+    rate_hold: float = RATE_HOLD
     substeps: int = 5
     tau_bank: float = 0.5
     tau_excitation: float = 0.1
@@ -229,6 +250,7 @@ RANGES: dict[str, Range] = {
     "error_floor": Range(0.0, 1e3, "rad2/s2"),
     "dwell": Range(0.0, 1e3, "s"),
     "rate_floor": Range(0.0, 10.0, "rad/s"),
+    "rate_hold": Range(0.0, 100.0, "s"),
     # the RK4 loop runs substeps times per sample (2e9 ran for minutes)
     "substeps": Range(1, 1000, integer=True),
     # 0 takes the bank input as it is; 100 s is far beyond any slope's entry
@@ -292,6 +314,8 @@ class IndicatorState:
     started: bool
     delta_dot: float = 0.0  #: the last filtered steering rate [rad/s]
     rate_age: float = 0.0  #: how long the steering rate has kept its sign [s]
+    rate_sign: float = 0.0  #: the sign of its last value above the floor (0: none yet)
+    rate_quiet: float = 0.0  #: how long it has been at or below the floor [s]
     ground: GroundFilter = field(default_factory=GroundFilter)  #: the bank input's filters
 
 
@@ -335,11 +359,24 @@ def _filter(prev: float, x: float, dt: float, tau: float) -> tuple[float, float]
     return new, (x - new) / tau
 
 
-def _rate_age(started: bool, age: float, previous: float, rate: float, dt: float, floor: float) -> float:
-    """How long the filtered steering ``rate`` [rad/s] has kept its sign [s], from the last
-    sample's ``age`` and ``previous`` rate: 0 once it turns or falls to ``floor``. The
-    steering is extrapolated over min(H, this) (the indicator's and the limiter's)."""
-    return age + dt if started and abs(rate) > floor and rate * previous > 0.0 else 0.0
+def _rate_age(
+    started: bool, age: RateAge, previous: float, rate: float, dt: float, floor: float, hold: float
+) -> RateAge:
+    """How long the filtered steering ``rate`` [rad/s] has kept its sign [s] (``age``), from
+    the last sample's and its ``previous`` rate: 0 once it turns, or once it has been at or
+    below ``floor`` for longer than ``hold`` [s]. Through a shorter spell it counts on with
+    the sign it had, so that a slow ramp read by a quantised sensor, a staircase whose
+    filtered rate falls below the floor between steps, keeps its age; with ``hold`` 0 a
+    rate at the floor ends it at once (the rule before). The steering is extrapolated over
+    min(H, the age) (the indicator's and the limiter's)."""
+    if not started:
+        return RateAge()
+    if abs(rate) > floor:
+        kept = rate * previous > 0.0 or (rate * age.sign > 0.0 and age.quiet <= hold)
+        return RateAge(age.age + dt if kept else 0.0, math.copysign(1.0, rate), 0.0)
+    quiet = age.quiet + dt
+    held = quiet <= hold and age.sign != 0.0
+    return RateAge(age.age + dt if held else 0.0, age.sign, quiet)
 
 
 def _steering_ahead(delta: float, rate: float, age: float, horizon: float) -> float:
@@ -451,7 +488,9 @@ def step(
     selected, since = _select(state, error, dt, p)
     cp = p.class_params(selected, load)
     out = wsm.outputs(0.0, np.array([*yaw[selected], *roll]), u, cp)
-    age = _rate_age(state.started, state.rate_age, state.delta_dot, delta_dot, dt, p.rate_floor)
+    last = RateAge(state.rate_age, state.rate_sign, state.rate_quiet)
+    rate = _rate_age(state.started, last, state.delta_dot, delta_dot, dt, p.rate_floor, p.rate_hold)
+    age = rate.age
     future = class_steady_state(
         p.vehicle,
         p.classes[selected],
@@ -461,7 +500,20 @@ def step(
         bank,
     )
     new_state = IndicatorState(
-        tuple(yaw), roll, future, error, selected, since, vf, df, True, delta_dot, age, ground
+        tuple(yaw),
+        roll,
+        future,
+        error,
+        selected,
+        since,
+        vf,
+        df,
+        True,
+        delta_dot,
+        age,
+        rate.sign,
+        rate.quiet,
+        ground,
     )
     margin = allowance(ground.roughness, p.excitation_gain)
     outputs = IndicatorOutputs(

@@ -61,9 +61,11 @@ from . import wsm
 from .indicator import (
     EXCITATION_GAIN,
     MAX_CLASSES,
+    RATE_HOLD,
     GroundClass,
     GroundFilter,
     IndicatorParams,
+    RateAge,
     _filter,
     _rate_age,
     _steering_ahead,
@@ -86,7 +88,8 @@ class LimiterParams:
             extrapolated over min(H, the time it has kept its sign), as the indicator's.
         tau_derivative: time constant of the steering-rate filter [s].
         rate_floor: a filtered steering rate below this [rad/s] has no sign: it ends the
-            age of the rate (the extrapolation).
+            age of the rate (the extrapolation) ...
+        rate_hold: ... once it has lasted longer than this [s], as the indicator's.
         closing_time: PFC closing time T_close of the reference trajectory [s].
         v_search_max: the highest speed the bisection considers [m/s].
         brake_margin: overspeed tolerated before braking [m/s].
@@ -115,6 +118,7 @@ class LimiterParams:
     horizon: float = 2.0
     tau_derivative: float = 0.3
     rate_floor: float = 0.0035
+    rate_hold: float = RATE_HOLD
     closing_time: float = 1.0
     v_search_max: float = 15.0
     brake_margin: float = 0.3
@@ -158,6 +162,7 @@ RANGES: dict[str, Range] = {
     # below 0.1 ms the filter does nothing, and its rate (x - y_f)/tau overflows
     "tau_derivative": Range(1e-4, 100.0, "s"),
     "rate_floor": Range(0.0, 10.0, "rad/s"),
+    "rate_hold": Range(0.0, 100.0, "s"),
     # lambda = exp(-3 Ts / T_close): at least 1 ms
     "closing_time": Range(1e-3, 100.0, "s"),
     # bounds the speed scan (1e12 m/s ran for minutes)
@@ -200,6 +205,8 @@ class LimiterState:
     delta_cmd: float = 0.0  #: the steering last commanded [rad]
     delta_dot: float = 0.0  #: the last filtered rate of the rider's steering [rad/s]
     rate_age: float = 0.0  #: how long that rate has kept its sign [s]
+    rate_sign: float = 0.0  #: the sign of its last value above the floor (0: none yet)
+    rate_quiet: float = 0.0  #: how long it has been at or below the floor [s]
     ground: GroundFilter = field(default_factory=GroundFilter)  #: (``indicator.ground_filter``)
 
 
@@ -323,7 +330,9 @@ def step(
         df, delta_dot = _filter(state.delta_filtered, u.delta_rider, dt, p.tau_derivative)
     else:
         df, delta_dot = u.delta_rider, 0.0
-    age = _rate_age(state.started, state.rate_age, state.delta_dot, delta_dot, dt, p.rate_floor)
+    last = RateAge(state.rate_age, state.rate_sign, state.rate_quiet)
+    rate = _rate_age(state.started, last, state.delta_dot, delta_dot, dt, p.rate_floor, p.rate_hold)
+    age = rate.age
     delta_h = _steering_ahead(u.delta_rider, delta_dot, age, p.horizon)
     taus = (p.tau_bank, p.tau_excitation, p.tau_rough)
     ground = ground_filter(state.ground, state.started, u.bank_angle, dt, *taus)
@@ -364,4 +373,7 @@ def step(
     )
     intervening = v_cmd < u.v_rider or brake > 0.0 or delta_cmd != u.delta_rider
     out = LimiterOutputs(v_cmd, brake, delta_cmd, v_max, intervening)
-    return LimiterState(v_ref, df, active, correction, True, delta_cmd, delta_dot, age, ground), out
+    new = LimiterState(
+        v_ref, df, active, correction, True, delta_cmd, delta_dot, age, rate.sign, rate.quiet, ground
+    )
+    return new, out

@@ -154,3 +154,46 @@ def test_an_invalid_network_is_named(network, needle):
     assert any(needle in problem and "'slippery'" in problem for problem in params.problems()), (
         params.problems()
     )
+
+
+def _staircase_ages(rate_deg: float, hold: float, seconds: float = 10.0) -> list[float]:
+    """The steering rate's age on a ramp of ``rate_deg`` [deg/s] read by a 0.1 deg sensor,
+    through the indicator's derivative filter (0.3 s) at 20 ms."""
+    import math
+
+    dt, lsb, age, prev, yf, out = 0.02, math.radians(0.1), ind.RateAge(), 0.0, 0.0, []
+    for k in range(1, int(seconds / dt)):
+        x = lsb * math.floor(math.radians(rate_deg) * k * dt / lsb + 1e-9)
+        yf, rate = ind._filter(yf, x, dt, 0.3)
+        age = ind._rate_age(True, age, prev, rate, dt, 0.0035, hold)
+        prev = rate
+        out.append(age.age)
+    return out
+
+
+def test_a_slow_ramp_read_by_a_quantised_sensor_keeps_its_rates_age():
+    """The staircase of a 0.3 deg/s ramp read at 0.1 deg: its filtered rate falls below
+    rate_floor (0.2 deg/s) for 0.06 s before each step. With rate_hold (0.5 s: one LSB at
+    the floor's rate) the age counts on through those spells, so the ramp is extrapolated;
+    with rate_hold 0 (the rule before) it ends at each, and never reaches 0.3 s."""
+    assert max(_staircase_ages(0.3, 0.0)) < 0.3
+    held = _staircase_ages(0.3, ind.RATE_HOLD)
+    assert held[-1] > 9.0 and min(held[100:]) > 1.5
+    assert max(_staircase_ages(1.0, 0.0)) > 9.0  # a fast ramp's steps overlap: no spell
+    # a ramp slower than one LSB per rate_hold (0.1 deg/s: 1 s a step) is no rate
+    assert max(_staircase_ages(0.1, ind.RATE_HOLD)) < 1.0
+
+
+def test_the_rates_age_ends_when_it_turns_or_stays_quiet_past_the_hold():
+    floor, hold, dt = 0.0035, 0.5, 0.02
+    a = ind._rate_age(True, ind.RateAge(), 0.0, 0.01, dt, floor, hold)
+    a = ind._rate_age(True, a, 0.01, 0.01, dt, floor, hold)
+    assert a.age == pytest.approx(dt) and a.sign == 1.0
+    quiet = ind._rate_age(True, a, 0.01, 0.001, dt, floor, hold)  # below the floor: held
+    assert quiet.age == pytest.approx(2 * dt) and quiet.quiet == pytest.approx(dt)
+    assert ind._rate_age(True, quiet, 0.001, -0.01, dt, floor, hold).age == 0.0  # turned
+    assert ind._rate_age(True, quiet, 0.001, 0.01, dt, floor, hold).age == pytest.approx(3 * dt)
+    long = replace(quiet, quiet=hold)
+    assert ind._rate_age(True, long, 0.001, 0.001, dt, floor, hold).age == 0.0  # past the hold
+    assert ind._rate_age(True, quiet, 0.001, 0.001, dt, floor, 0.0).age == 0.0  # hold 0: the rule before
+    assert ind._rate_age(False, a, 0.01, 0.01, dt, floor, hold) == ind.RateAge()

@@ -84,7 +84,9 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     double df = delta_rider, delta_dot = 0.0;
     if (s->started) indicator_filter(s->delta_filtered, delta_rider, dt, p->tau_derivative, &df, &delta_dot);
     /* the rider's steering rate is extrapolated for no longer than it has kept its sign */
-    const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
+    const IndicatorRate rate =
+        indicator_rate_age(s->started, s->rate, s->delta_dot, delta_dot, dt, p->rate_floor, p->rate_hold);
+    const double age = rate.age;
     double delta_h = indicator_steering_ahead(delta_rider, delta_dot, age, p->horizon);
     indicator_ground(&s->ground, s->started, bank, dt, p->tau_bank, p->tau_excitation, p->tau_rough);
     bank = s->ground.steady;                             /* the ground's steady bank, as the indicator's */
@@ -130,6 +132,6 @@ LimiterOutputs limiter_step(LimiterState *s, double v_rider, double delta_rider,
     s->active = active;
     s->started = 1;
     s->delta_dot = delta_dot;
-    s->rate_age = age;
+    s->rate = rate;
     return out;
 }

@@ -13,7 +13,7 @@ typedef struct {
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
     double llt_limit, horizon, tau_derivative, closing_time, v_search_max, brake_margin, brake_gain, min_speed;
-    double max_steering_correction, decel_fraction, oversteer_ratio, steer_margin, rate_floor;
+    double max_steering_correction, decel_fraction, oversteer_ratio, steer_margin, rate_floor, rate_hold;
     int class_margin;
     double tau_bank, tau_excitation, tau_rough, excitation_gain; /* natural ground: the indicator's */
 } LimiterParams;
@@ -21,7 +21,8 @@ typedef struct {
 typedef struct {
     double v_ref, delta_filtered, correction, delta_cmd;
     int active, started;
-    double delta_dot, rate_age; /* the last rate of the rider's steering [rad/s], how long it kept its sign [s] */
+    double delta_dot;   /* the last rate of the rider's steering [rad/s] */
+    IndicatorRate rate; /* how long it kept its sign (indicator_rate_age) */
     IndicatorGround ground;     /* the bank input's filters (indicator_ground) */
 } LimiterState;
 

@@ -414,9 +414,22 @@ void indicator_filter(double prev, double x, double dt, double tau, double *out,
     *rate = (x - *out) / tau;
 }
 
-/* indicator._rate_age */
-double indicator_rate_age(int started, double age, double previous, double rate, double dt, double rate_floor) {
-    return started && fabs(rate) > rate_floor && rate * previous > 0.0 ? age + dt : 0.0;
+/* indicator._rate_age: the age ends when the rate turns, or after a spell at or below the
+ * floor longer than rate_hold; through a shorter one it counts on with the sign it had */
+IndicatorRate indicator_rate_age(int started, IndicatorRate last, double previous, double rate, double dt,
+                                 double rate_floor, double rate_hold) {
+    IndicatorRate out = {0.0, 0.0, 0.0};
+    if (!started) return out;
+    if (fabs(rate) > rate_floor) {
+        const int kept = rate * previous > 0.0 || (rate * last.sign > 0.0 && last.quiet <= rate_hold);
+        out.age = kept ? last.age + dt : 0.0;
+        out.sign = copysign(1.0, rate);
+        return out;
+    }
+    out.quiet = last.quiet + dt;
+    out.sign = last.sign;
+    out.age = out.quiet <= rate_hold && last.sign != 0.0 ? last.age + dt : 0.0;
+    return out;
 }
 
 /* indicator._steering_ahead: delta + min(H, age) delta_dot, the change bounded by |delta| */
@@ -501,7 +514,9 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     }
     WsmParams cp = wsm_class_params(&p->vehicle, &p->classes[selected], load);
     /* the steering rate is extrapolated for no longer than it has kept its sign */
-    const double age = indicator_rate_age(s->started, s->rate_age, s->delta_dot, delta_dot, dt, p->rate_floor);
+    const IndicatorRate rate =
+        indicator_rate_age(s->started, s->rate, s->delta_dot, delta_dot, dt, p->rate_floor, p->rate_hold);
+    const double age = rate.age;
     WsmSteady future = wsm_class_steady_state(fmax(v + p->horizon * v_dot, 0.0),
                                               indicator_steering_ahead(delta, delta_dot, age, p->horizon), &p->vehicle,
                                               &p->classes[selected], s->has_steady ? &s->steady : NULL, bank);
@@ -527,6 +542,6 @@ IndicatorOutputs indicator_step(IndicatorState *s, double v, double delta, doubl
     s->delta_filtered = df;
     s->started = 1;
     s->delta_dot = delta_dot;
-    s->rate_age = age;
+    s->rate = rate;
     return out;
 }

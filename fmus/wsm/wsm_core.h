@@ -48,12 +48,19 @@ typedef struct {
     WsmParams vehicle;
     int n_classes;
     WsmClass classes[WSM_MAX_CLASSES];
-    double horizon, threshold, tau_derivative, tau_error, hysteresis, error_floor, dwell, rate_floor;
+    double horizon, threshold, tau_derivative, tau_error, hysteresis, error_floor, dwell, rate_floor, rate_hold;
     int substeps;
     /* natural ground: the bank's low-pass [s], the excitation's high-pass [s], the
      * roughness's mean [s], the allowance per rad of the excitation's RMS [1/rad] */
     double tau_bank, tau_excitation, tau_rough, excitation_gain;
 } IndicatorParams;
+
+/* indicator.RateAge: the age of the steering rate */
+typedef struct {
+    double age;   /* how long the rate has kept its sign [s]                */
+    double sign;  /* the sign of its last value above the floor (0: none)   */
+    double quiet; /* how long it has been at or below the floor [s]         */
+} IndicatorRate;
 
 /* indicator.GroundFilter: the bank input's filters on natural ground [rad] */
 typedef struct {
@@ -72,7 +79,8 @@ typedef struct {
     int selected;
     double since_change, v_filtered, delta_filtered;
     int started;
-    double delta_dot, rate_age; /* the last steering rate [rad/s], how long it kept its sign [s] */
+    double delta_dot; /* the last steering rate [rad/s] */
+    IndicatorRate rate; /* how long it kept its sign (indicator_rate_age) */
     IndicatorGround ground; /* the bank input's filters (indicator_ground) */
 } IndicatorState;
 
@@ -119,7 +127,8 @@ void indicator_init(IndicatorState *s, const IndicatorParams *p);
 /* The dirty-derivative filter s/(tau s + 1), backward Euler: new low-pass value and rate. */
 void indicator_filter(double prev, double x, double dt, double tau, double *out, double *rate);
 /* indicator._rate_age: how long the steering rate has kept its sign (also the controller's) */
-double indicator_rate_age(int started, double age, double previous, double rate, double dt, double rate_floor);
+IndicatorRate indicator_rate_age(int started, IndicatorRate last, double previous, double rate, double dt,
+                                 double rate_floor, double rate_hold);
 double indicator_steering_ahead(double delta, double rate, double age, double horizon);
 /* indicator.ground_filter: the bank input's filters after a sample (also the controller's) */
 void indicator_ground(IndicatorGround *g, int started, double bank, double dt, double tau_bank, double tau_excitation,

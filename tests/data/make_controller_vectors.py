@@ -49,6 +49,12 @@ def scenarios():
         t = k * DT  # slope whose right side is higher by 0.1 rad (it adds to a left turn)
         rows.append([7.0, math.radians(1.5 * t), 7.0, 0, -0.1 + rng.gauss(0.0, 0.005)])
     yield "left-hand ramp on a rough slope", rows
+    rows = []
+    lsb = math.radians(0.1)
+    for k in range(N):  # a quantised steering sensor (0.1 deg) reads a slow left-hand ramp
+        t = k * DT  # (0.3 deg/s to 6 s, then held) as a staircase: rate_hold keeps its age
+        rows.append([7.0, lsb * math.floor(math.radians(0.3) * min(t, 6.0) / lsb + 1e-9), 7.0, 0, 0.0])
+    yield "quantised slow ramp, then held", rows
 
 
 def main() -> None:

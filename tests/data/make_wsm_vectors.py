@@ -79,6 +79,12 @@ def scenarios(params: ind.IndicatorParams):
     bank += np.where((t >= 2.0) & (t < 2.1), 0.06, 0.0)
     steer = np.minimum(0.05 * t, 0.1)
     yield "rough slope and a bump", v, steer, gyro(high, params, v, steer, 0.15), bank
+    # a quantised steering sensor (0.1 deg) reads a slow ramp (0.6 deg/s to 1.2 s, held
+    # from there) as a staircase: the filtered rate falls below rate_floor between its
+    # steps (rate_hold keeps its age), then stays there (the age ends after rate_hold)
+    lsb = math.radians(0.1)
+    steer = lsb * np.floor(math.radians(0.6) * np.minimum(t, 1.2) / lsb + 1e-9)
+    yield "quantised slow ramp, then held", v, steer, gyro(high, params, v, steer), 0.0
 
 
 def soft(params: ind.IndicatorParams) -> ind.IndicatorParams:
