@@ -364,18 +364,19 @@ def _rate_age(
 ) -> RateAge:
     """How long the filtered steering ``rate`` [rad/s] has kept its sign [s] (``age``), from
     the last sample's and its ``previous`` rate: 0 once it turns, or once it has been at or
-    below ``floor`` for longer than ``hold`` [s]. Through a shorter spell it counts on with
-    the sign it had, so that a slow ramp read by a quantised sensor, a staircase whose
-    filtered rate falls below the floor between steps, keeps its age; with ``hold`` 0 a
-    rate at the floor ends it at once (the rule before). The steering is extrapolated over
-    min(H, the age) (the indicator's and the limiter's)."""
+    below ``floor`` for longer than ``hold`` [s]. Through a shorter spell in which it keeps
+    the sign it had above the floor, the age counts on, so that a slow ramp read by a
+    quantised sensor, a staircase whose filtered rate falls below the floor between its
+    steps, keeps its age; a rate that turns within the spell (a slalom's peak) ends it
+    there. With ``hold`` 0 a rate at the floor ends it at once (the rule before). The
+    steering is extrapolated over min(H, the age) (the indicator's and the limiter's)."""
     if not started:
         return RateAge()
     if abs(rate) > floor:
-        kept = rate * previous > 0.0 or (rate * age.sign > 0.0 and age.quiet <= hold)
-        return RateAge(age.age + dt if kept else 0.0, math.copysign(1.0, rate), 0.0)
+        held = age.quiet > 0.0 and rate * age.sign > 0.0 and age.quiet <= hold
+        return RateAge(age.age + dt if held or rate * previous > 0.0 else 0.0, math.copysign(1.0, rate), 0.0)
     quiet = age.quiet + dt
-    held = quiet <= hold and age.sign != 0.0
+    held = quiet <= hold and rate * age.sign > 0.0
     return RateAge(age.age + dt if held else 0.0, age.sign, quiet)
 
 

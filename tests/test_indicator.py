@@ -192,6 +192,8 @@ def test_the_rates_age_ends_when_it_turns_or_stays_quiet_past_the_hold():
     quiet = ind._rate_age(True, a, 0.01, 0.001, dt, floor, hold)  # below the floor: held
     assert quiet.age == pytest.approx(2 * dt) and quiet.quiet == pytest.approx(dt)
     assert ind._rate_age(True, quiet, 0.001, -0.01, dt, floor, hold).age == 0.0  # turned
+    turned = ind._rate_age(True, quiet, 0.001, -0.001, dt, floor, hold)  # turned within the spell
+    assert turned.age == 0.0 and ind._rate_age(True, turned, -0.001, -0.01, dt, floor, hold).age == dt
     assert ind._rate_age(True, quiet, 0.001, 0.01, dt, floor, hold).age == pytest.approx(3 * dt)
     long = replace(quiet, quiet=hold)
     assert ind._rate_age(True, long, 0.001, 0.001, dt, floor, hold).age == 0.0  # past the hold

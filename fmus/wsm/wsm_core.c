@@ -415,20 +415,20 @@ void indicator_filter(double prev, double x, double dt, double tau, double *out,
 }
 
 /* indicator._rate_age: the age ends when the rate turns, or after a spell at or below the
- * floor longer than rate_hold; through a shorter one it counts on with the sign it had */
+ * floor longer than rate_hold; through a shorter one that keeps its sign it counts on */
 IndicatorRate indicator_rate_age(int started, IndicatorRate last, double previous, double rate, double dt,
                                  double rate_floor, double rate_hold) {
     IndicatorRate out = {0.0, 0.0, 0.0};
     if (!started) return out;
     if (fabs(rate) > rate_floor) {
-        const int kept = rate * previous > 0.0 || (rate * last.sign > 0.0 && last.quiet <= rate_hold);
-        out.age = kept ? last.age + dt : 0.0;
+        const int held = last.quiet > 0.0 && rate * last.sign > 0.0 && last.quiet <= rate_hold;
+        out.age = held || rate * previous > 0.0 ? last.age + dt : 0.0;
         out.sign = copysign(1.0, rate);
         return out;
     }
     out.quiet = last.quiet + dt;
     out.sign = last.sign;
-    out.age = out.quiet <= rate_hold && last.sign != 0.0 ? last.age + dt : 0.0;
+    out.age = out.quiet <= rate_hold && rate * last.sign > 0.0 ? last.age + dt : 0.0;
     return out;
 }
 
