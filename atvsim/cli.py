@@ -187,11 +187,12 @@ def load_any(path: Path):
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.ssp import export_ssp
+    from fmus.catalog import specialized_fmu
     from fmus.signals import build_signals_fmu
 
     system = Path(args.system)
     dest = Path(args.output) if args.output else Path(system.stem + ".ssp")
-    export_ssp(load_any(system), dest, signals=build_signals_fmu)
+    export_ssp(load_any(system), dest, signals=build_signals_fmu, specialize=specialized_fmu)
     print(f"wrote {dest}")
     return EXIT_OK
 

@@ -215,10 +215,17 @@ def ssd_document(
 
 #: builds the signal-table FMU of some profiles: (profiles, folder, target -> unit) -> FMU
 SignalsBuilder = Callable[[Sequence[InputProfile], Path, Mapping[str, str]], Path]
+#: (FMU, parameter values, folder) -> that FMU rebuilt into folder with the values as its
+#: start values, or None if it cannot be (``fmus.catalog.specialized_fmu``)
+Specializer = Callable[[Path, Mapping[str, StartValue], Path], "Path | None"]
 
 
 def export_ssp(
-    spec: SystemSpec, dest: Path | str, name: str | None = None, signals: SignalsBuilder | None = None
+    spec: SystemSpec,
+    dest: Path | str,
+    name: str | None = None,
+    signals: SignalsBuilder | None = None,
+    specialize: Specializer | None = None,
 ) -> Path:
     """Write ``spec`` as the SSP archive ``dest`` with its FMUs inside; returns ``dest``.
 
@@ -227,6 +234,12 @@ def export_ssp(
     to their targets, so that SSP runners that know nothing of atvsim's annotation drive
     the system as ``atvsim run`` does. :func:`load_ssp` drops that component again and
     replays the profiles from the annotation, exactly as before.
+
+    With ``specialize`` (atvsim passes ``fmus.catalog.specialized_fmu``), a component
+    whose FMU it can rebuild is carried as that FMU with the component's parameters as
+    its start values (``resources/<component>.fmu``), so that a runner that applies no
+    parameter binding (FMPy's ``simulate_ssp`` called plainly) still runs them; the
+    bindings stay, with the same values.
     """
     from fmpy.ssp.ssd import validate_tree
     from lxml import etree
@@ -240,6 +253,19 @@ def export_ssp(
             fmu = Path(comp.fmu)
             if not fmu.is_file():
                 raise SystemFileError(f"component {comp.name!r}: FMU {fmu} does not exist; build it first")
+            own = None
+            if specialize is not None and comp.parameters:
+                try:
+                    own = specialize(fmu, comp.parameters, Path(tmp) / "specialized" / comp.name)
+                except ValueError as err:
+                    problem = f"component {comp.name!r}: its parameters as start values: {err}"
+                    raise SystemFileError(problem) from err
+            if own is not None:
+                arc = f"resources/{comp.name}.fmu"
+                while arc in files:
+                    arc = arc.removesuffix(".fmu") + "_.fmu"
+                files[arc], resources[comp.name] = own, arc
+                continue
             arc = next((a for a, p in files.items() if p.resolve() == fmu.resolve()), None)
             if arc is None:
                 arc = f"resources/{fmu.stem}.fmu"

@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import json
 import os
 import sys
 import tempfile
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from pythonfmu import Fmi2Slave
@@ -161,7 +163,8 @@ def _add_initial_unknowns(root: ET.Element, svs: list[ET.Element]) -> None:
 
 
 def _rewrite_zip(src: Path, dest: Path, replacements: Mapping[str, bytes]) -> None:
-    """Copy the zip ``src`` to ``dest`` atomically, replacing some members."""
+    """Copy the zip ``src`` to ``dest`` atomically, replacing some members (and adding
+    those of ``replacements`` it does not have)."""
     fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.", suffix=".tmp")
     os.close(fd)
     try:
@@ -169,10 +172,58 @@ def _rewrite_zip(src: Path, dest: Path, replacements: Mapping[str, bytes]) -> No
             for info in zin.infolist():
                 data = replacements.get(info.filename)
                 zout.writestr(info, zin.read(info) if data is None else data)
+            for name in sorted(set(replacements) - set(zin.namelist())):
+                zout.writestr(name, replacements[name])
         os.replace(tmp, dest)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _start_text(value: Any, kind: str) -> str:
+    if kind == "Boolean":
+        return "true" if value else "false"
+    if kind in ("Integer", "Int32"):
+        return str(int(value))
+    if kind == "String":
+        return str(value)
+    return repr(float(value))
+
+
+def set_python_fmu_starts(fmu: Path | str, starts: Mapping[str, Any]) -> None:
+    """Make ``starts`` (variable name -> value) the start values of the pythonfmu FMU
+    ``fmu``, in place: its ``modelDescription.xml`` says them and its slave applies them at
+    instantiation from ``resources/atvsim_defaults.json``
+    (``plant_exudyn.interface.read_defaults``). What an SSP export does to a component's
+    FMU, so that a master that sets no parameter (FMPy's ``simulate_ssp`` called plainly)
+    runs the component's parameters. Raises ValueError naming a variable the FMU has not,
+    or one without a start value (an output)."""
+    from plant_exudyn.interface import DEFAULTS_RESOURCE
+
+    fmu = Path(fmu)
+    with zipfile.ZipFile(fmu) as archive:
+        root = ET.fromstring(archive.read("modelDescription.xml"))
+    fmi3 = root.get("fmiVersion", "").startswith("3")
+    found: dict[str, ET.Element] = {}
+    kinds: dict[str, str] = {}
+    for var in root.iter("ScalarVariable" if not fmi3 else "*"):
+        name = var.get("name")
+        if name not in starts or (fmi3 and var.get("valueReference") is None):
+            continue
+        element = var if fmi3 else next(iter(var), None)
+        if element is None:
+            continue
+        found[name], kinds[name] = element, element.tag
+    for name, value in starts.items():
+        if name not in found:
+            raise ValueError(f"{fmu.name}: no variable {name!r}")
+        if "start" not in found[name].attrib:
+            raise ValueError(f"{fmu.name}: {name} has no start value to set (is it an output?)")
+        found[name].set("start", _start_text(value, kinds[name]))
+    text = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    values = {n: (bool(v) if kinds[n] == "Boolean" else v) for n, v in starts.items()}
+    defaults = json.dumps(values, indent=1).encode()
+    _rewrite_zip(fmu, fmu, {"modelDescription.xml": text, f"resources/{DEFAULTS_RESOURCE}": defaults})
 
 
 def build_python_fmu(

@@ -35,7 +35,8 @@ class StandardFmu:
 
     The module (``fmus/<name>/build.py`` for a native FMU) defines ``MODEL_IDENTIFIER``
     (and ``MODEL_IDENTIFIER_3`` if its FMI 3.0 twin has another), ``build(dest,
-    fmi_version) -> Path`` and ``parameter_problems(given, base) -> [(name | None,
+    fmi_version, starts=None) -> Path`` (``starts``: parameter start values over the
+    defaults, for :func:`specialized_fmu`) and ``parameter_problems(given, base) -> [(name | None,
     problem)]``. ``sources``: globs relative to the repository; a file that changes the
     FMU must match one, or a stale FMU is served from the cache.
     """
@@ -168,6 +169,35 @@ def standard_fmu(name: str, fmi_version: str = "2.0") -> Path:
         built = entry.load().build(folder, fmi_version)
         assert built == fmu, (built, fmu)
     return fmu
+
+
+def standard_name(fmu: Path | str) -> tuple[str, str] | None:
+    """``(name, fmi_version)`` if ``fmu`` is the cached standard FMU of the current
+    sources (what :func:`standard_fmu` returns), else None. Builds nothing."""
+    fmu = Path(fmu).resolve()
+    for name, entry in REGISTRY.items():
+        for version in FMI_VERSIONS:
+            if fmu.name != f"{entry.identifier(version)}.fmu":
+                continue
+            folder = cache_dir() / f"{name}{'-fmi3' if version == '3.0' else ''}-{source_hash(name)}"
+            if fmu == (folder / fmu.name).resolve():
+                return name, version
+    return None
+
+
+def specialized_fmu(fmu: Path | str, starts: Mapping[str, Any], dest: Path | str) -> Path | None:
+    """A copy of the standard FMU ``fmu`` (:func:`standard_name`) built into ``dest`` with
+    ``starts`` (parameter name -> value) as its start values: the FMU an SSP export
+    carries for a component, so that a master that sets no parameter (FMPy's
+    ``simulate_ssp`` called plainly) runs the component's parameters. None if ``fmu`` is
+    not a standard FMU or ``starts`` is empty (the export then carries ``fmu`` itself).
+    Raises ValueError for a name or value the FMU refuses."""
+    found = standard_name(fmu)
+    if found is None or not starts:
+        return None
+    name, version = found
+    Path(dest).mkdir(parents=True, exist_ok=True)
+    return _entry(name).load().build(Path(dest), version, starts=dict(starts))
 
 
 def parameter_problems(

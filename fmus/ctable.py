@@ -509,6 +509,26 @@ def vars_source(model: TableModel, starts: Mapping[str, float | int], guid: str)
     return "\n".join(out) + "\n"
 
 
+def with_starts(
+    model: TableModel, base: Mapping[str, float | int], starts: Mapping[str, Any]
+) -> dict[str, float | int]:
+    """``base`` (every parameter's start value) with ``starts`` over it: the start values
+    of an FMU specialised to a component's parameters (``fmus.catalog.specialized_fmu``).
+    Raises ValueError naming a name that is not a parameter of ``model``, or a value of
+    the wrong type; a value outside its range is refused by :func:`vars_source`."""
+    kinds = {v.name: v.type for v in model.variables if v.causality == "parameter"}
+    out = dict(base)
+    for name, value in starts.items():
+        if name not in kinds:
+            raise ValueError(f"{model.identifier}: {name!r} is not one of its parameters")
+        kind = kinds[name]
+        if isinstance(value, str) or (kind != "Real" and float(value) != int(value)):
+            article = "an" if kind == "Integer" else "a"
+            raise ValueError(f"{model.identifier}: {name} = {value!r} is not {article} {kind}")
+        out[name] = float(value) if kind == "Real" else int(value)
+    return out
+
+
 def build_table_fmu(
     model: TableModel, starts: Mapping[str, float | int], dest: Path | str, fmi_version: str = "2.0"
 ) -> Path:

@@ -538,3 +538,30 @@ class FlatPlant:
     def restore_model(self, state: dict) -> None:
         self.model.restore_state(state["plant"])
         self._copy_outputs(self.model.outputs())
+
+
+#: the start values an SSP export gives the plant FMU, in its ``resources/`` folder
+#: (``fmus.build.set_python_fmu_starts``)
+DEFAULTS_RESOURCE = "atvsim_defaults.json"
+
+
+def read_defaults(resources: str | None) -> dict:
+    """The start values in ``resources/atvsim_defaults.json`` of the running FMU (name ->
+    value), or none: the FMU's slaves set them over :meth:`FlatPlant.init_variables`'
+    defaults, so that an exported component runs its parameters in a master that sets
+    none. A file that is not a JSON object of names raises PlantParameterError."""
+    import json
+    from pathlib import Path
+
+    if not resources:
+        return {}
+    path = Path(resources) / DEFAULTS_RESOURCE
+    if not path.is_file():
+        return {}
+    try:
+        values = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise PlantParameterError(f"{DEFAULTS_RESOURCE}: not readable JSON ({err})") from err
+    if not isinstance(values, dict) or not all(isinstance(k, str) for k in values):
+        raise PlantParameterError(f"{DEFAULTS_RESOURCE}: not an object of variable names and values")
+    return values

@@ -8,12 +8,14 @@ transformation) runs; bad SSP files are clear errors."""
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import subprocess
 import sys
 import zipfile
 from dataclasses import replace
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -155,6 +157,44 @@ def test_fmpy_replays_the_exported_fig06_archive(tmp_path):
     # FMPy's row at time t holds the outputs after the step from t to t + h
     t_fmpy = theirs["time"][rolled[0]] + h
     assert abs(t_fmpy - ours.end_time) <= h + 1e-9, (t_fmpy, ours.end_time)
+
+
+#: Fig. 14 in FMPy's plain simulate_ssp against atvsim's run of the scenario: the plant's
+#: LLT and the WSM's predicted LLT (docs/exchange.md, "Plain FMPy"); FMPy couples Jacobi
+#: (each FMU reads the others' outputs of the previous point: a step's delay per link of
+#: plant -> sensors -> estimator -> WSM) where atvsim's standard systems couple
+#: Gauss-Seidel. Measured 2026-12-20: 5.0e-4 and 2.4e-3.
+PLAIN_FMPY_TOLERANCE = {"plant.LLT": 0.002, "wsm.llt_predicted": 0.01}
+
+
+@pytest.mark.exudyn
+def test_plain_fmpy_simulate_ssp_reproduces_the_scenario(tmp_path):
+    """``simulate_ssp(archive, stop_time, step_size)`` called plainly, with no parameter
+    set: the exported FMUs carry their components' parameters as start values, so FMPy
+    runs the scenario's vehicle, ground, sensors and learnt WSM parameters. Fig. 14 to
+    10 s: the alarm (at 9.70 s in atvsim) falls inside."""
+    ssp, stop, h = tmp_path / "fig14.ssp", 10.0, 0.01
+    out = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "export-ssp", STANDARD["plant+wsm"], "-o", str(ssp)],
+        capture_output=True, text=True, cwd=ROOT,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    spec = _spec(STANDARD["plant+wsm"], stop=stop)
+    with zipfile.ZipFile(ssp) as archive:  # the WSM's learnt parameters are its defaults
+        wsm_fmu = zipfile.ZipFile(io.BytesIO(archive.read("resources/wsm.fmu")))
+        md = ET.fromstring(wsm_fmu.read("modelDescription.xml"))
+    starts = {v.get("name"): v[0].get("start") for v in md.iter("ScalarVariable")}
+    wsm = spec.component("wsm").parameters
+    assert wsm and all(float(starts[k]) == pytest.approx(float(v), rel=1e-15) for k, v in wsm.items())
+    theirs = simulate_ssp(str(ssp), stop_time=stop, step_size=h)
+    ours = simulate(spec)
+    t = theirs["time"] + h  # FMPy's row at t holds the outputs after the step from t to t + h
+    keep = t <= ours["time"][-1] + 1e-9
+    for name, tol in PLAIN_FMPY_TOLERANCE.items():
+        diff = np.abs(theirs[name][keep] - np.interp(t[keep], ours["time"], ours[name]))
+        assert diff.max() <= tol, f"{name}: {diff.max():.3g} at t = {t[keep][diff.argmax()]:.2f} s"
+    first = lambda time, alarm: time[np.flatnonzero(alarm)[0]]  # noqa: E731
+    assert abs(first(t, theirs["wsm.alarm"]) - first(ours["time"], ours["wsm.alarm"])) <= 2 * h + 1e-9
 
 
 SSD_PARTNER = """<?xml version="1.0" encoding="UTF-8"?>
@@ -341,3 +381,17 @@ def test_another_tools_step_annotation_is_read_and_stop_and_algorithm_are_given(
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert json.loads((out / "summary.json").read_text())["end_time"] == pytest.approx(0.5)
+
+
+def test_an_exported_fmus_start_values_are_checked():
+    """The start values an export bakes into a native FMU (``fmus.ctable.with_starts``)
+    are refused by name and type before anything is compiled."""
+    from fmus.ctable import with_starts
+    from fmus.wsm.build import MODEL, _default_starts
+
+    base = _default_starts()
+    assert with_starts(MODEL, base, {"threshold": 0.7})["threshold"] == 0.7
+    with pytest.raises(ValueError, match="'nope' is not one of its parameters"):
+        with_starts(MODEL, base, {"nope": 1.0})
+    with pytest.raises(ValueError, match=r"substeps = 1\.5 is not an Integer"):
+        with_starts(MODEL, base, {"substeps": 1.5})

@@ -26,7 +26,7 @@ from typing import Any
 
 from controllers import estimator
 from controllers.estimator import INPUT_UNITS, INPUTS, OUTPUT_UNITS, OUTPUTS, RANGES, EstimatorParams
-from fmus.ctable import TableModel, Var, build_table_fmu
+from fmus.ctable import TableModel, Var, build_table_fmu, with_starts
 from fmus.ctable import parameter_problems as parameter_problems_of
 
 HERE = Path(__file__).resolve().parent
@@ -144,6 +144,11 @@ def build_estimator_fmu(
     return build_table_fmu(MODEL, starts, dest, fmi_version)
 
 
-def build(dest: Path | str, fmi_version: str = "2.0") -> Path:
-    """The standard FMU's build (``fmus.catalog``): :func:`build_estimator_fmu`, the defaults."""
+def build(dest: Path | str, fmi_version: str = "2.0", starts: Mapping[str, Any] | None = None) -> Path:
+    """The standard FMU's build (``fmus.catalog``): :func:`build_estimator_fmu`, the
+    defaults, or with ``starts`` (parameter name -> value) as the parameters' start values
+    over them (an SSP export's FMU, ``fmus.catalog.specialized_fmu``)."""
+    if starts:
+        base = start_values(EstimatorParams())
+        return build_table_fmu(MODEL, with_starts(MODEL, base, starts), dest, fmi_version)
     return build_estimator_fmu(dest, fmi_version=fmi_version)

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import plant_exudyn
-from fmus.build import build_python_fmu
+from fmus.build import build_python_fmu, set_python_fmu_starts
 
 SCRIPT = Path(__file__).with_name("atvsim_plant.py")
 SCRIPT3 = Path(__file__).with_name("atvsim_plant3.py")
@@ -29,9 +29,14 @@ MODEL_IDENTIFIER = "atvsim_plant"
 MODEL_IDENTIFIER_3 = "atvsim_plant3"
 
 
-def build(dest: Path | str, fmi_version: str = "2.0") -> Path:
-    """The standard FMU's build (``fmus.catalog``): :func:`build_plant_fmu`."""
-    return build_plant_fmu(dest, fmi_version)
+def build(dest: Path | str, fmi_version: str = "2.0", starts: Mapping[str, Any] | None = None) -> Path:
+    """The standard FMU's build (``fmus.catalog``): :func:`build_plant_fmu`; with
+    ``starts`` (variable name -> value), those become its start values, in its model
+    description and applied by its slave (``fmus.build.set_python_fmu_starts``)."""
+    fmu = build_plant_fmu(dest, fmi_version)
+    if starts:
+        set_python_fmu_starts(fmu, starts)
+    return fmu
 
 
 def parameter_problems(

@@ -19,7 +19,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from plant_exudyn.interface import FlatPlant
+from plant_exudyn.interface import FlatPlant, read_defaults
 
 TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 
@@ -28,6 +28,8 @@ class atvsim_plant(FlatPlant, Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
+        for name, value in read_defaults(self.resources).items():  # an SSP export's values
+            setattr(self, name, value)
         # what a master uses when told nothing: 10 s at the 10 ms step of atvsim's scenarios
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
         self.register_variables(TYPES, Fmi2Causality, Fmi2Variability)

@@ -16,7 +16,7 @@ from pythonfmu3 import Boolean, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, F
 from pythonfmu3.default_experiment import DefaultExperiment
 from pythonfmu3.fmi3slave import Fmi3StepResult
 
-from plant_exudyn.interface import FlatPlant
+from plant_exudyn.interface import FlatPlant, read_defaults
 
 TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
 
@@ -25,6 +25,8 @@ class atvsim_plant3(FlatPlant, Fmi3Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.init_variables()
+        for name, value in read_defaults(self.resources).items():  # an SSP export's values
+            setattr(self, name, value)
         # what a master uses when told nothing: 10 s at the 10 ms step of atvsim's scenarios
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
         self.time = 0.0

@@ -25,7 +25,7 @@ from typing import Any
 
 from controllers import sensors
 from controllers.sensors import CHANNELS, GROUPS, RANGES, SEED, UNITS, SensorParams
-from fmus.ctable import TableModel, Var, build_table_fmu
+from fmus.ctable import TableModel, Var, build_table_fmu, with_starts
 from fmus.ctable import parameter_problems as parameter_problems_of
 
 HERE = Path(__file__).resolve().parent
@@ -166,6 +166,11 @@ def build_sensors_fmu(
     return build_table_fmu(MODEL, preset_values(preset, seed), dest, fmi_version)
 
 
-def build(dest: Path | str, fmi_version: str = "2.0") -> Path:
-    """The standard FMU's build (``fmus.catalog``): :func:`build_sensors_fmu`, default preset."""
+def build(dest: Path | str, fmi_version: str = "2.0", starts: Mapping[str, Any] | None = None) -> Path:
+    """The standard FMU's build (``fmus.catalog``): :func:`build_sensors_fmu`, default
+    preset, or with ``starts`` (parameter name -> value) as the parameters' start values
+    over it (an SSP export's FMU, ``fmus.catalog.specialized_fmu``)."""
+    if starts:
+        base = preset_values(sensors.DEFAULT_PRESET, 0)
+        return build_table_fmu(MODEL, with_starts(MODEL, base, starts), dest, fmi_version)
     return build_sensors_fmu(dest, fmi_version=fmi_version)

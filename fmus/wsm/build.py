@@ -26,6 +26,7 @@ from fmus.ctable import (
     vehicle_and_class_starts,
     vehicle_and_classes,
     vehicle_and_classes_of,
+    with_starts,
 )
 from fmus.ctable import parameter_problems as parameter_problems_of
 
@@ -140,6 +141,10 @@ def build_wsm_fmu(
     return build_table_fmu(MODEL, start_values(load_params(parameters)), dest, fmi_version)
 
 
-def build(dest: Path | str, fmi_version: str = "2.0") -> Path:
-    """The standard FMU's build (``fmus.catalog``): :func:`build_wsm_fmu` from the default parameters."""
+def build(dest: Path | str, fmi_version: str = "2.0", starts: Mapping[str, Any] | None = None) -> Path:
+    """The standard FMU's build (``fmus.catalog``): :func:`build_wsm_fmu` from the default
+    parameters, or with ``starts`` (parameter name -> value) as the parameters' start
+    values over them (an SSP export's FMU, ``fmus.catalog.specialized_fmu``)."""
+    if starts:
+        return build_table_fmu(MODEL, with_starts(MODEL, _default_starts(), starts), dest, fmi_version)
     return build_wsm_fmu(dest, fmi_version=fmi_version)
