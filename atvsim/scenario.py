@@ -144,7 +144,9 @@ class Vehicle:
     ``lean``: the pilot's torso follows the steering angle δ: ``"in"`` leans by +gain·δ
     (into the turn), ``"out"`` by −gain·δ, ``"back"``/``"forward"`` by ∓/± gain·|δ| fore-aft,
     clipped at ``lean_max`` [rad]. Anti-roll bar rates [N/m]; None keeps the morphology's
-    own. ``parameters``: any other plant FMU parameter by name.
+    own. ``start_speed`` [m/s]: the vehicle starts in steady straight motion at it (the
+    plant's ``start_speed``); None: at rest. ``parameters``: any other plant FMU parameter
+    by name.
     """
 
     morphology: str = "ISM"
@@ -155,6 +157,7 @@ class Vehicle:
     lean_max: float = math.radians(20)
     front_arb_rate: float | None = None
     rear_arb_rate: float | None = None
+    start_speed: float | None = None
     parameters: Mapping[str, Any] = field(default_factory=dict)
 
 
@@ -360,7 +363,7 @@ def _parse_vehicle(p: Problems, doc: Mapping[str, Any]) -> Vehicle:
     veh = p.table(doc, "vehicle")
     d = _DEFAULT.vehicle
     p.keys(veh, {"morphology", "drive", "pilot", "lean", "lean_gain", "lean_max", "front_arb_rate",
-                 "rear_arb_rate", "parameters"}, "vehicle")  # fmt: skip
+                 "rear_arb_rate", "start_speed", "parameters"}, "vehicle")  # fmt: skip
     vehicle = Vehicle(
         morphology=p.choice(veh, "morphology", "vehicle", tuple(MORPHOLOGIES), d.morphology),
         drive=p.choice(veh, "drive", "vehicle", tuple(DRIVES), d.drive),
@@ -371,11 +374,29 @@ def _parse_vehicle(p: Problems, doc: Mapping[str, Any]) -> Vehicle:
         # the plant's own ranges (its -1, the morphology's bar, is what leaving them out says)
         front_arb_rate=p.number(veh, "front_arb_rate", "vehicle", **_plant_range("front_arb_rate")),
         rear_arb_rate=p.number(veh, "rear_arb_rate", "vehicle", **_plant_range("rear_arb_rate")),
+        start_speed=_start_speed(p, veh),
         parameters=_parse_values(p, veh, "parameters", "vehicle"),
     )
     if veh.get("lean", "none") != "none" and not veh.get("pilot", False):
         p.add("vehicle.lean", "a lean behaviour needs a pilot: set vehicle.pilot = true")
     return vehicle
+
+
+def _start_speed(p: Problems, veh: Mapping[str, Any]) -> float | None:
+    """``vehicle.start_speed`` [m/s] in the plant's range, the range and its unit named when
+    refused."""
+    from plant_exudyn.interface import RANGES
+
+    rng = RANGES["start_speed"]
+    value = veh.get("start_speed")
+    if value is None or (not isinstance(value, bool) and isinstance(value, int | float) and value in rng):
+        return None if value is None else float(value)
+    p.add(
+        "vehicle.start_speed",
+        f"must be a speed in [{rng.lo:g}, {rng.hi:g}] {rng.unit} (forward, at most the 30 m/s of a "
+        f"speed profile), got {value!r}",
+    )
+    return None
 
 
 def _parse_values(p: Problems, table: Mapping[str, Any], k: str, key: str) -> dict[str, Any]:
@@ -629,6 +650,26 @@ def _check_profiles(p: Problems, scenario: Scenario) -> list[str]:
     return notes
 
 
+def _start_speed_notes(scenario: Scenario) -> list[str]:
+    """A note when ``vehicle.start_speed`` is not where the speed profile starts: the
+    driver's reference then steps at t = 0 (which a run may mean: a stop from speed)."""
+    v0 = scenario.vehicle.start_speed
+    if v0 is None or not scenario.standard:
+        return []
+    speed = scenario.inputs.get("speed")
+    first = 0.0
+    if speed is not None:
+        times, values = speed.table(scenario.stop, scenario.step)[:2]
+        first = float(np.interp(0.0, times, values))
+    if abs(first - v0) <= 1e-6:
+        return []
+    where = "inputs.speed starts at" if speed is not None else "no inputs.speed: the reference is"
+    return [
+        f"vehicle.start_speed: the vehicle starts at {v0:g} m/s, but {where} {first:g} m/s: the "
+        "driver's speed reference steps at t = 0"
+    ]
+
+
 def _check_sampled_size(p: Problems, scenario: Scenario) -> None:
     """Refuse a run whose sampled profiles would not fit in memory, before anything runs."""
     sampled = [f"inputs.{k} ({prof.KIND})" for k, prof in scenario.inputs.items() if prof.SAMPLED]
@@ -653,6 +694,7 @@ def _plant_keys(scenario: Scenario) -> dict[str, str]:
         "pilot": "vehicle.pilot",
         "front_arb_rate": "vehicle.front_arb_rate",
         "rear_arb_rate": "vehicle.rear_arb_rate",
+        "start_speed": "vehicle.start_speed",
         "mu": "ground.mu",
         "bank_angle": "ground.bank_angle",
         "ground": "ground",
@@ -783,7 +825,7 @@ def parse_scenario(doc: Mapping[str, Any], source: str | None = None) -> Scenari
         sensors=_parse_sensors(p, doc),
         document=copy.deepcopy(dict(doc)),
     )
-    notes = _check_profiles(p, scenario)
+    notes = _check_profiles(p, scenario) + _start_speed_notes(scenario)
     _check_sampled_size(p, scenario)
     _check_ground(p, scenario)
     _check_parameters(p, scenario)
@@ -839,7 +881,7 @@ def _plant_parameters(scenario: Scenario) -> dict[str, Any]:
         "drive": DRIVES[veh.drive],
         "pilot": veh.pilot,
     }
-    for k in ("front_arb_rate", "rear_arb_rate"):
+    for k in ("front_arb_rate", "rear_arb_rate", "start_speed"):
         if getattr(veh, k) is not None:
             params[k] = getattr(veh, k)
     if ground.mu is not None:

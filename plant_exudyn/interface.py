@@ -62,6 +62,13 @@ REAL_PARAMETERS = {
     "imu_x": ("imu.x", "m", "IMU mounting point ahead of the rear-axle centre (chassis frame)"),
     "imu_y": ("imu.y", "m", "IMU mounting point left of the rear-axle centre (chassis frame)"),
     "imu_z": ("imu.z", "m", "IMU mounting point above the rear-axle centre (chassis frame)"),
+    "start_speed": (
+        "start_speed",
+        "m/s",
+        "speed of steady straight motion at t = 0 along the heading (+x): every body moves at it, the "
+        "wheels roll at start_speed / R without slip, the PI driver's integral holds it, the suspension "
+        "in its static equilibrium; 0: at rest",
+    ),
 }
 
 #: Parameters whose start value (here) means the morphology's own default (default_params):
@@ -155,6 +162,9 @@ RANGES: dict[str, Range] = {
     "imu_x": Range(-1.0, 3.0, "m"),
     "imu_y": Range(-1.0, 1.0, "m"),
     "imu_z": Range(-0.5, 2.0, "m"),
+    # forward only, up to the 30 m/s (108 km/h) past any quad bike's top speed, the bound of a
+    # scenario's speed profile (atvsim/scenario.py INPUT_LIMITS)
+    "start_speed": Range(0.0, 30.0, "m/s"),
     # a position on the ground (1e9: beyond any run, as the patch's lateral extent)
     "patch_x_min": Range(-1e9, 1e9, "m"),
     "patch_x_max": Range(-1e9, 1e9, "m"),

@@ -600,6 +600,8 @@ class QuadBikeModel:
         velocities = sd.GetODE2Coordinates_t()
         for i in self._rotation_indices:  # rigid nodes: translation velocities just before
             velocities[i - 3 : i - 3 + len(creep)] = creep
+        if self.params.start_speed != 0.0:
+            self._start_in_motion(velocities, -in_plane[0])
         sd.SetODE2Coordinates_t(velocities, configuration=exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(velocities)
         data = sd.GetDataCoordinates()
@@ -635,6 +637,27 @@ class QuadBikeModel:
         if planes is not None:
             self._set_contact_planes(*planes)
             self._planes = [planes]
+
+    def _start_in_motion(self, velocities: np.ndarray, along: float) -> None:
+        """Add the steady straight motion at ``QuadBikeParams.start_speed`` v [m/s] to the
+        ODE2 ``velocities`` of the equilibrium (in place): every body moves at v along +x,
+        the heading, and each wheel spins at v / R about its axle (a Lie-group node's
+        angular velocity coordinates are in its body frame, whose y is the axle), so that
+        each tire rolls without slip on top of the creep of the static equilibrium: the
+        rolling disc's contact point is on its rim, R from the centre. The PI driver's
+        integral starts at the drive torque that holds v, the force ``along`` [N] the tires
+        carry along x in the equilibrium (the weight's part along the heading, 0 on flat
+        ground, a bank or a side slope, which do not tilt x) times the driven wheels'
+        radius: the plant has no rolling resistance and no drag."""
+        v, mbs = self.params.start_speed, self._mbs
+        for i in self._rotation_indices:
+            velocities[i - 3] += v
+        for node, wheel in zip(self._a.wheel_nodes, self._a.layout, strict=True):
+            velocities[mbs.GetNodeODE2Index(node) + 4] = v / wheel.radius
+        dt = self.params.drivetrain
+        if dt.speed_ki > 0.0:
+            radius = sum(self._radii[i] for i in self._driven) / len(self._driven)
+            self._pi_integral = _clip(along * float(radius), dt.max_drive_torque) / dt.speed_ki
 
     def _disc_gap(self, wheel: int, point: np.ndarray, normal: np.ndarray) -> float:
         """The gap [m] of ``wheel``'s disc above the plane through ``point`` of ``normal``

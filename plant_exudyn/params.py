@@ -379,7 +379,14 @@ class Solver:
 
 @dataclass(frozen=True)
 class QuadBikeParams:
-    """All parameters of one quad-bike plant."""
+    """All parameters of one quad-bike plant.
+
+    Attributes:
+        start_speed: the speed [m/s] at which the vehicle is in steady straight motion at
+            t = 0, along its heading (+x): every body moves at it, each wheel spins at
+            start_speed / R (rolling without slip), the PI driver's integral holds it, and
+            the suspension stands in its static equilibrium. 0 (default): at rest.
+    """
 
     morphology: Morphology = Morphology.ISM
     geometry: Geometry = field(default_factory=Geometry)
@@ -391,6 +398,7 @@ class QuadBikeParams:
     pilot: Pilot = field(default_factory=Pilot)
     solver: Solver = field(default_factory=Solver)
     imu: ImuMount = field(default_factory=ImuMount)
+    start_speed: float = 0.0
 
 
 #: Rate of each of the paper's ISM anti-roll bars [N/m] (see :class:`Suspension`).
