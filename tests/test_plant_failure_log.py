@@ -1,0 +1,122 @@
+"""Why the plant FMU failed, as a plain FMPy call sees it (issue 26 §B): the reason (the
+plant's exception) through the FMI logger, with debug logging off.
+
+Measured with pythonfmu 0.7.0 and pythonfmu3: every exception in the plant's Python code
+becomes Fatal (pythonfmu maps any Python exception to Fatal, and ``do_step``'s boolean to
+OK or Discard, a Discard that also says "terminated", as a rollover does), so no call of
+the plant can return Error instead. The FMI 3.0 plant (pythonfmu3) logs the reason whatever
+``loggingOn``; the FMI 2.0 plant (pythonfmu) drops every message, of any status and any
+category, while debug logging is off (its C++ ``PyLogger::log`` returns unless
+``fmi2SetDebugLogging``/``loggingOn`` turned it on), its Python ``log`` included: the
+reason reaches FMPy's logger only with ``debug_logging=True``, as atvsim's master always
+instantiates. The xfail below is that gap (docs/exchange.md, "When the plant fails").
+Real FMPy, the real plant FMUs."""
+
+from __future__ import annotations
+
+import pytest
+
+from fmus.catalog import standard_fmu
+
+fmpy = pytest.importorskip("fmpy")
+
+pytestmark = pytest.mark.exudyn
+
+#: a value inside the model description's [0, 0.01] that the plant refuses when it starts
+#: (0 means the morphology's step; 1e-5 s is the least other), so that FMPy sets it
+FAULT = {"internal_step": 1e-6}
+REASON = "internal_step = 1e-06 s: valid are >= 1e-05"
+
+
+def _run(version: str, debug_logging: bool) -> list[tuple[int, str]]:
+    """(status, message) of every message the plant FMU logged in a plain simulate_fmu
+    that fails when the plant starts."""
+    messages: list[tuple[int, str]] = []
+
+    def fmi2(env, instance, status, category, message):
+        messages.append((status, message.decode()))
+
+    def fmi3(env, status, category, message):
+        messages.append((status, message.decode()))
+
+    with pytest.raises(Exception, match="failed with status 4"):
+        fmpy.simulate_fmu(
+            str(standard_fmu("plant", version)),
+            stop_time=0.05,
+            start_values=FAULT,
+            debug_logging=debug_logging,
+            logger=fmi2 if version == "2.0" else fmi3,
+        )
+    return messages
+
+
+def test_the_fmi3_plant_reports_why_it_failed_without_debug_logging():
+    messages = _run("3.0", debug_logging=False)
+    assert any(status >= 3 and REASON in text and "PlantParameterError" in text for status, text in messages)
+
+
+def test_the_fmi2_plant_reports_why_it_failed_with_debug_logging():
+    messages = _run("2.0", debug_logging=True)
+    assert any(status >= 3 and REASON in text and "PlantParameterError" in text for status, text in messages)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="pythonfmu 0.7.0 drops every message while loggingOn is false (PyLogger::log), "
+    "so the FMI 2.0 plant cannot report why it failed without debug logging",
+)
+def test_the_fmi2_plant_reports_why_it_failed_without_debug_logging():
+    messages = _run("2.0", debug_logging=False)
+    assert any(REASON in text for _, text in messages)
+
+
+def test_a_failed_step_names_the_mismatch_and_atvsims_master_names_time_and_reason(tmp_path):
+    """A step that does not start where the plant is (FMPy's FMU2Slave, called by hand):
+    Fatal, the plant's PlantUsageError in the log (debug logging on); and atvsim's master
+    puts the FMU's log into its error, with the function and the time."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
+
+    from cosim import ComponentSpec, SimulationSpec, SystemSpec, simulate
+    from cosim.errors import CosimError
+
+    fmu = str(standard_fmu("plant"))
+    md = read_model_description(fmu)
+    messages: list[str] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, cat, msg: messages.append(msg.decode())
+    )
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(fmu, str(tmp_path / "x")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="plant",
+    )
+    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    with pytest.raises(Exception, match="status 4"):
+        slave.doStep(currentCommunicationPoint=5.0, communicationStepSize=0.01)
+    assert any("PlantUsageError('step(t=5.0, h=0.01) but the plant is at t = 0.0')" in m for m in messages)
+
+    spec = SystemSpec(
+        [ComponentSpec("plant", standard_fmu("plant"), parameters=FAULT)],
+        SimulationSpec(step=0.01, stop=0.02),
+        [],
+    )
+    with pytest.raises(CosimError) as err:
+        simulate(spec, tmp_path / "run")
+    text = str(err.value)
+    assert "fmi2ExitInitializationMode" in text and "at t = 0 s" in text and REASON in text, text
