@@ -79,12 +79,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if system.suffix.lower() in (".ssp", ".ssd"):
             from cosim.ssp import load_ssp
 
-            result = simulate(
-                load_ssp(system, step=args.step, stop=args.stop, algorithm=args.algorithm),
-                outdir,
-                progress=not args.no_progress,
-                **logging_options,
-            )
+            spec = load_ssp(system, step=args.step, stop=args.stop, algorithm=args.algorithm)
+            for note in spec.notes:  # what was chosen where another tool's archive says nothing
+                print(f"atvsim: note: {note}", file=sys.stderr)
+            result = simulate(spec, outdir, progress=not args.no_progress, **logging_options)
+            for note in result.notes:
+                if note not in spec.notes:  # the algebraic loops Jacobi steps
+                    print(f"atvsim: note: {note}", file=sys.stderr)
         elif is_scenario_file(system):
             from .scenario import load_scenario, run_scenario
 

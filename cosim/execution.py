@@ -78,6 +78,13 @@ def make_algorithm(resolved: ResolvedSystem, use_kernel: bool = True) -> Algorit
     return algorithm
 
 
+def _loop_note(cycle: list[str]) -> str:
+    return (
+        f"algebraic loop {' -> '.join(cycle)}: Jacobi steps it with every connection read at the "
+        "previous communication point (a one-step delay), as libcosim's fixed-step algorithm does"
+    )
+
+
 class _StopConditions:
     """Reads the variables of every stop condition once per step and evaluates them."""
 
@@ -191,6 +198,11 @@ class Execution:
             algorithm if algorithm is not None else make_algorithm(resolved, use_kernel=trace_fmi is None)
         )
         self.spec: SystemSpec = resolved.spec
+        #: what the run says of itself in the log and in summary.json's notes: the loader's
+        #: choices (an imported SSP's coupling) and the algebraic loops Jacobi steps
+        self.notes: list[str] = [*self.spec.notes, *map(_loop_note, resolved.loops)]
+        for note in self.notes:
+            log.info("%s", note)
         sim = self.spec.simulation
         self.t0, self.h, self.n_steps = sim.start, sim.step, resolved.n_steps
         self.outdir = Path(outdir) if outdir is not None else None
@@ -453,6 +465,7 @@ class Execution:
     def close(self) -> RunResult:
         """Finish observers, write results, free the slaves. Safe after any failure."""
         result = RunResult(self.status or RunStatus.FAILED, self.time, self.k, self.reason)
+        result.notes.extend(self.notes)
         result.signal = getattr(self, "_signal", None) if self.status is RunStatus.INTERRUPTED else None
         try:
             if self._started:

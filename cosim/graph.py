@@ -4,7 +4,9 @@ Two graphs are built from the connections that carry no explicit delay:
 
 - the *variable graph*: nodes ``component.variable``; an edge for each connection
   (source output -> target input) and for each direct feedthrough inside an FMU
-  (input -> output, from the ModelStructure). A cycle in it is an algebraic loop.
+  (input -> output, from the ModelStructure). A cycle in it is an algebraic loop:
+  validation refuses it under Gauss-Seidel and lets Jacobi step it, since Jacobi reads
+  every connection at the previous communication point.
 - the *component graph*: an edge A -> B for each connection A.y -> B.u whose input u
   feeds through to some output of B. Gauss-Seidel steps components in a topological
   order of it, so that a component with feedthrough sees the fresh outputs of its

@@ -336,7 +336,10 @@ def load_ssp(
     annotation's, else an OSP ``FixedStepAlgorithm``'s ``baseStepSize`` (SSP 1.0 has no
     element for it). ``stop``: given, else ``ssd:DefaultExperiment``'s, else the OSP
     annotation's. ``algorithm`` (``"jacobi"``, ``"gauss-seidel"``): given, else the
-    atvsim annotation's, else Jacobi (libcosim's fixed-step algorithm's coupling).
+    atvsim annotation's, else Jacobi (libcosim's fixed-step algorithm's coupling, under
+    which an algebraic loop between FMUs is stepped, not refused). For an archive without
+    atvsim's annotation (another tool's), the spec's ``notes`` say which coupling, step and
+    stop time were chosen and where each came from; the run logs them.
 
     Raises:
         SystemFileError: the file is missing, not an archive, not well-formed or not valid
@@ -441,17 +444,22 @@ def load_ssp(
     exp = root.find("ssd:DefaultExperiment", NS)
     sim_cfg = settings.get("simulation", {})
     osp = _osp_algorithm(root)
-    dt = step if step is not None else sim_cfg.get("step", osp.get("baseStepSize"))
+    dt, step_from = _first(
+        (step, "step= (CLI: --step)"),
+        (sim_cfg.get("step"), f"the {ANNOTATION} annotation"),
+        (osp.get("baseStepSize"), "the OSP FixedStepAlgorithm annotation's baseStepSize"),
+    )
     if dt is None:
         p.add(
             "communication step",
             "the archive gives none (SSP 1.0 has no element for it; no atvsim or OSP "
             "FixedStepAlgorithm annotation): pass step= (CLI: --step)",
         )
-    if stop is None and exp is not None and exp.get("stopTime") is not None:
-        stop = float(exp.get("stopTime"))
-    if stop is None:
-        stop = osp.get("stopTime")
+    stop, stop_from = _first(
+        (stop, "stop= (CLI: --stop)"),
+        (exp.get("stopTime") if exp is not None else None, "ssd:DefaultExperiment stopTime"),
+        (osp.get("stopTime"), "the OSP FixedStepAlgorithm annotation's stopTime"),
+    )
     if stop is None:
         p.add("ssd:DefaultExperiment", "no stopTime (nor an OSP annotation's): pass stop= (CLI: --stop)")
     start = float(exp.get("startTime", 0.0)) if exp is not None else osp.get("startTime", 0.0)
@@ -459,6 +467,12 @@ def load_ssp(
     scheme = p.enum(sim_cfg, "algorithm", f"{config} simulation", CouplingScheme, CouplingScheme.JACOBI)
     if algorithm is not None:
         scheme = p.enum({"algorithm": algorithm}, "algorithm", "--algorithm", CouplingScheme, scheme)
+    notes = ()
+    if not settings and dt is not None and stop is not None:  # another tool's archive: say what was chosen
+        notes = (
+            f"{path.name}: coupling {_coupling_reason(scheme, algorithm, bool(osp))}; "
+            f"step {float(dt):g} s from {step_from}; stop time {float(stop):g} s from {stop_from}",
+        )
     sim = SimulationSpec(
         step=float(dt) if dt is not None else 1.0,
         stop=float(stop) if stop is not None else 0.0,
@@ -488,7 +502,31 @@ def load_ssp(
     rec = settings.get("record", {})
     p.raise_if_any()
     record = RecordSpec(tuple(rec.get("variables", ("*",))), rec.get("interval"))
-    return SystemSpec(components, sim, connections, inputs, record, source=str(path))
+    return SystemSpec(components, sim, connections, inputs, record, source=str(path), notes=notes)
+
+
+def _first(*candidates: tuple[Any, str]) -> tuple[float | None, str]:
+    """The first given value of ``(value, where it comes from)`` pairs, as a float."""
+    for value, origin in candidates:
+        if value is not None:
+            return float(value), origin
+    return None, ""
+
+
+def _coupling_reason(scheme: CouplingScheme, given: str | None, osp: bool) -> str:
+    """Why an archive without atvsim's annotation runs with ``scheme``, for the run's notes."""
+    if given is not None:
+        return f"{scheme} (algorithm= / --algorithm)"
+    why = (
+        "as libcosim's fixed-step algorithm, which the archive's OSP annotation names"
+        if osp
+        else "the archive names no algorithm (SSP 1.0 has no element for it); atvsim's default, "
+        "and libcosim's fixed-step coupling"
+    )
+    return (
+        f"jacobi, {why}: every connection reads the previous communication point "
+        "(--algorithm gauss-seidel for the other)"
+    )
 
 
 def _parse(path: Path, member: Path, schema: str, invalid: str):

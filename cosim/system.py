@@ -169,7 +169,9 @@ class RecordSpec:
 
 @dataclass(frozen=True)
 class SystemSpec:
-    """A whole system. ``source`` names the file it came from, for messages."""
+    """A whole system. ``source`` names the file it came from, for messages; ``notes`` say
+    what its loader chose where the file said nothing (an imported SSP's coupling, step
+    and stop time): the run logs them and writes them into ``summary.json``."""
 
     components: Sequence[ComponentSpec]
     simulation: SimulationSpec
@@ -177,6 +179,7 @@ class SystemSpec:
     inputs: Sequence[InputProfile] = ()
     record: RecordSpec = RecordSpec()
     source: str | None = None
+    notes: tuple[str, ...] = field(default=(), compare=False)
 
     def component(self, name: str) -> ComponentSpec:
         for c in self.components:

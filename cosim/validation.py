@@ -18,7 +18,7 @@ from .conditions import Condition
 from .errors import ConditionError, Problems
 from .fmu import FmuPackage, Variable, check_fmu, element_names
 from .graph import algebraic_loops, stable_topological_order
-from .system import Connection, SystemSpec, split_ref
+from .system import Connection, CouplingScheme, SystemSpec, split_ref
 from .units import conversion, unit_of
 
 _STEP_TOL = 1e-9
@@ -52,6 +52,10 @@ class ResolvedSystem:
     connections: list[Connection] = field(default_factory=list)
     #: ``simulation.watch``'s variables, each once, in its order
     watched: list[str] = field(default_factory=list)
+    #: the algebraic loops (each a cycle ``[a, b, ..., a]`` of ``component.variable``) that
+    #: the Jacobi coupling steps with every connection read one communication step late;
+    #: always empty under Gauss-Seidel, where a loop is refused
+    loops: list[list[str]] = field(default_factory=list)
 
     def variable(self, ref: str) -> Variable:
         comp, var = split_ref(ref)
@@ -67,6 +71,8 @@ class _Checker(Problems):
         self.packages: dict[str, FmuPackage] = {}
         #: (source, target) -> (gain, offset) converting the source's unit to the target's
         self.conversions: dict[tuple[str, str], tuple[float, float]] = {}
+        #: the algebraic loops a Jacobi coupling steps (each a named cycle): see loops_and_order
+        self.loops: list[list[str]] = []
 
     def multiple(self, value: float, what: str, where: str) -> int:
         base = self.spec.simulation.step
@@ -296,12 +302,20 @@ class _Checker(Problems):
             if any(dv in ins for ins in self.packages[dc].feedthrough.values()):
                 comp_edges[sc].add(dc)
         nodes = sorted(set(var_edges) | {n for v in var_edges.values() for n in v})
-        for cycle in algebraic_loops(nodes, var_edges):
-            self.add(
-                "connections",
-                f"algebraic loop: {' -> '.join(cycle)}; break it with "
-                "'delay = true' on one of its connections",
-            )
+        loops = algebraic_loops(nodes, var_edges)
+        if self.spec.simulation.algorithm == CouplingScheme.JACOBI:
+            # Jacobi reads every connection at the previous communication point, so a
+            # cycle of feedthrough is no equation to solve: it steps as libcosim's does.
+            self.loops = loops
+        else:
+            for cycle in loops:
+                self.add(
+                    "connections",
+                    f"algebraic loop: {' -> '.join(cycle)}; Gauss-Seidel cannot order it. Couple "
+                    "with Jacobi, where every connection reads the previous communication point "
+                    '(simulation.algorithm = "jacobi"; for an SSP, atvsim run --algorithm jacobi), '
+                    "or put 'delay = true' on one of its connections",
+                )
         return stable_topological_order(names, comp_edges)
 
     def recorded(self) -> list[str]:
@@ -393,5 +407,15 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
             c if gain_offset is None else replace(c, gain=gain_offset[0], offset=gain_offset[1])
         )
     return ResolvedSystem(
-        spec, checker.packages, factors, n_steps, every, order, recorded, conditions, connections, watched
+        spec,
+        checker.packages,
+        factors,
+        n_steps,
+        every,
+        order,
+        recorded,
+        conditions,
+        connections,
+        watched,
+        checker.loops,
     )

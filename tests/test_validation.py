@@ -5,12 +5,15 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosim import (
     ComponentSpec,
     Connection,
+    CouplingScheme,
     InvalidSystemError,
+    RecordSpec,
     SimulationSpec,
     SystemFileError,
     SystemSpec,
@@ -218,17 +221,39 @@ def test_steps_must_be_multiples_of_the_base_step(fmus):
     assert any("simulation.stop" in m and "not an integer multiple" in m for m in msgs)
 
 
-def test_algebraic_loop_is_named_and_a_delay_breaks_it(fmus, tmp_path):
+def test_algebraic_loop_is_refused_under_gauss_seidel_named_with_its_remedies(fmus, tmp_path):
     comps = [
         ComponentSpec("p", fmus["gain"], parameters={"k": 0.5}),
         ComponentSpec("q", fmus["gain"], parameters={"k": 0.5}),
     ]
+    gs = SimulationSpec(step=0.1, stop=1.0, algorithm=CouplingScheme.GAUSS_SEIDEL)
     loop = [Connection("p.y", "q.u"), Connection("q.y", "p.u")]
-    msgs = problems_of(SystemSpec(comps, SimulationSpec(step=0.1, stop=1.0), loop))
+    msgs = problems_of(SystemSpec(comps, gs, loop))
     (msg,) = [m for m in msgs if "algebraic loop" in m]
-    assert "p.u -> p.y -> q.u -> q.y -> p.u" in msg and "delay = true" in msg
+    assert "p.u -> p.y -> q.u -> q.y -> p.u" in msg and "Gauss-Seidel cannot order it" in msg
+    assert "--algorithm jacobi" in msg and "delay = true" in msg
     broken = [Connection("p.y", "q.u"), Connection("q.y", "p.u", delay=True)]
-    validate_system(SystemSpec(comps, SimulationSpec(step=0.1, stop=1.0), broken))
+    assert validate_system(SystemSpec(comps, gs, broken)).loops == []
+
+
+def test_algebraic_loop_runs_under_jacobi_one_step_late(fmus):
+    """Jacobi reads every connection at the previous communication point, so a loop of
+    feedthrough is stepped (as libcosim does), and the run's notes name it."""
+    comps = [
+        ComponentSpec("p", fmus["gain"], parameters={"k": 0.5}, start={"u": 1.0}),
+        ComponentSpec("q", fmus["gain"], parameters={"k": 0.5}),
+    ]
+    loop = [Connection("p.y", "q.u"), Connection("q.y", "p.u")]
+    spec = SystemSpec(comps, SimulationSpec(step=0.1, stop=0.5), loop, record=RecordSpec(("p.y", "q.y")))
+    resolved = validate_system(spec)
+    assert resolved.loops == [["p.u", "p.y", "q.u", "q.y", "p.u"]]
+    r = simulate(spec)
+    assert any("algebraic loop p.u -> p.y -> q.u -> q.y -> p.u: Jacobi" in n for n in r.notes)
+    # the same loop with one connection delayed explicitly gives the same run
+    delayed = [Connection("p.y", "q.u"), Connection("q.y", "p.u", delay=True)]
+    same = simulate(SystemSpec(comps, spec.simulation, delayed, record=spec.record))
+    for name in ("p.y", "q.y"):
+        np.testing.assert_array_equal(r[name], same[name])
 
 
 def test_every_problem_is_reported_at_once(fmus, tmp_path):
