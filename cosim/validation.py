@@ -321,6 +321,9 @@ class _Checker(Problems):
     def recorded(self) -> list[str]:
         out: list[str] = []
         for pattern in self.spec.record.variables:
+            if self._names_a_variable(pattern):  # an exact name, brackets and all: 'p_Crane.e[1]'
+                out.extend([pattern] if pattern not in out else [])
+                continue
             wildcard = any(ch in pattern for ch in "*?[")
             hits = []
             for comp in (c.name for c in self.spec.components if c.name in self.packages):
@@ -339,6 +342,11 @@ class _Checker(Problems):
                 )
             out.extend(h for h in hits if h not in out)
         return out
+
+    def _names_a_variable(self, ref: str) -> bool:
+        comp, _, var = ref.partition(".")
+        package = self.packages.get(comp)
+        return package is not None and var in package.variables and package.variables[var].kind is not None
 
     def watched(self) -> list[str]:
         out: list[str] = []
