@@ -207,6 +207,10 @@ def test_partner_ssp_with_ssv_and_linear_transformation(fmus, tmp_path):
     with pytest.raises(InvalidSystemError, match=r"communication step: the archive gives none"):
         load_ssp(ssp)
     spec = load_ssp(ssp, step=0.001)
+    # another tool's archive: the run is told what was chosen, and from where
+    (note,) = spec.notes
+    assert "loop.ssp: coupling jacobi, the archive names no algorithm" in note
+    assert "step 0.001 s from step= (CLI: --step); stop time 2 s from ssd:DefaultExperiment stopTime" in note
     assert spec.components[0].parameters == {"x0": 1.0} and spec.components[1].parameters == {"k": -0.5}
     assert spec.connections[0].gain == 2.0
     r = simulate(spec)
@@ -326,6 +330,7 @@ def test_another_tools_step_annotation_is_read_and_stop_and_algorithm_are_given(
         load_ssp(ssp)  # the step is found; the stop time is missing, and said so
     spec = load_ssp(ssp, stop=2.0)
     assert spec.simulation.step == 1e-3 and spec.simulation.stop == 2.0
+    assert "coupling jacobi, as libcosim's fixed-step algorithm, which the archive's OSP" in spec.notes[0]
     assert spec.simulation.algorithm is CouplingScheme.JACOBI  # libcosim's fixed-step coupling
     r = simulate(spec)
     assert r["integ.y"][-1] == pytest.approx(np.exp(-2.0), rel=5e-3)
