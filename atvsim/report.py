@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from cosim.errors import SystemFileError
@@ -146,7 +147,8 @@ def choose_metric(root: Path, runs: list[CampaignRun], metric: str | None) -> st
 def metric_label(root: Path, metric: str) -> str:
     """``metric`` with what it measures and its unit, for an axis or a colour bar:
     ``llt_ss (mean_last of plant.LLT) [1]``. The unit is the variable's as the plant
-    declares it (``plant_exudyn.outputs.OUTPUT_UNITS``); none for another component's."""
+    declares it (``plant_exudyn.outputs.OUTPUT_UNITS``), or for another component's the
+    unit its runs' Parquet files carry (:func:`column_unit`); none if neither says."""
     for m in declared_metrics(root):
         if m.get("name") == metric and isinstance(m.get("variable"), str):
             var = m["variable"]
@@ -156,9 +158,23 @@ def metric_label(root: Path, metric: str) -> str:
                 from plant_exudyn.outputs import OUTPUT_UNITS
 
                 unit = OUTPUT_UNITS.get(name) or None
+            unit = unit or _stored_unit(root, var)
             kind = m.get("kind", "")
             return f"{metric} ({kind} of {var})" + (f" [{unit}]" if unit else "")
     return metric
+
+
+def _stored_unit(root: Path, variable: str) -> str | None:
+    """The unit of ``variable`` in the first of the store's run files that records it."""
+    for path in sorted((root / "runs").glob("*.parquet"))[:20]:
+        try:
+            schema = pq.read_schema(path)
+        except (OSError, pa.ArrowException):
+            continue
+        if variable in schema.names:
+            unit = column_unit(schema, variable)
+            return unit if unit and unit != "1" else None
+    return None
 
 
 def value(run: CampaignRun, metric: str) -> float:
@@ -298,11 +314,18 @@ def _runs_csv(runs: list[CampaignRun], metric: str, path: Path) -> Path:
     return path
 
 
+def column_unit(schema: pa.Schema, name: str) -> str:
+    """The unit of column ``name`` of a run's Parquet file (its field's ``unit``, which
+    the campaign store and the master write from the FMU's declaration), or ''."""
+    meta = schema.field(name).metadata or {}
+    return meta.get(b"unit", b"").decode()
+
+
 def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: Path) -> Path | None:
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 3.6))
-    drawn = 0
+    drawn, unit = 0, ""
     for label, run in picks.items():
         f = root / "runs" / f"{run.id}.parquet"
         if not f.is_file():
@@ -311,12 +334,13 @@ def _time_plot(root: Path, picks: dict[str, CampaignRun], variable: str, path: P
         if variable not in table.column_names:
             continue
         ax.plot(table.column("time").to_numpy(), table.column(variable).to_numpy(), lw=1.2, label=label)
+        unit = unit or column_unit(table.schema, variable)
         drawn += 1
     if not drawn:
         plt.close(fig)
         return None
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(variable)
+    ax.set_ylabel(f"{variable} [{unit if unit and unit != '1' else '-'}]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

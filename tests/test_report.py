@@ -81,6 +81,8 @@ def _store(root: Path, points: list[dict], metric) -> None:
     for r in runs:
         out = RunOutcome(r.id, Status.DONE, metrics={"llt_ss": metric(r.parameters)})
         out.data = {"time": np.arange(3.0), "plant.LLT": np.full(3, metric(r.parameters))}
+        out.data["plant.roll"] = np.zeros(3)
+        out.units = {"time": "s", "plant.LLT": "1", "plant.roll": "rad"}
         store.record(out, r.parameters)
 
 
@@ -152,3 +154,16 @@ def test_every_run_is_a_row_of_runs_csv_with_its_parameters_metrics_and_outcome(
     ]
     assert {r["status"] for r in rows} == {"done"} and {r["rollover"] for r in rows} == {"0"}
     assert all(float(r["llt_ss"]) == pytest.approx(2 * float(r["ground.mu"])) for r in rows)
+
+
+def test_a_runs_parquet_keeps_each_columns_unit_for_the_time_plots(tmp_path):
+    """Time plots have units on every axis: the store writes the FMU's unit into each
+    column's Parquet field, and the report's y label reads it."""
+    import pyarrow.parquet as pq
+
+    from atvsim.report import column_unit
+
+    _store(tmp_path / "c", [{"ground.mu": 0.5}], lambda p: 0.4)
+    (run,) = (tmp_path / "c" / "runs").glob("*.parquet")
+    schema = pq.read_schema(run)
+    assert [column_unit(schema, n) for n in ("time", "plant.LLT", "plant.roll")] == ["s", "1", "rad"]

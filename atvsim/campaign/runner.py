@@ -213,6 +213,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         out.finished = utc_now()
         if result is not None:
             out.data = {k: np.asarray(v) for k, v in getattr(result, "data", {}).items()}
+            out.units = {"time": "s", **dict(getattr(result, "units", None) or {})}
             out.sim_status = str(getattr(result, "status", "") or "")
             out.reason = str(getattr(result, "reason", "") or "")
             out.end_time = float(getattr(result, "end_time", float("nan")))

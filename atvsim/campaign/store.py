@@ -103,6 +103,8 @@ class RunOutcome:
     metrics: dict[str, float] = field(default_factory=dict)
     data: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     events: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    #: each recorded name's unit, as its FMU declares it (None: none declared)
+    units: dict[str, str | None] = field(default_factory=dict, repr=False)
 
 
 def utc_now() -> str:
@@ -114,13 +116,25 @@ def _json(value: Any) -> str:
     return json.dumps(value, sort_keys=True, default=str)
 
 
-def write_parquet_atomic(path: Path, data: Mapping[str, np.ndarray], metadata: Mapping[str, str]) -> None:
-    """Write ``data`` (name -> 1-D array) as a Parquet file at ``path``, atomically.
+def write_parquet_atomic(
+    path: Path,
+    data: Mapping[str, np.ndarray],
+    metadata: Mapping[str, str],
+    units: Mapping[str, str | None] | None = None,
+) -> None:
+    """Write ``data`` (name -> 1-D array) as a Parquet file at ``path``, atomically, each
+    column with its unit from ``units`` in its field's metadata (``unit``), as the
+    master's ``results.parquet``.
 
     The table goes to a temporary file in the same folder, is fsynced, then moved onto
     ``path`` with ``os.replace`` (atomic on POSIX and Windows).
     """
-    table = pa.table({k: np.asarray(v) for k, v in data.items()})
+    units = units or {}
+    arrays = {k: pa.array(np.asarray(v)) for k, v in data.items()}
+    fields = [
+        pa.field(k, a.type, metadata={"unit": units[k]} if units.get(k) else None) for k, a in arrays.items()
+    ]
+    table = pa.Table.from_arrays(list(arrays.values()), schema=pa.schema(fields))
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     with atomic_write(path, "wb") as f:
         pq.write_table(table, f)
@@ -189,7 +203,7 @@ class CampaignStore:
                 "atvsim.reason": outcome.reason,
                 "atvsim.events": _json(outcome.events),
             }
-            write_parquet_atomic(self.parquet_path(outcome.id), outcome.data, meta)
+            write_parquet_atomic(self.parquet_path(outcome.id), outcome.data, meta, outcome.units)
         with self._transaction():
             self.db.execute(
                 "INSERT INTO runs (id, parameters, status) VALUES (?, ?, ?) ON CONFLICT(id) DO NOTHING",
