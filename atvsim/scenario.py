@@ -127,6 +127,10 @@ DEVICES = tuple(name for name in STANDARD_FMUS if name != "plant")
 #: sample at 100 Hz and more, and the estimator reads each of their steps); the others at
 #: two base steps
 BASE_STEP_DEVICES = ("sensors", "estimator")
+#: the devices that keep their own sample period (their FMUs' ``sample_period``,
+#: ``controllers.sampling``), which their section's step sets: the master still steps them
+#: at that step (docs/ARCHITECTURE.md, "Sampled devices")
+SAMPLED_DEVICES = ("wsm", "controller")
 ROLLOVER_STOP = "plant.rollover >= 1"  #: added to every system with a plant
 #: What a standard system's run reports on (``SimulationSpec.watch``; summary.json's
 #: ``watch`` and ``outcome``): the rollover, the LLT's peak, the alarm's and the
@@ -698,6 +702,39 @@ def _check_ground(p: Problems, scenario: Scenario) -> None:
             )
 
 
+def device_step(scenario: Scenario, name: str) -> float:
+    """The step [s] of device ``name`` in the scenario's standard system: its section's,
+    else the base step (:data:`BASE_STEP_DEVICES`) or two base steps."""
+    step = scenario.settings[name].step
+    if step is not None:
+        return step
+    return scenario.step if name in BASE_STEP_DEVICES else 2 * scenario.step
+
+
+def sample_period(scenario: Scenario, name: str) -> float:
+    """The ``sample_period`` [s] of a :data:`SAMPLED_DEVICES` device: its step as the
+    master steps it, the whole number of base steps times the base step (the very double
+    the master's doStep gets, so that one sample per step advances the model as before)."""
+    return max(round(device_step(scenario, name) / scenario.step), 1) * scenario.step
+
+
+def _check_sampling(p: Problems, scenario: Scenario, used: list[str]) -> None:
+    """A sampled device's sample period is its section's step: a ``sample_period`` among
+    its parameters is refused (set the step), and a step outside the period's range too."""
+    from controllers.sampling import RANGES
+
+    for name in (n for n in used if n in SAMPLED_DEVICES):
+        if "sample_period" in scenario.settings[name].parameters:
+            p.add(
+                f"{name}.parameters.sample_period",
+                f"the {name}'s sample period is its step: set [{name}] step instead (the master "
+                f"steps it there, and its FMU samples at that period)",
+            )
+        problem = RANGES["sample_period"].problem("sample_period", sample_period(scenario, name))
+        if problem is not None:
+            p.add(f"{name}.step", f"{problem.split(': ', 1)[1]} (the step is the {name}'s sample_period)")
+
+
 def _check_parameters(p: Problems, scenario: Scenario) -> None:
     """Every parameter a scenario gives its standard system's FMUs, checked as each FMU
     checks it, before anything is built or run: their own ranges (the tables their model
@@ -716,6 +753,7 @@ def _check_parameters(p: Problems, scenario: Scenario) -> None:
     for name, problem in parameter_problems("plant", plant):
         p.add(keys.get(name or "", "vehicle.parameters"), problem)
     used = [name for name in SYSTEMS[scenario.system].components if name != "plant"]
+    _check_sampling(p, scenario, used)
     given = {
         name: {k: v for k, v in scenario.settings[name].parameters.items() if isinstance(v, scalar)}
         for name in used
@@ -998,12 +1036,10 @@ def _standard_system(scenario: Scenario) -> SystemSpec:
         if name == "plant":
             comps.append(ComponentSpec(name, fmu, parameters=_plant_parameters(scenario)))
             continue
-        settings = scenario.settings[name]
-        default_step = dt if name in BASE_STEP_DEVICES else 2 * dt
-        step = settings.step if settings.step is not None else default_step
-        comps.append(
-            ComponentSpec(name, fmu, step=step, parameters={**base.get(name, {}), **settings.parameters})
-        )
+        parameters = {**base.get(name, {}), **scenario.settings[name].parameters}
+        if name in SAMPLED_DEVICES:  # its FMU samples at its step, in any master (SSP export)
+            parameters["sample_period"] = sample_period(scenario, name)
+        comps.append(ComponentSpec(name, fmu, step=device_step(scenario, name), parameters=parameters))
     conns = [Connection(a, b, delay=d) for a, b, d in system.connections]
     return SystemSpec(comps, SimulationSpec(step=dt, stop=scenario.stop), conns, source=scenario.source)
 

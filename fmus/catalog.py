@@ -26,7 +26,12 @@ ROOT = HERE.parent
 #: what every native FMU compiles and generates its tables with
 _NATIVE = ("fmus/c/common/*.[ch]", "fmus/native.py", "fmus/ctable.py")
 #: the models the native tables read: parameters, start values, ranges (controllers.ranges)
-_MODELS = ("controllers/ranges.py", "controllers/wsm.py", "controllers/indicator.py")
+_MODELS = (
+    "controllers/ranges.py",
+    "controllers/wsm.py",
+    "controllers/indicator.py",
+    "controllers/sampling.py",
+)
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,14 @@ REGISTRY: dict[str, StandardFmu] = {
         StandardFmu(
             "wsm",
             "fmus.wsm.build",
-            ("fmus/wsm/*.[ch]", "fmus/wsm/build.py", "fmus/wsm/wsm_parameters.json", *_NATIVE, *_MODELS),
+            (
+                "fmus/wsm/*.[ch]",
+                "fmus/wsm/build.py",
+                "fmus/wsm/wsm_parameters.json",
+                "fmus/wsm/vehicles/*.json",  # the compiled-in vehicle sets
+                *_NATIVE,
+                *_MODELS,
+            ),
         ),
         StandardFmu(
             "controller",
@@ -85,6 +97,7 @@ REGISTRY: dict[str, StandardFmu] = {
                 "fmus/wsm/*.[ch]",  # it compiles the WSM's core
                 "fmus/wsm/build.py",
                 "fmus/wsm/wsm_parameters.json",
+                "fmus/wsm/vehicles/*.json",
                 *_NATIVE,
                 *_MODELS,
             ),

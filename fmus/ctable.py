@@ -21,7 +21,7 @@ from typing import Any
 
 from lxml import etree
 
-from controllers import wsm
+from controllers import sampling, wsm
 from controllers.indicator import CLASS_RANGES, MAX_CLASSES, MAX_LOAD_POINTS, N_CLASSES, GroundClass
 from controllers.ranges import Range, number_text
 from fmus.fmi3_stubs import write_stubs
@@ -79,8 +79,16 @@ class TableModel:
     #: and its Gauss-Seidel order (cosim/validation.py), so a model declares what it really
     #: reads: the sensors' each reading its own truth, the estimator nothing of the steering.
     dependencies: Mapping[str, tuple[str, ...]] | None = None
+    #: parameter sets compiled into the FMU, ``(name, values)``: each gives the same
+    #: parameters, by name, and the model's initialisation writes set k (1..len(sets)) over
+    #: the parameters as set when its Integer parameter ``set_selector`` is k
+    #: (``table_apply_set``, ``fmus/c/common/table_model.c``); the selector's range is
+    #: [0, len(sets)]
+    sets: tuple[tuple[str, Mapping[str, float | int]], ...] = ()
+    set_selector: str | None = None
 
     def __post_init__(self) -> None:
+        self._check_sets()
         if self.dependencies is None:
             return
         names = {v.name: v.causality for v in self.variables}
@@ -92,6 +100,33 @@ class TableModel:
             raise ValueError(
                 f"{self.identifier}: dependencies name {bad} (not outputs or inputs), miss {sorted(missing)}"
             )
+
+    def _check_sets(self) -> None:
+        if not self.sets and self.set_selector is None:
+            return
+        params = {v.name: v for v in self.variables if v.causality == "parameter"}
+        selector = params.get(self.set_selector or "")
+        bounds = None if selector is None else (selector.lo, selector.hi)
+        if selector is None or selector.type != "Integer" or bounds != (0, len(self.sets)):
+            raise ValueError(
+                f"{self.identifier}: the set selector {self.set_selector!r} must be an Integer parameter "
+                f"of range [0, {len(self.sets)}]"
+            )
+        names = list(self.sets[0][1]) if self.sets else []
+        for label, values in self.sets:
+            bad = [n for n in values if n not in params or n == self.set_selector]
+            if bad or list(values) != names:
+                raise ValueError(
+                    f"{self.identifier}: set {label!r} must give the same parameters as the first, "
+                    f"each a parameter of the model (not {bad})"
+                )
+            for name, value in values.items():
+                var = params[name]
+                if not ((var.lo is None or value >= var.lo) and (var.hi is None or value <= var.hi)):
+                    raise ValueError(
+                        f"{self.identifier}: set {label!r}: {name} = {value!r} is outside "
+                        f"[{var.lo}, {var.hi}]"
+                    )
 
 
 VEHICLE_PARAMETERS = (
@@ -173,6 +208,42 @@ def vehicle_and_classes(prefix: str) -> list[Var]:
                 ),
             ]
     return out
+
+
+#: the vehicle and class parameters a vehicle set replaces (:func:`vehicle_and_classes`)
+SET_DESCRIPTION = (
+    "the 16 vehicle parameters (m ... k_lift), n_classes and every class_* parameter "
+    "(8 classes: C, S, n_load and 3 network points' llt, C, S); the other settings stay as set"
+)
+
+
+def sampled_device(what: str) -> list[Var]:
+    """The parameters of a sampled device (``controllers.sampling``): its own
+    ``sample_period`` and the ``vehicle_set`` it is told to take, fields of the same names
+    in the model's data block. ``what`` names its outputs in the description."""
+    sets = ", ".join(f"{k} = {name}" for k, name in enumerate(sampling.VEHICLE_SETS, start=1))
+    return [
+        Var.ranged(
+            "sample_period",
+            "Real",
+            "sample_period",
+            sampling.RANGES["sample_period"],
+            "s",
+            f"the device's own sample period T, whatever the communication step: samples at start "
+            f"time + n*T, each with the inputs set for the step that contains its instant; {what} "
+            f"shown from that instant + T on and held between samples (the standard systems' "
+            f"{sampling.SAMPLE_PERIOD!r} s)",
+        ),
+        Var.ranged(
+            "vehicle_set",
+            "Integer",
+            "vehicle_set",
+            sampling.RANGES["vehicle_set"],
+            None,
+            f"0: the parameters as set (defaults: the ISM without pilot's); {sets} (learnt sets, "
+            f"compiled in): at initialisation the set replaces {SET_DESCRIPTION}",
+        ),
+    ]
 
 
 def vehicle_and_class_starts(vehicle, classes) -> dict[str, float | int]:
@@ -506,7 +577,29 @@ def vars_source(model: TableModel, starts: Mapping[str, float | int], guid: str)
         if not rows:
             out.append('    {0, 0, 0.0, 0.0, 0.0, "", ""},')
         out.append("};")
+    out += _sets_source(model)
     return "\n".join(out) + "\n"
+
+
+def _sets_source(model: TableModel) -> list[str]:
+    """The C tables of ``model.sets`` (``TABLE_SETS``, ``table_model.h``)."""
+    fields = {v.name: v for v in model.variables}
+    size = len(model.sets[0][1]) if model.sets else 0
+    out = [f"const unsigned TABLE_N_SETS = {len(model.sets)};", f"const unsigned TABLE_SET_SIZE = {size};"]
+    names = ", ".join(f'"{label}"' for label, _ in model.sets) or '""'
+    out.append(f"const char *const TABLE_SET_NAMES[{max(len(model.sets), 1)}] = {{{names}}};")
+    out.append(f"const TableAssign TABLE_SETS[{max(len(model.sets) * size, 1)}] = {{")
+    for label, values in model.sets:
+        out.append(f"    /* {label} */")
+        for name, value in values.items():
+            var = fields[name]
+            integer = int(var.type == "Integer")
+            where = f"offsetof({model.data_type}, {var.field})"
+            out.append(f"    {{{where}, {integer}, {float(value)!r}}}, /* {name} */")
+    if not model.sets:
+        out.append("    {0, 0, 0.0},")
+    out.append("};")
+    return out
 
 
 def build_table_fmu(

@@ -80,7 +80,8 @@ def test_fmi3_variant_validates(fmi3, name):
 
 @pytest.mark.parametrize("case", WSM["indicator"], ids=lambda c: c["name"])
 def test_fmi3_wsm_reproduces_the_shared_vectors(fmi3, case):
-    s, rows, dt = Slave(fmi3["wsm"], "atvsim_wsm", case.get("vehicle")), [], case["dt"]
+    start = {"sample_period": case["dt"], **case.get("vehicle", {})}  # one sample per step
+    s, rows, dt = Slave(fmi3["wsm"], "atvsim_wsm", start), [], case["dt"]
     names = {"selected": "selected_class"}
     for k, u in enumerate(case["inputs"]):
         for n, x in zip(WSM["input_fields"], u, strict=True):

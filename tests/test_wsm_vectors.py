@@ -160,6 +160,9 @@ def wsm_fmu(tmp_path_factory):
 
 
 def run_fmu(fmu: Path, case: dict, start: dict | None = None) -> list[list[float]]:
+    """The FMU's outputs after each of the case's steps, sampled at the case's step (its
+    ``sample_period``: one sample per step, as the vectors are)."""
+    start = {"sample_period": case["dt"], **(start or {})}
     md = read_model_description(str(fmu))
     refs = {v.name: v.valueReference for v in md.modelVariables}
     types = {v.name: v.type for v in md.modelVariables}
@@ -169,7 +172,7 @@ def run_fmu(fmu: Path, case: dict, start: dict | None = None) -> list[list[float
     s.instantiate()
     try:
         s.setupExperiment(startTime=0.0)
-        for name, value in (start or {}).items():
+        for name, value in start.items():
             (s.setInteger if types[name] == "Integer" else s.setReal)([refs[name]], [value])
         s.enterInitializationMode()
         s.exitInitializationMode()
@@ -278,7 +281,8 @@ t = np.arange(50) * {case["dt"]!r}
 signals = np.array([tuple([ti, *ui]) for ti, ui in zip(t, u)],
                    dtype=[("time", float), *[(n, float) for n in {VECTORS["input_fields"]!r}]])
 r = simulate_fmu({str(wsm_fmu)!r}, start_time=0.0, stop_time=float(t[-1]), output_interval={case["dt"]!r},
-                 input=signals, output=["llt", "llt_predicted", "alarm", "selected_class"])
+                 input=signals, output=["llt", "llt_predicted", "alarm", "selected_class"],
+                 start_values={{"sample_period": {case["dt"]!r}}})
 print(repr(float(r["llt"][-1])), repr(float(r["llt_predicted"][-1])), int(r["selected_class"][-1]))
 """
     proc = subprocess.run(

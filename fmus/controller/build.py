@@ -17,18 +17,20 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from controllers import sampling
 from controllers.indicator import IndicatorParams, load_params
 from controllers.limiter import RANGES, LimiterParams
 from fmus.ctable import (
     TableModel,
     Var,
     build_table_fmu,
+    sampled_device,
     vehicle_and_class_starts,
     vehicle_and_classes,
     vehicle_and_classes_of,
 )
 from fmus.ctable import parameter_problems as parameter_problems_of
-from fmus.wsm.build import DEFAULT_PARAMETERS
+from fmus.wsm.build import DEFAULT_PARAMETERS, vehicle_sets
 
 HERE = Path(__file__).resolve().parent
 MODEL_IDENTIFIER = "atvsim_controller"
@@ -83,18 +85,23 @@ VARIABLES = (
         None,
         "the controller changes the rider's commands",
     ),
+    # last, so that the other variables keep their value references
+    *sampled_device("its commands"),
 )
 
 MODEL = TableModel(
     identifier=MODEL_IDENTIFIER,
     description="Corrective controller: speed limiter from the predicted steady-state LLT, "
-    "bounded steering correction. Parameter defaults: learnt on the ISM without pilot (atvsim "
-    "sets the other vehicles' from a scenario's [vehicle]; their files: fmus/wsm/vehicles/)",
+    "bounded steering correction, sampled every sample_period (0.02 s) whatever the communication "
+    "step. Parameter defaults: learnt on the ISM without pilot; vehicle_set 1-4 takes the learnt "
+    "ISM or SISM, without or with pilot, compiled in (their files: fmus/wsm/vehicles/)",
     variables=VARIABLES,
     data_type="CtlData",
     data_header=HERE / "ctl_data.h",
     sources=(WSM_DIR / "wsm_core.c", HERE / "limiter_core.c", HERE / "model.c"),
     include_dirs=(HERE, WSM_DIR),
+    sets=vehicle_sets(),
+    set_selector="vehicle_set",
 )
 
 
@@ -102,6 +109,7 @@ def start_values(params: LimiterParams) -> dict[str, float | int]:
     values = vehicle_and_class_starts(params.indicator.vehicle, params.indicator.classes)
     values.update({n: getattr(params, n) for n, _, _ in _SETTINGS})
     values["class_margin"] = params.class_margin
+    values.update(sample_period=sampling.SAMPLE_PERIOD, vehicle_set=0)
     return values
 
 

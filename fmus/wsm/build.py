@@ -17,12 +17,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from controllers import sampling
 from controllers.indicator import RANGES, IndicatorParams, load_params
 from fmus.ctable import (
     MAX_CLASSES,
     TableModel,
     Var,
     build_table_fmu,
+    sampled_device,
     vehicle_and_class_starts,
     vehicle_and_classes,
     vehicle_and_classes_of,
@@ -39,6 +41,17 @@ VEHICLE_DIR = HERE / "vehicles"
 def vehicle_file(morphology: str, pilot: bool) -> Path:
     """The learnt parameter file of one vehicle configuration (``fmus/wsm/vehicles/``)."""
     return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
+
+
+def vehicle_sets() -> tuple[tuple[str, dict[str, float | int]], ...]:
+    """The learnt vehicle sets the WSM and controller FMUs carry (``vehicle_set`` = 1..4,
+    ``controllers.sampling.VEHICLE_SETS``' order): each file's vehicle and class parameters
+    (``fmus.ctable.vehicle_and_class_starts``)."""
+    out = []
+    for name in sampling.VEHICLE_SETS:
+        params = load_params(VEHICLE_DIR / f"{name}.json")
+        out.append((name, vehicle_and_class_starts(params.vehicle, params.classes)))
+    return tuple(out)
 
 
 MODEL_IDENTIFIER = "atvsim_wsm"
@@ -79,18 +92,23 @@ VARIABLES = (
     Var("delta_dot", "Real", "output", "out.delta_dot", "rad/s", "filtered derivative of delta"),
     Var("bank_steady", "Real", "output", "out.bank_steady", "rad", "the ground's steady bank the WSM takes"),
     Var("allowance", "Real", "output", "out.allowance", "1", "the allowance for the ground's excitation"),
+    # last, so that the other variables keep their value references
+    *sampled_device("its outputs"),
 )
 
 MODEL = TableModel(
     identifier=MODEL_IDENTIFIER,
-    description="WSM rollover-risk indicator (Bouton et al.): LLT with sliding, predicted 2 s ahead. "
-    "Parameter defaults: learnt on the ISM without pilot (atvsim sets the other vehicles' learnt "
-    "parameters from a scenario's [vehicle]; their files: fmus/wsm/vehicles/)",
+    description="WSM rollover-risk indicator (Bouton et al.): LLT with sliding, predicted 2 s ahead, "
+    "sampled every sample_period (0.02 s) whatever the communication step. Parameter defaults: "
+    "learnt on the ISM without pilot; vehicle_set 1-4 takes the learnt ISM or SISM, without or "
+    "with pilot, compiled in (their files: fmus/wsm/vehicles/)",
     variables=VARIABLES,
     data_type="WsmData",
     data_header=HERE / "wsm_data.h",
     sources=(HERE / "wsm_core.c", HERE / "model.c"),
     include_dirs=(HERE,),
+    sets=vehicle_sets(),
+    set_selector="vehicle_set",
 )
 assert MAX_CLASSES == 8
 
@@ -100,6 +118,7 @@ def start_values(params: IndicatorParams) -> dict[str, float | int]:
     values = vehicle_and_class_starts(params.vehicle, params.classes)
     values.update({n: getattr(params, n) for n, _, _ in _INDICATOR})
     values["substeps"] = params.substeps
+    values.update(sample_period=sampling.SAMPLE_PERIOD, vehicle_set=0)
     return values
 
 

@@ -90,6 +90,18 @@ int table_check_parameters(const void *model, char *message, int size) {
     return bad;
 }
 
+int table_apply_set(void *model, int k) {
+    if (k < 1 || (unsigned)k > TABLE_N_SETS) return 0;
+    const TableAssign *row = &TABLE_SETS[(size_t)(k - 1) * TABLE_SET_SIZE];
+    for (unsigned i = 0; i < TABLE_SET_SIZE; i++, row++) {
+        if (row->integer)
+            *(int *)((char *)model + row->offset) = (int)row->value;
+        else
+            *(double *)((char *)model + row->offset) = row->value;
+    }
+    return 1;
+}
+
 AtvStatus model_get_real(const void *model, fmi2ValueReference vr, fmi2Real *value) {
     if (vr >= TABLE_N_REAL) return ATV_UNKNOWN_VR;
     *value = *CFIELD(model, TABLE_REAL[vr], double);

@@ -32,6 +32,24 @@ extern const TableVar TABLE_INTEGER[];
 extern const TableVar TABLE_BOOLEAN[];
 extern const unsigned TABLE_N_REAL, TABLE_N_INTEGER, TABLE_N_BOOLEAN;
 
+/* One parameter value of a compiled-in parameter set: the field's offset, whether it is
+ * an int (Integer) or a double (Real) field, and the value. */
+typedef struct {
+    size_t offset;
+    int integer;
+    double value;
+} TableAssign;
+
+/* The model's compiled-in parameter sets (fmus/ctable.py TableModel.sets; none: 0):
+ * set k (1..TABLE_N_SETS) is TABLE_SETS[(k - 1)*TABLE_SET_SIZE ...], named TABLE_SET_NAMES[k - 1]. */
+extern const unsigned TABLE_N_SETS, TABLE_SET_SIZE;
+extern const TableAssign TABLE_SETS[];
+extern const char *const TABLE_SET_NAMES[];
+
+/* Write parameter set k (1..TABLE_N_SETS) into the model's fields, as if each value were
+ * set one by one; returns 0 (nothing written) for any other k. */
+int table_apply_set(void *model, int k);
+
 /* Called by model_reset() after every variable got its start value. */
 void model_reset_hook(void *model);
 
