@@ -714,7 +714,7 @@ def device_step(scenario: Scenario, name: str) -> float:
 def sample_period(scenario: Scenario, name: str) -> float:
     """The ``sample_period`` [s] of a :data:`SAMPLED_DEVICES` device: its step as the
     master steps it, the whole number of base steps times the base step (the very double
-    the master's fmi2DoStep is given, so that one sample per step advances the model as before)."""
+    the master steps it by, so that one sample per step advances the model as before)."""
     return max(round(device_step(scenario, name) / scenario.step), 1) * scenario.step
 
 

@@ -41,7 +41,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from controllers import estimator, indicator, limiter, sensors, wsm
+from controllers import estimator, indicator, limiter, sampling, sensors, wsm
 from controllers.ranges import Range
 from cosim import ComponentSpec, InvalidSystemError, SimulationSpec, SystemSpec, validate_system
 from fmus.catalog import parameter_problems as catalog_problems
@@ -105,6 +105,8 @@ def _model_range(fmu: str, name: str) -> Range:
         return {**sensors.RANGES, "seed": sensors.SEED}[name]
     if fmu == "estimator":
         return estimator.RANGES[name]
+    if name in sampling.RANGES:  # a sampled device's own (the WSM's and the controller's)
+        return sampling.RANGES[name]
     if name in {n for n, _, _ in VEHICLE_PARAMETERS}:
         return wsm.RANGES[name]
     if name == "n_classes":
@@ -130,7 +132,7 @@ def test_every_parameter_has_the_range_of_its_model_table(fmu):
     elif fmu == "estimator":
         tables = [estimator.RANGES]
     else:
-        tables = [wsm.RANGES, indicator.CLASS_RANGES, {"n": indicator.N_CLASSES}]
+        tables = [wsm.RANGES, indicator.CLASS_RANGES, {"n": indicator.N_CLASSES}, sampling.RANGES]
         tables.append(indicator.RANGES if fmu == "wsm" else limiter.RANGES)
     unused = [n for t in tables for n, r in t.items() if id(r) not in used and n not in ("C", "S")]
     assert unused == []  # the vehicle's C and S are the classes' (same records)
@@ -271,7 +273,9 @@ def _python_accepts(case: Case) -> bool:
         params = BUILDS[case.fmu].params_from_values(values)
     except ValueError:  # a negative count: the model has no such table
         return False
-    return params.problems() == []
+    # the sample-and-hold's parameters are the device wrapper's (controllers.sampling)
+    device = sampling.Sampling(**{n: values[n] for n in sampling.RANGES})
+    return params.problems() == [] and device.problems() == []
 
 
 def _app_accepts(case: Case) -> bool:

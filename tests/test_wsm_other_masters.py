@@ -25,7 +25,7 @@ def ours(fmu, case) -> dict[str, np.ndarray]:
         for i, name in enumerate(VECTORS["input_fields"])
     ]
     spec = SystemSpec(
-        [ComponentSpec("wsm", fmu)],
+        [ComponentSpec("wsm", fmu, parameters={"sample_period": dt})],  # one sample per step
         SimulationSpec(step=dt, stop=len(u) * dt),
         inputs=inputs,
         record=RecordSpec(tuple(f"wsm.{o}" for o in OUTPUTS)),
@@ -47,6 +47,7 @@ def libcosim(fmu, case) -> dict[str, np.ndarray]:
     slave = CosimLocalSlave(fmu_path=str(fmu), instance_name="wsm")
     index = execution.add_local_slave(local_slave=slave)
     assert index >= 0
+    assert execution.real_initial_value(index, refs["sample_period"], case["dt"])  # one sample per step
     manipulator = CosimManipulator.create_override()
     assert execution.add_manipulator(manipulator=manipulator)
     observer = CosimObserver.create_last_value()

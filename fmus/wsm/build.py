@@ -43,13 +43,15 @@ def vehicle_file(morphology: str, pilot: bool) -> Path:
     return VEHICLE_DIR / f"{morphology}_{'pilot' if pilot else 'nopilot'}.json"
 
 
+@functools.cache
 def vehicle_sets() -> tuple[tuple[str, dict[str, float | int]], ...]:
     """The learnt vehicle sets the WSM and controller FMUs carry (``vehicle_set`` = 1..4,
     ``controllers.sampling.VEHICLE_SETS``' order): each file's vehicle and class parameters
-    (``fmus.ctable.vehicle_and_class_starts``)."""
+    (``fmus.ctable.vehicle_and_class_starts``), from the repository's ``fmus/wsm/vehicles/``
+    (what the FMUs' cache key hashes), whatever :data:`VEHICLE_DIR` is set to."""
     out = []
     for name in sampling.VEHICLE_SETS:
-        params = load_params(VEHICLE_DIR / f"{name}.json")
+        params = load_params(HERE / "vehicles" / f"{name}.json")
         out.append((name, vehicle_and_class_starts(params.vehicle, params.classes)))
     return tuple(out)
 
