@@ -28,6 +28,10 @@ Exit codes (also in the README):
     completed step are written (any other ``cosim.errors.CosimError``, or the
     plant's own ``plant_exudyn.errors.PlantError``)
 5   ``atvsim check``: an expectation failed
+6   an output could not be written: the disk is full, a file too large, a name
+    too long, a read-only folder (``cosim.errors.OutputWriteError``); the message
+    names the file, and what was written before is kept (``results.csv`` to its
+    last whole row)
 ==  =====================================================================
 
 Each error class carries its exit code (``exit_code``), so the codes follow from the one
@@ -44,37 +48,61 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from controllers.indicator import ParameterFileError
-from cosim.errors import CosimError, InvalidInputError
+from cosim.errors import CosimError, InvalidInputError, OutputWriteError
 from plant_exudyn.errors import PlantError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INVALID, EXIT_FAILED, EXIT_EXPECTATIONS = 0, 1, 2, 3, 4, 5
+EXIT_OUTPUT = 6  # an output could not be written (cosim.errors.OutputWriteError.exit_code)
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM, as shells report them
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 
+#: the files of a run's folder besides the master's (``cosim.outputs.RESULT_FILES``), which
+#: an earlier run's are moved aside with
+RUN_FILES = ("plot.png", "exudyn_solution.txt", "replay.html", "exudyn_view.py")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from cosim.execution import simulate
+    from cosim.outputs import RESULT_FILES, hold_folder
 
     system = Path(args.system)
     outdir = Path(args.output) if args.output else Path("out") / system.stem
-    logging_options = {
-        "trace_fmi": (lambda line: print(line, file=sys.stderr)) if args.log_fmi else None,
-        "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
-        "step_timeout": args.step_timeout,
-    }
     if args.step_timeout is not None and not args.step_timeout > 0:
         print(
             f"atvsim: --step-timeout {args.step_timeout} must be > 0 (seconds of wall time)", file=sys.stderr
         )
         return EXIT_USAGE
-    angle_unit = None  # plots show angles in the unit the scenario was written in
-    if args.pose and not is_scenario_file(system):
+    ssp = system.suffix.lower() in (".ssp", ".ssd")
+    if args.pose and (ssp or not is_scenario_file(system)):
         print(
             f"atvsim: --pose needs a scenario file; {system} is a system or SSP file: record the "
             "plant's pose_* variables by name under [record] instead",
             file=sys.stderr,
         )
         return EXIT_USAGE
+    scenario, inputs = None, [system]
+    if not ssp and is_scenario_file(system):  # read first: its files must not be in outdir
+        from .scenario import load_scenario, scenario_inputs
+
+        scenario = load_scenario(system)
+        inputs = scenario_inputs(scenario)
+    # held from here to the plot: a second run into it is refused (exit 3, naming this process)
+    with hold_folder(outdir, results=(*RESULT_FILES, *RUN_FILES), inputs=inputs) as held:
+        if held.note:
+            print(f"atvsim: note: {held.note}", file=sys.stderr)
+        return _run_into(args, system, outdir, scenario)
+
+
+def _run_into(args: argparse.Namespace, system: Path, outdir: Path, scenario) -> int:
+    """Run ``system`` (``scenario``: its record, when it is a scenario file) into ``outdir``."""
+    from cosim.execution import simulate
+
+    logging_options = {
+        "trace_fmi": (lambda line: print(line, file=sys.stderr)) if args.log_fmi else None,
+        "log_categories": tuple(c.strip() for c in (args.log_categories or "").split(",") if c.strip()),
+        "step_timeout": args.step_timeout,
+    }
+    angle_unit = None  # plots show angles in the unit the scenario was written in
     try:
         if system.suffix.lower() in (".ssp", ".ssd"):
             from cosim.ssp import load_ssp
@@ -85,10 +113,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress=not args.no_progress,
                 **logging_options,
             )
-        elif is_scenario_file(system):
-            from .scenario import load_scenario, run_scenario
+        elif scenario is not None:
+            from .scenario import run_scenario
 
-            scenario = load_scenario(system)
             for note in scenario.notes:
                 print(f"atvsim: note: {note}", file=sys.stderr)
             if args.pose:
@@ -105,22 +132,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
         partial = getattr(err, "result", None)
         if partial is None:
             raise
-        print(
-            f"atvsim: run failed at t = {partial.end_time:.6g} s after {partial.steps} steps: {err}",
-            file=sys.stderr,
-        )
-        if is_scenario_file(system):
+        if isinstance(err, OutputWriteError):  # "failed: disk full at t = ...: cannot write ..."
+            print(f"atvsim: failed: {err} (after {partial.steps} steps)", file=sys.stderr)
+        else:
+            print(
+                f"atvsim: run failed at t = {partial.end_time:.6g} s after {partial.steps} steps: {err}",
+                file=sys.stderr,
+            )
+        if scenario is not None:
             from .scenario import outcome, outcome_line
 
             print(outcome_line(outcome(partial)), file=sys.stderr)
-        print(f"partial results written to {outdir}/", file=sys.stderr)
-        return EXIT_FAILED
+        written = ", ".join(p.name for p in partial.files.values())
+        print(f"partial results written to {outdir}/: {written or 'none'}", file=sys.stderr)
+        return err.exit_code
     print(
         f"{result.status.value}: {result.reason} at t = {result.end_time:.6g} s "
         f"({result.steps} steps, {result.wall_time:.2f} s wall)"
     )
     said = ""
-    if is_scenario_file(system):
+    if scenario is not None:
         from .scenario import outcome, outcome_line
 
         said = outcome_line(outcome(result))  # the last line: what happened
@@ -140,6 +171,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except KeyError as err:
             print(f"atvsim: cannot plot: {err.args[0]}", file=sys.stderr)
             return EXIT_INVALID
+        except OSError as err:
+            raise OutputWriteError(outdir / "plot.png", err) from err
     for kind, path in result.files.items():
         print(f"  {kind:8s} {path}")
     if said:
@@ -203,7 +236,7 @@ def is_scenario_file(path: Path) -> bool:
 
     try:
         return "components" not in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError):
         return False  # let the system loader report the problem
 
 
@@ -275,10 +308,10 @@ def scenario_files(targets: Sequence[str]) -> list[Path]:
     out: list[Path] = []
     for target in map(Path, targets):
         if target.is_dir():
-            import tomllib
+            from cosim.system import read_toml
 
             for f in sorted(target.rglob("*.toml")):
-                if is_scenario_file(f) and "expect" in tomllib.loads(f.read_text(encoding="utf-8")):
+                if is_scenario_file(f) and "expect" in read_toml(f, "scenario"):
                     out.append(f)
         else:
             out.append(target)

@@ -64,6 +64,8 @@ def read_campaign(root: Path) -> list[CampaignRun]:
         for rid, name, value in db.execute("SELECT id, name, value FROM metrics"):
             metrics[rid][name] = value
         rows = db.execute("SELECT id, parameters, status, sim_status FROM runs").fetchall()
+    except sqlite3.DatabaseError as err:
+        raise SystemFileError(f"{index}: the campaign index cannot be read ({err})") from err
     finally:
         db.close()
     return [CampaignRun(rid, json.loads(p), st, sim, metrics.get(rid, {})) for rid, p, st, sim in rows]
@@ -175,7 +177,7 @@ def _read_toml(path: Path) -> dict[str, Any]:
 
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return {}
 
 

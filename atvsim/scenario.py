@@ -1094,6 +1094,8 @@ def run_scenario(
             trace_fmi=trace_fmi,
             log_categories=log_categories,
             step_timeout=step_timeout,
+            inputs=scenario_inputs(scenario),
+            results=(SOLUTION_FILE,),
         )
     except CosimError as err:
         partial = getattr(err, "result", None)
@@ -1102,6 +1104,19 @@ def run_scenario(
         raise
     _write_outcome(result, outdir)
     return result
+
+
+def scenario_inputs(scenario: Scenario) -> list[Path]:
+    """The files a scenario reads: itself, its ``file`` profiles' and its terrain files
+    (none may lie in the run's output folder, which the run writes)."""
+    out = [Path(scenario.source)] if scenario.source and Path(scenario.source).is_file() else []
+    base = Path(scenario.source).parent if scenario.source else Path()
+    for profile in scenario.inputs.values():
+        path = getattr(profile, "path", None)
+        if isinstance(path, str) and path:
+            out.append(Path(path) if Path(path).is_absolute() else base / path)
+    out += [Path(part.values["path"]) for part in scenario.ground.terrain if part.kind == "file"]
+    return out
 
 
 def outcome(result: Any) -> dict[str, Any]:

@@ -15,6 +15,10 @@ can tell a bad file from a failing FMU without parsing messages:
   - :class:`NameFormatError`: a name that is not ``component.variable``, a connection
     that is not ``a.y -> b.u``.
 
+- :class:`OutputWriteError` (exit 6): an output file could not be written (the disk is
+  full, a file too large, a name too long, a read-only folder); it names the file, and
+  what was written before it is kept.
+
 - The simulation failed (exit 4):
 
   - :class:`FmuCallError`: an FMI call that returned Error or Fatal, or a Python exception
@@ -29,11 +33,14 @@ The application adds its own classes under these (``atvsim.campaign.spec``).
 
 from __future__ import annotations
 
+import errno
 import itertools
 import math
+import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum
+from pathlib import Path
 from typing import Any, TypeVar
 
 E = TypeVar("E", bound=Enum)
@@ -58,6 +65,72 @@ class SystemFileError(InvalidInputError):
 
 class OutputFolderError(InvalidInputError):
     """The output folder cannot be made or written: found before the first step."""
+
+
+class OutputFolderInUseError(OutputFolderError):
+    """Another process is writing into the output folder (or the campaign store)."""
+
+
+#: errno -> the fault in words, the start of an :class:`OutputWriteError`'s message
+IO_FAULTS = {
+    errno.ENOSPC: "disk full",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large",
+    errno.ENAMETOOLONG: "name too long",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EIO: "input/output error",
+}
+
+
+class OutputWriteError(CosimError):
+    """An output file could not be written: the disk is full (ENOSPC), a file grew past
+    the process's limit (EFBIG), a name is too long (ENAMETOOLONG), a folder became
+    read-only, ... Nothing is wrong with the input and the simulation did not fail: the
+    exit code is its own.
+
+    Attributes:
+        path: the file (or folder) that could not be written.
+        errno: the OS error number.
+        time: the simulation time [s] the run had reached, or None (before the run, or
+            outside one: a campaign store).
+        kept: what was kept of the output, in words (e.g. "results.csv keeps its 120
+            whole rows"), or "".
+    """
+
+    exit_code = 6
+
+    def __init__(
+        self, path: Path | str, err: OSError | int, time: float | None = None, kept: str = ""
+    ) -> None:
+        self.path = str(path)
+        self.errno = err.errno if isinstance(err, OSError) else int(err)
+        if isinstance(err, OSError):
+            self.strerror = err.strerror or str(err)
+        else:
+            self.strerror = os.strerror(self.errno)
+        self.time = time
+        self.kept = kept
+        super().__init__(self.path, self.errno)
+
+    @property
+    def fault(self) -> str:
+        """The fault in words: "disk full", "file too large", ..."""
+        return IO_FAULTS.get(self.errno, "cannot write")
+
+    def __str__(self) -> str:
+        at = "" if self.time is None else f" at t = {self.time:.6g} s"
+        kept = f"; {self.kept}" if self.kept else ""
+        number = f"[Errno {self.errno}] " if self.errno is not None else ""
+        return f"{self.fault}{at}: cannot write '{self.path}' ({number}{self.strerror}){kept}"
+
+    def __reduce__(self):
+        return _rebuild_output_write_error, (self.path, self.errno, self.strerror, self.time, self.kept)
+
+
+def _rebuild_output_write_error(path: str, number: int | None, strerror: str, time: float | None, kept: str):
+    return OutputWriteError(path, OSError(number, strerror), time, kept)
 
 
 class NameFormatError(InvalidInputError, ValueError):

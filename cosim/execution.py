@@ -25,7 +25,6 @@ import platform
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -34,11 +33,12 @@ from typing import Any
 
 from . import kernel
 from .algorithm import Algorithm, Coupling, python_algorithm
-from .errors import CosimError, FmuCallError, OutputFolderError, Problems, Status, StepFailedError
+from .errors import CosimError, FmuCallError, OutputWriteError, Problems, Status, StepFailedError
 from .fmu import FmuPackage
 from .manipulators import Manipulator, ProfileDriver
 from .me import ME2Slave, ME3Slave
 from .observers import EventKind, EventLog, Observer, Progress, Recorder, atomic_write
+from .outputs import RESULT_FILES, hold_folder, make_folder
 from .result import RunResult, RunStatus
 from .slave import Fmi2Slave, Fmi3Slave, LogListener, Slave
 from .system import CouplingScheme, SystemSpec, load_system, split_ref
@@ -176,8 +176,16 @@ class Execution:
         trace_fmi: Callable[[str], None] | None = None,
         log_categories: Sequence[str] = (),
         step_timeout: float | None = None,
+        inputs: Sequence[Path | str] = (),
+        results: Sequence[str] = (),
     ) -> None:
         self.resolved = resolved
+        #: files the run reads besides its system file and FMUs (a profile's CSV): none may
+        #: lie in ``outdir`` (:func:`cosim.outputs.hold_folder`)
+        self.inputs = [*_spec_inputs(resolved.spec), *inputs]
+        #: the files an earlier run left in ``outdir`` that are moved to ``previous/``:
+        #: the master's and the caller's (a plot)
+        self.results = (*RESULT_FILES, *results)
         self.trace_fmi = trace_fmi
         #: the longest wall time [s] one macro step may take (None: no limit); see :meth:`_watchdog`
         self.step_timeout = step_timeout
@@ -217,6 +225,7 @@ class Execution:
         self.status: RunStatus | None = None
         self.reason = ""
         self._started = False
+        self._moved = ""  # the summary's note on an earlier run's files moved aside
         self._wall0 = time.monotonic()
 
     @property
@@ -340,26 +349,33 @@ class Execution:
     def check_outdir(self) -> None:
         """Make the output folder and write a file in it, before anything runs, so that a
         folder that cannot take the results is refused now and not after the run
-        (:class:`~cosim.errors.OutputFolderError`, saying what the path is)."""
-        if self.outdir is None:
-            return
-        try:
-            self.outdir.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=self.outdir, prefix=".atvsim-probe-") as probe:
-                probe.write(b"atvsim")
-                probe.flush()
-        except OSError as err:
-            raise OutputFolderError(
-                f"output folder '{self.outdir}': {_why_not_a_folder(self.outdir, err)}"
-            ) from err
+        (:func:`cosim.outputs.make_folder`: :class:`~cosim.errors.OutputFolderError`,
+        saying what the path is)."""
+        if self.outdir is not None:
+            make_folder(self.outdir)
 
     def run(self) -> RunResult:
         """Initialize, step until done, close; return the result or raise with ``err.result``.
 
+        The output folder is held for the whole run (:func:`cosim.outputs.hold_folder`):
+        another process's run into it is refused, an input inside it is refused, and the
+        files an earlier run left there are moved to ``previous/`` (the summary says so).
+
         SIGINT and SIGTERM (in the main thread) stop the run after the step under way: the
         step is not cut (an FMU would report it as its own fault), everything recorded is
         written, and the result is INTERRUPTED with :attr:`RunResult.signal`. A second
-        signal of the same kind acts as it would without atvsim."""
+        signal, of either kind, is taken as the first: the run is already stopping.
+
+        An output that cannot be written (:class:`~cosim.errors.OutputWriteError`: a full
+        disk, a file too large) fails the run at the time it happened, with what was
+        written before kept: ``results.csv`` ends at its last whole row."""
+        if self.outdir is None:
+            return self._run()
+        with hold_folder(self.outdir, results=self.results, inputs=self.inputs) as held:
+            self._moved = held.note
+            return self._run()
+
+    def _run(self) -> RunResult:
         self.check_outdir()
         if self.step_timeout is not None:
             threading.Thread(target=self._watchdog, name="atvsim-step-timeout", daemon=True).start()
@@ -372,6 +388,8 @@ class Execution:
                         break
                     self.step()
             except CosimError as err:
+                if isinstance(err, OutputWriteError) and err.time is None:
+                    err.time = self.time
                 self._fail(err)
                 err.result = self.close()
                 raise
@@ -385,14 +403,17 @@ class Execution:
             return
 
         def handler(signum: int, frame: Any) -> None:
-            if self._signal == signum:  # the second one: as without atvsim
-                signal.signal(signum, previous[signum])
-                signal.raise_signal(signum)
+            # a second signal is taken as the first: raising it inside the step under way
+            # would end the run as an FMU's fault (a Python FMU's KeyboardInterrupt) or
+            # cut a file being written; --step-timeout or SIGKILL stop a step at once
+            if self._signal is not None:
+                log.warning(
+                    "%s: already stopping after the step under way (SIGKILL stops at once)",
+                    signal.Signals(signum).name,
+                )
                 return
             self._signal = signum
-            log.warning(
-                "%s: stopping after the step under way (again to stop at once)", signal.Signals(signum).name
-            )
+            log.warning("%s: stopping after the step under way", signal.Signals(signum).name)
 
         # a signal the process ignores (SIGINT of a background job, nohup) stays ignored
         wanted = [s for s in (signal.SIGINT, signal.SIGTERM) if signal.getsignal(s) is not signal.SIG_IGN]
@@ -426,7 +447,10 @@ class Execution:
                 result = RunResult(RunStatus.FAILED, t, self.k, reason)
                 result.files = dict(self.recorder.files)
                 result.wall_time = time.monotonic() - self._wall0
-                self._write_summary(result)
+                with contextlib.suppress(OutputWriteError):  # the process ends now, whatever
+                    self.events.write(self.outdir / "events.jsonl")
+                    result.files["events"] = self.outdir / "events.jsonl"
+                    self._write_summary(result)
             sys.stderr.write(f"atvsim: run failed: {reason}\n")
             sys.stderr.flush()
             os._exit(4)
@@ -451,24 +475,58 @@ class Execution:
             self.events.add(self.time, EventKind.ERROR, None, str(err))
 
     def close(self) -> RunResult:
-        """Finish observers, write results, free the slaves. Safe after any failure."""
+        """Finish observers, write results, free the slaves. Safe after any failure.
+
+        An output that cannot be written here (:class:`~cosim.errors.OutputWriteError`)
+        does not stop the others from being tried. It fails a run that had not failed
+        already (and is then raised, with ``err.result``, once the rest is written); after
+        another failure it is a note of the result."""
+        failed_before = self.status is RunStatus.FAILED
         result = RunResult(self.status or RunStatus.FAILED, self.time, self.k, self.reason)
         result.signal = getattr(self, "_signal", None) if self.status is RunStatus.INTERRUPTED else None
+        errors: list[OutputWriteError] = []
         try:
             if self._started:
                 for o in self.observers:
-                    o.finish(result)
+                    try:
+                        o.finish(result)
+                    except OutputWriteError as err:
+                        errors.append(err)
         finally:
-            self.recorder.close()  # the streamed CSV keeps its rows whatever failed
+            self.recorder.close()  # the streamed CSV keeps its whole rows whatever failed
             self._free()
+        if self._moved:
+            result.notes.append(self._moved)
         result.data = self.recorder.columns() if self._started else {}
         result.units = dict(self.recorder.units)
         result.files = dict(self.recorder.files)
         result.watch = self._watch.summary() if self._started else {}
-        result.events = list(self.events.events)
         result.wall_time = time.monotonic() - self._wall0
         if self.outdir is not None:
-            self._write_summary(result)
+            try:
+                self.events.write(self.outdir / "events.jsonl")
+                result.files["events"] = self.outdir / "events.jsonl"
+            except OutputWriteError as err:
+                errors.append(err)
+        for err in errors:
+            err.time = self.time if err.time is None else err.time
+            err.kept = err.kept or self.recorder.kept()
+        if errors and not failed_before:
+            self._fail(errors[0])
+            result.status, result.reason, result.signal = RunStatus.FAILED, self.reason, None
+        result.notes.extend(f"also: {err}" for err in errors[0 if failed_before else 1 :])
+        result.events = list(self.events.events)
+        if self.outdir is not None:
+            try:
+                self._write_summary(result)
+            except OutputWriteError as err:  # what is on disk stays: the summary of the start
+                err.time = self.time
+                errors.append(err)
+                if not failed_before and len(errors) == 1:
+                    result.status, result.reason = RunStatus.FAILED, str(err)
+        if errors and not failed_before:
+            errors[0].result = result
+            raise errors[0]
         return result
 
     def _free(self) -> None:
@@ -488,8 +546,6 @@ class Execution:
         return provenance(self.resolved, self.metadata)
 
     def _write_summary(self, result: RunResult) -> None:
-        self.events.write(self.outdir / "events.jsonl")
-        result.files["events"] = self.outdir / "events.jsonl"
         summary = {
             "system": self.spec.source,
             "status": result.status.value,
@@ -508,8 +564,12 @@ class Execution:
         result.files["summary"] = self.outdir / "summary.json"
 
     def _write_summary_file(self, summary: Mapping[str, Any]) -> None:
-        with atomic_write(self.outdir / "summary.json") as f:
-            json.dump(summary, f, indent=2)
+        path = self.outdir / "summary.json"
+        try:
+            with atomic_write(path) as f:
+                json.dump(summary, f, indent=2)
+        except OSError as err:
+            raise OutputWriteError(path, err) from err
 
 
 def _check_categories(resolved: ResolvedSystem, categories: Sequence[str]) -> dict[str, tuple[str, ...]]:
@@ -534,18 +594,12 @@ def _check_categories(resolved: ResolvedSystem, categories: Sequence[str]) -> di
     return out
 
 
-def _why_not_a_folder(path: Path, err: OSError) -> str:
-    """What is wrong with ``path`` as an output folder, in words."""
-    if path.exists() and not path.is_dir():
-        return "it is a file, not a folder; give -o a folder (it is made if missing)"
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                return f"'{parent}' is a file, so no folder can be made under it"
-            break
-    if isinstance(err, PermissionError):
-        return "it cannot be written here (permission denied); give -o a folder you can write"
-    return f"it cannot be made or written ({err.strerror or err}); give -o a folder on a writable disk"
+def _spec_inputs(spec: SystemSpec) -> list[Path]:
+    """The files a system reads: its system file (or SSP) and its FMUs."""
+    out = [Path(c.fmu) for c in spec.components]
+    if spec.source and Path(spec.source).is_file():
+        out.append(Path(spec.source))
+    return out
 
 
 def simulate(
@@ -556,6 +610,8 @@ def simulate(
     trace_fmi: Callable[[str], None] | None = None,
     log_categories: Sequence[str] = (),
     step_timeout: float | None = None,
+    inputs: Sequence[Path | str] = (),
+    results: Sequence[str] = (),
 ) -> RunResult:
     """Validate and run ``system`` (a spec or a TOML path); write results into ``outdir``.
     ``metadata`` (JSON-able, e.g. the scenario a caller resolved) goes into
@@ -563,7 +619,10 @@ def simulate(
     (the Python algorithm then runs: the C kernel's calls cannot be traced);
     ``log_categories`` turns on only those FMU log categories (each must be declared by
     some component); ``step_timeout`` [s] ends the process (exit 4) when one macro step
-    takes longer, after writing what the run has (:meth:`Execution._watchdog`).
+    takes longer, after writing what the run has (:meth:`Execution._watchdog`);
+    ``inputs``: the other files the run reads (a profile's CSV), which may not lie in
+    ``outdir``; ``results``: the names of the caller's own files in ``outdir`` (a plot),
+    moved aside with the master's when an earlier run left them (:func:`cosim.outputs.hold_folder`).
 
     Raises:
         SystemFileError, InvalidSystemError: before anything runs.
@@ -578,6 +637,8 @@ def simulate(
         trace_fmi=trace_fmi,
         log_categories=log_categories,
         step_timeout=step_timeout,
+        inputs=inputs,
+        results=results,
     ).run()
 
 

@@ -15,7 +15,9 @@ so a killed run never leaves a half-written result that looks whole.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import os
 import sys
@@ -32,6 +34,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .errors import OutputWriteError
 from .result import RunResult
 from .system import split_ref
 from .view import ExecutionView
@@ -58,18 +61,24 @@ FILE_MODE = 0o666 & ~_umask()
 @contextmanager
 def atomic_write(path: Path, mode: str = "w") -> Iterator[Any]:
     """Open a temporary file beside ``path``; move it onto ``path`` only on success, with
-    the user's umask's mode (:data:`FILE_MODE`)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    the user's umask's mode (:data:`FILE_MODE`). An OS error (a full disk, a read-only
+    folder) leaves ``path`` as it was and is raised as :class:`~cosim.errors.OutputWriteError`
+    naming ``path``."""
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, mode, **({"newline": ""} if "b" not in mode else {})) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as err:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError) and not isinstance(err, OutputWriteError):
+            raise OutputWriteError(path, err) from err  # a full disk, a read-only folder: named
         raise
 
 
@@ -153,7 +162,10 @@ class Recorder:
         self.files: dict[str, Path] = {}
         #: column -> the unit its FMU declares (None: undeclared), known at :meth:`start`
         self.units: dict[str, str | None] = {"time": "s"}
-        self._csv: Any = None  # the streamed results.csv, open between start and finish
+        self._csv: int | None = None  # the streamed results.csv's fd, open between start and finish
+        self._csv_path: Path | None = None
+        self._csv_size = 0  # its size [bytes]: the header and whole rows only
+        self._csv_failed: OutputWriteError | None = None  # a write failed: no more rows go there
         self._written = 0  # rows already in it
         self._flushed_at = 0.0
 
@@ -175,15 +187,42 @@ class Recorder:
         self._sample(view.k, view.time)
 
     def _open_csv(self, outdir: Path) -> None:
-        outdir.mkdir(parents=True, exist_ok=True)
         path = outdir / "results.csv"
-        self._csv = open(path, "w", newline="")  # noqa: SIM115 - open from start to finish
-        os.chmod(path, FILE_MODE)
-        self._csv_writer = csv.writer(self._csv)
-        self._csv_writer.writerow(self._header())
-        self._csv.flush()
-        self.files = {"csv": path, "units": self._write_units(outdir)}
+        try:
+            outdir.mkdir(parents=True, exist_ok=True)
+            self._csv = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+            os.chmod(path, FILE_MODE)
+        except OSError as err:
+            raise OutputWriteError(path, err) from err
+        self._csv_path, self._csv_size = path, 0
+        self.files = {"csv": path}
+        self._write_csv([self._header()])
+        self.files["units"] = self._write_units(outdir)
         self._flushed_at = time.monotonic()
+
+    def _write_csv(self, rows: list[list[Any]]) -> None:
+        """Append whole rows to the streamed CSV, through the OS (no Python buffer that a
+        later flush could leave half written). On an OS error (a full disk, a file past the
+        process's size limit) the file is cut back to its last whole row, and no more rows
+        go there: :class:`~cosim.errors.OutputWriteError`, saying what it keeps."""
+        buf = io.StringIO()
+        csv.writer(buf).writerows(rows)
+        data = memoryview(buf.getvalue().encode("utf-8"))
+        try:
+            while data:
+                data = data[os.write(self._csv, data) :]
+        except OSError as err:
+            with contextlib.suppress(OSError):  # else nothing more can be done
+                os.ftruncate(self._csv, self._csv_size)
+            self._csv_failed = OutputWriteError(self._csv_path, err, kept=self.kept())
+            raise self._csv_failed from err
+        self._csv_size += len(buf.getvalue().encode("utf-8"))
+
+    def kept(self) -> str:
+        """What the streamed CSV holds, in words (for an :class:`OutputWriteError`)."""
+        if self._csv_path is None:
+            return ""
+        return f"{self._csv_path.name} keeps its header and {self._written} whole row(s)"
 
     def _header(self) -> list[str]:
         """The CSV's header: the names, each with `` [unit]`` when :attr:`header_units` (and
@@ -207,12 +246,12 @@ class Recorder:
 
     def flush(self) -> None:
         """Write the rows recorded since the last flush to results.csv (and to the OS)."""
-        if self._csv is None:
+        if self._csv is None or self._csv_failed is not None:
             return
         new = self.rows[self._written :]
-        self._csv_writer.writerows(self._csv_rows(new))
+        if new:
+            self._write_csv(list(self._csv_rows(new)))
         self._written += len(new)
-        self._csv.flush()
         self._flushed_at = time.monotonic()
 
     def _sample(self, k: int, t: float) -> None:
@@ -242,12 +281,14 @@ class Recorder:
             self.files = self.write(self.outdir)
 
     def close(self) -> None:
-        """Flush and close the streamed CSV (idempotent; also after a failure)."""
+        """Flush and close the streamed CSV (idempotent; also after a failure). A write that
+        fails here raises :class:`~cosim.errors.OutputWriteError` once; after it, or after
+        one during the run, the CSV is left as it is (its whole rows)."""
         if self._csv is not None:
             try:
                 self.flush()
             finally:
-                self._csv.close()
+                os.close(self._csv)
                 self._csv = None
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -262,8 +303,12 @@ class Recorder:
         and write ``results.parquet`` and ``results.units.json``."""
         outdir.mkdir(parents=True, exist_ok=True)
         csv_path, pq_path = outdir / "results.csv", outdir / "results.parquet"
-        if self._csv is not None:  # streamed since start, its units written then
-            self.close()
+        failed: OutputWriteError | None = None
+        if self._csv is not None or self._csv_path is not None:  # streamed since start, its units then
+            try:
+                self.close()
+            except OutputWriteError as err:  # the Parquet file may still take every row
+                failed = err
             units_path = outdir / "results.units.json"
         else:  # not streamed (no start): the whole table at once
             with atomic_write(csv_path) as f:
@@ -279,8 +324,16 @@ class Recorder:
             fields.append(pa.field(name, array.type, metadata={"unit": unit} if unit else None))
             arrays.append(array)
         table = pa.Table.from_arrays(arrays, schema=pa.schema(fields))
-        with atomic_write(pq_path, "wb") as f:
-            pq.write_table(table, f)
+        try:
+            with atomic_write(pq_path, "wb") as f:
+                pq.write_table(table, f)
+        except OutputWriteError:
+            if failed is not None:
+                raise failed from None  # the first fault
+            raise
+        if failed is not None:
+            self.files["parquet"] = pq_path
+            raise failed
         return {"csv": csv_path, "parquet": pq_path, "units": units_path}
 
 

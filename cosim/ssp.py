@@ -444,7 +444,14 @@ def load_ssp(
                     if value is None:
                         continue
                     var = par.get("name").removeprefix(prefix)
-                    into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
+                    kind = value.tag.split("}")[1]
+                    try:
+                        into[var] = _parse_value(kind, value.get("value"))
+                    except ValueError:
+                        p.add(
+                            f"{where}: parameter {par.get('name')!r}",
+                            f"{value.get('value')!r} is not a valid ssv:{kind} value",
+                        )
         components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
     delays = {tuple(d) for d in settings.get("delays", [])}
     connections = []
@@ -462,7 +469,13 @@ def load_ssp(
         lt = c.find("ssc:LinearTransformation", NS)
         gain = offset = None
         if lt is not None:
-            gain, offset = float(lt.get("factor", 1.0)), float(lt.get("offset", 0.0))
+            try:
+                gain, offset = float(lt.get("factor", 1.0)), float(lt.get("offset", 0.0))
+            except ValueError:
+                p.add(
+                    f"connection {src} -> {dst}",
+                    "ssc:LinearTransformation's factor and offset must be numbers",
+                )
         connections.append(Connection(src, dst, gain, offset, (src, dst) in delays))
     exp = root.find("ssd:DefaultExperiment", NS)
     sim_cfg = settings.get("simulation", {})

@@ -359,6 +359,10 @@ def read_toml(path: Path | str, kind: str) -> dict[str, Any]:
         raise SystemFileError(f"{path}: cannot be read: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise SystemFileError(f"{path}: not valid TOML: {err}") from err
+    except RecursionError as err:  # tomllib parses nested arrays and tables recursively
+        raise SystemFileError(
+            f"{path}: not valid TOML here: its arrays or inline tables are nested too deeply to read"
+        ) from err
 
 
 def load_system(path: Path | str) -> SystemSpec:

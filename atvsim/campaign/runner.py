@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import CosimError
+from cosim.errors import CosimError, OutputWriteError
 
 from ..exit import at_exit_skip_destructors
 from .spec import MetricSpec, RunSpec, check_runs, load_campaign, resolve_runs
@@ -295,11 +295,19 @@ def _prepare(
     store = CampaignStore(outdir)
     # the campaign file and its base scenario, as run (the copy's relative base no
     # longer points anywhere; a report reads the base's profile units from base.toml)
-    for source, name in ((spec.source, "campaign.toml"), (spec.base, "base.toml")):
-        tmp = outdir / f".{name}.tmp"
-        shutil.copyfile(source, tmp)
-        os.replace(tmp, outdir / name)
-    store.plan(runs)
+    try:
+        for source, name in ((spec.source, "campaign.toml"), (spec.base, "base.toml")):
+            tmp = outdir / f".{name}.tmp"
+            try:
+                shutil.copyfile(source, tmp)
+                os.replace(tmp, outdir / name)
+            except OSError as err:
+                tmp.unlink(missing_ok=True)
+                raise OutputWriteError(outdir / name, err) from err
+        store.plan(runs)
+    except BaseException:
+        store.close()
+        raise
     return spec, runs, store
 
 

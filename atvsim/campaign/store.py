@@ -12,7 +12,7 @@ Layout of a campaign directory::
 
 Call order (driver side only; the driver is the only writer)::
 
-    store = CampaignStore(DIR)            # creates or opens; removes stale temp files
+    store = CampaignStore(DIR)            # creates or opens and locks; removes stale temp files
     store.plan(runs)                      # every planned run as 'pending' (existing rows kept)
     store.is_complete(run_id)             # 'done' in the index AND a readable Parquet file
     store.record(outcome)                 # Parquet (temp + os.replace), then one transaction
@@ -22,10 +22,19 @@ Atomicity: a Parquet file appears under its final name only once fully written a
 fsynced; the index says 'done' only after that, in one transaction with the metrics. A
 campaign killed at any point leaves either no file, a complete file, or a ``.tmp`` that
 the next open deletes. A resume trusts a run only if both the index and the file agree.
+
+One driver at a time: the store is held (``cosim.outputs.hold_folder``: an ``flock`` on
+``DIR/.atvsim.lock``, released by the OS if the driver dies) from open to close, so a
+second driver on it is refused at once (exit 3, naming the process that holds it) and no
+run is done twice. An index that is not a SQLite database is refused naming it (exit 3);
+a Parquet file or an index write that fails (a full disk) is an
+:class:`~cosim.errors.OutputWriteError` naming the file (exit 6): the runs stored before
+it stay stored, and the one under way stays pending, for a resume.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sqlite3
 from collections.abc import Iterable, Mapping
@@ -39,7 +48,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from cosim.errors import OutputWriteError, SystemFileError
 from cosim.observers import atomic_write
+from cosim.outputs import hold_folder
 
 from .spec import RunSpec
 
@@ -132,16 +143,50 @@ class CampaignStore:
     def __init__(self, root: Path | str) -> None:
         self.root = Path(root)
         self.runs_dir = self.root / "runs"
-        self.runs_dir.mkdir(parents=True, exist_ok=True)
-        for stale in self.runs_dir.glob(".*.tmp"):
-            stale.unlink(missing_ok=True)
-        self.db = sqlite3.connect(self.root / "index.sqlite", isolation_level=None)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=FULL")
-        self.db.executescript(SCHEMA)
+        self.index = self.root / "index.sqlite"
+        self._hold = contextlib.ExitStack()
+        # before anything is touched: another driver's temp files are its own
+        self._hold.enter_context(hold_folder(self.root, "campaign store"))
+        try:
+            try:
+                self.runs_dir.mkdir(parents=True, exist_ok=True)
+                for stale in self.runs_dir.glob(".*.tmp"):
+                    stale.unlink(missing_ok=True)
+            except OSError as err:
+                raise OutputWriteError(self.runs_dir, err) from err
+            self.db = sqlite3.connect(self.index, isolation_level=None)
+            with self._sql():
+                self.db.execute("PRAGMA journal_mode=WAL")
+                self.db.execute("PRAGMA synchronous=FULL")
+                self.db.executescript(SCHEMA)
+        except BaseException:
+            self._hold.close()
+            raise
+
+    @contextlib.contextmanager
+    def _sql(self):
+        """SQLite's errors as the store's: a file that is not a database is the user's
+        input (SystemFileError, exit 3), a full disk an OutputWriteError (exit 6), each
+        naming the index."""
+        try:
+            yield
+        except sqlite3.DatabaseError as err:
+            text = str(err)
+            if isinstance(err, sqlite3.OperationalError) and ("full" in text or "disk I/O" in text):
+                number = 28 if "full" in text else 5  # ENOSPC, EIO
+                raise OutputWriteError(self.index, OSError(number, f"SQLite: {text}")) from err
+            if isinstance(err, sqlite3.OperationalError) and "readonly" in text:
+                raise OutputWriteError(self.index, OSError(30, f"SQLite: {text}")) from err  # EROFS
+            raise SystemFileError(
+                f"{self.index}: the campaign index cannot be read ({text}); move it aside to start "
+                "the store anew (its runs/*.parquet files are kept)"
+            ) from err
 
     def close(self) -> None:
-        self.db.close()
+        try:
+            self.db.close()
+        finally:
+            self._hold.close()
 
     def __enter__(self) -> CampaignStore:
         return self
@@ -155,12 +200,13 @@ class CampaignStore:
     def plan(self, runs: Iterable[RunSpec]) -> None:
         """Insert every run not yet in the index as pending (one transaction)."""
         rows = [(r.id, _json(r.parameters), Status.PENDING.value) for r in runs]
-        with self._transaction():
+        with self._sql(), self._transaction():
             self.db.executemany("INSERT OR IGNORE INTO runs (id, parameters, status) VALUES (?, ?, ?)", rows)
 
     def is_complete(self, run_id: str) -> bool:
         """True if the index says done and the Parquet file exists with a readable footer."""
-        row = self.db.execute("SELECT status FROM runs WHERE id = ?", (run_id,)).fetchone()
+        with self._sql():
+            row = self.db.execute("SELECT status FROM runs WHERE id = ?", (run_id,)).fetchone()
         if row is None or row[0] != Status.DONE.value:
             return False
         try:
@@ -171,7 +217,8 @@ class CampaignStore:
 
     def attempts(self, run_id: str) -> int:
         """How many attempts earlier campaign invocations recorded for this run."""
-        row = self.db.execute("SELECT attempts FROM runs WHERE id = ?", (run_id,)).fetchone()
+        with self._sql():
+            row = self.db.execute("SELECT attempts FROM runs WHERE id = ?", (run_id,)).fetchone()
         return 0 if row is None else int(row[0] or 0)
 
     def record(self, outcome: RunOutcome, parameters: Mapping[str, Any]) -> None:
@@ -190,7 +237,7 @@ class CampaignStore:
                 "atvsim.events": _json(outcome.events),
             }
             write_parquet_atomic(self.parquet_path(outcome.id), outcome.data, meta)
-        with self._transaction():
+        with self._sql(), self._transaction():
             self.db.execute(
                 "INSERT INTO runs (id, parameters, status) VALUES (?, ?, ?) ON CONFLICT(id) DO NOTHING",
                 (outcome.id, _json(parameters), Status.PENDING.value),
@@ -222,10 +269,12 @@ class CampaignStore:
 
     def rows(self) -> list[dict[str, Any]]:
         """Every run row as a dict (``parameters`` decoded), ordered by id."""
-        cur = self.db.execute("SELECT * FROM runs ORDER BY id")
+        with self._sql():
+            cur = self.db.execute("SELECT * FROM runs ORDER BY id")
+            fetched = cur.fetchall()
         names = [d[0] for d in cur.description]
         out = []
-        for row in cur.fetchall():
+        for row in fetched:
             rec = dict(zip(names, row, strict=True))
             rec["parameters"] = json.loads(rec["parameters"])
             out.append(rec)
@@ -234,7 +283,9 @@ class CampaignStore:
     def metrics(self) -> dict[str, dict[str, float]]:
         """run id -> metric name -> value."""
         out: dict[str, dict[str, float]] = {}
-        for rid, name, value in self.db.execute("SELECT id, name, value FROM metrics ORDER BY id, name"):
+        with self._sql():
+            fetched = self.db.execute("SELECT id, name, value FROM metrics ORDER BY id, name").fetchall()
+        for rid, name, value in fetched:
             out.setdefault(rid, {})[name] = value
         return out
 
