@@ -15,9 +15,11 @@ so a killed run never leaves a half-written result that looks whole.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import csv
 import io
+import itertools
 import json
 import os
 import sys
@@ -200,23 +202,35 @@ class Recorder:
         self.files["units"] = self._write_units(outdir)
         self._flushed_at = time.monotonic()
 
-    def _write_csv(self, rows: list[list[Any]]) -> None:
-        """Append whole rows to the streamed CSV, through the OS (no Python buffer that a
-        later flush could leave half written). On an OS error (a full disk, a file past the
-        process's size limit) the file is cut back to its last whole row, and no more rows
-        go there: :class:`~cosim.errors.OutputWriteError`, saying what it keeps."""
+    def _write_csv(self, rows: list[list[Any]]) -> int:
+        """Append rows to the streamed CSV through the OS (no Python buffer that a later
+        flush could leave half written); the number of rows written. On an OS error (a full
+        disk, a file past the process's size limit) the file is cut back to the last whole
+        row that reached it, and no more rows go there: :class:`~cosim.errors.OutputWriteError`,
+        saying what it keeps."""
         buf = io.StringIO()
-        csv.writer(buf).writerows(rows)
-        data = memoryview(buf.getvalue().encode("utf-8"))
+        writer = csv.writer(buf)
+        parts = []
+        for row in rows:
+            buf.seek(0)
+            buf.truncate()
+            writer.writerow(row)
+            parts.append(buf.getvalue().encode("utf-8"))
+        ends = list(itertools.accumulate(map(len, parts)))  # the byte offset after each row
+        data = b"".join(parts)
+        done = 0
         try:
-            while data:
-                data = data[os.write(self._csv, data) :]
+            while done < len(data):
+                done += os.write(self._csv, memoryview(data)[done:])
         except OSError as err:
+            whole = bisect.bisect_right(ends, done)  # the rows that reached the file whole
             with contextlib.suppress(OSError):  # else nothing more can be done
-                os.ftruncate(self._csv, self._csv_size)
+                os.ftruncate(self._csv, self._csv_size + (ends[whole - 1] if whole else 0))
+            self._written += max(whole - 1, 0) if self._csv_size == 0 else whole  # the header is no row
             self._csv_failed = OutputWriteError(self._csv_path, err, kept=self.kept())
             raise self._csv_failed from err
-        self._csv_size += len(buf.getvalue().encode("utf-8"))
+        self._csv_size += len(data)
+        return len(rows)
 
     def kept(self) -> str:
         """What the streamed CSV holds, in words (for an :class:`OutputWriteError`)."""
@@ -250,8 +264,7 @@ class Recorder:
             return
         new = self.rows[self._written :]
         if new:
-            self._write_csv(list(self._csv_rows(new)))
-        self._written += len(new)
+            self._written += self._write_csv(list(self._csv_rows(new)))
         self._flushed_at = time.monotonic()
 
     def _sample(self, k: int, t: float) -> None:
