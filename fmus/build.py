@@ -26,6 +26,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -38,6 +39,12 @@ from pythonfmu3 import Fmi3Slave
 from pythonfmu3.builder import FmuBuilder as Fmu3Builder
 
 from fmus.ctable import fill_unit_definitions
+from fmus.native import C_DIR, compile_shared_library, platform_folder
+
+#: The C layer in front of pythonfmu's binary (``build_python_fmu(..., log_shim=True)``)
+SHIM_SOURCE = C_DIR / "pythonfmu_shim" / "pythonfmu_shim.c"
+#: what pythonfmu's own library is renamed to, beside the shim: ``<id>`` + this
+SHIM_INNER_SUFFIX = "_pythonfmu.so"
 
 EXAMPLES_DIR = Path(__file__).parent / "examples"
 #: The example FMUs used by the demo system and the test suite.
@@ -173,7 +180,10 @@ def _rewrite_zip(src: Path, dest: Path, replacements: Mapping[str, bytes]) -> No
                 data = replacements.get(info.filename)
                 zout.writestr(info, zin.read(info) if data is None else data)
             for name in sorted(set(replacements) - set(zin.namelist())):
-                zout.writestr(name, replacements[name])
+                info = zipfile.ZipInfo(name, date_time=time.localtime()[:6])
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o100644 << 16  # a regular file, rw-r--r--
+                zout.writestr(info, replacements[name])
         os.replace(tmp, dest)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -231,6 +241,7 @@ def build_python_fmu(
     dest_dir: Path | str,
     project_files: Iterable[Path] = (),
     handle_state: bool = False,
+    log_shim: bool = False,
 ) -> Path:
     """Build the pythonfmu FMU of ``script`` into ``dest_dir`` and return its path.
 
@@ -241,6 +252,10 @@ def build_python_fmu(
         dest_dir: the folder to write ``<modelIdentifier>.fmu`` into (created).
         project_files: further files the script needs at run time.
         handle_state: declare ``canGetAndSetFMUstate``.
+        log_shim: (FMI 2.0) put the C layer ``fmus/c/pythonfmu_shim`` in front of
+            pythonfmu's binary for this host (:func:`add_log_shim`), so that the FMU's
+            warnings and errors reach the master's logger with debug logging off. Needs
+            the C compiler (``fmus.native``).
     """
     script, dest_dir = Path(script).resolve(), Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)
@@ -262,9 +277,41 @@ def build_python_fmu(
         with zipfile.ZipFile(built) as z:
             xml_text = z.read("modelDescription.xml")
         annotated = annotate_model_description(xml_text, units, dependencies, ranges)
+        replacements = {"modelDescription.xml": annotated}
+        if log_shim:
+            if fmi3:
+                raise FmuBuildError(f"{script}: the log shim is for FMI 2.0 (pythonfmu) FMUs")
+            replacements |= add_log_shim(built, Path(tmp))
         dest = dest_dir / built.name
-        _rewrite_zip(built, dest, {"modelDescription.xml": annotated})
+        _rewrite_zip(built, dest, replacements)
     return dest
+
+
+def add_log_shim(fmu: Path, work_dir: Path) -> dict[str, bytes]:
+    """The members that put the log shim in front of the pythonfmu FMU ``fmu``'s binary for
+    this host (``binaries/linux64``): the shim, compiled into ``work_dir``, as
+    ``<id>.so``, and pythonfmu's library as ``<id>_pythonfmu.so`` beside it, which the
+    shim loads (``fmus/c/pythonfmu_shim/pythonfmu_shim.c``). The other platforms'
+    binaries pythonfmu ships stay as they are, without the shim."""
+    folder = f"binaries/{platform_folder('2.0')}"
+    with zipfile.ZipFile(fmu) as archive:
+        cs = ET.fromstring(archive.read("modelDescription.xml")).find("CoSimulation")
+        if cs is None or not cs.get("modelIdentifier"):
+            raise FmuBuildError(f"{fmu.name}: no co-simulation model identifier")
+        identifier = cs.get("modelIdentifier")
+        try:
+            pythonfmu_binary = archive.read(f"{folder}/{identifier}.so")
+        except KeyError:
+            raise FmuBuildError(f"{fmu.name}: pythonfmu wrote no {folder}/{identifier}.so") from None
+    shim = compile_shared_library(
+        [SHIM_SOURCE],
+        work_dir / f"{identifier}.so",
+        extra_cflags=["-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden"],
+    )
+    return {
+        f"{folder}/{identifier}.so": shim.read_bytes(),
+        f"{folder}/{identifier}{SHIM_INNER_SUFFIX}": pythonfmu_binary,
+    }
 
 
 def build_examples(dest_dir: Path | str) -> list[Path]:

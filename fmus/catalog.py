@@ -69,7 +69,14 @@ REGISTRY: dict[str, StandardFmu] = {
         StandardFmu(
             "plant",
             "fmus.plant",
-            ("fmus/plant/*.py", "fmus/build.py", "fmus/ctable.py", "plant_exudyn/*.py"),  # ctable: the units
+            (
+                "fmus/plant/*.py",
+                "fmus/build.py",
+                "fmus/ctable.py",  # the units
+                "fmus/c/pythonfmu_shim/*.[ch]",  # the FMI 2.0 plant's log shim
+                "fmus/native.py",  # which compiles it
+                "plant_exudyn/*.py",
+            ),
         ),
         StandardFmu(
             "wsm",

@@ -5,15 +5,15 @@ Measured with pythonfmu 0.7.0 and pythonfmu3: every exception in the plant's Pyt
 becomes Fatal (pythonfmu maps any Python exception to Fatal, and ``do_step``'s boolean to
 OK or Discard, a Discard that also says "terminated", as a rollover does), so no call of
 the plant can return Error instead. The FMI 3.0 plant (pythonfmu3) logs the reason whatever
-``loggingOn``; the FMI 2.0 plant (pythonfmu) drops every message, of any status and any
-category, while debug logging is off (its C++ ``PyLogger::log`` returns unless
-``fmi2SetDebugLogging``/``loggingOn`` turned it on), its Python ``log`` included: the
-reason reaches FMPy's logger only with ``debug_logging=True``, as atvsim's master always
-instantiates. The xfail below is that gap (docs/exchange.md, "When the plant fails").
-Real FMPy, the real plant FMUs."""
+``loggingOn``. pythonfmu's own binary drops every message while debug logging is off (its
+C++ ``PyLogger::log``), so the FMI 2.0 plant has the log shim in front of it
+(``fmus/c/pythonfmu_shim``): pythonfmu logs everything to the shim, which passes warnings
+and errors always and the rest as the master asked (tests/test_log_shim.py). Real FMPy,
+the real plant FMUs (docs/exchange.md, "When the plant fails")."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from fmus.catalog import standard_fmu
@@ -60,20 +60,46 @@ def test_the_fmi2_plant_reports_why_it_failed_with_debug_logging():
     assert any(status >= 3 and REASON in text and "PlantParameterError" in text for status, text in messages)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pythonfmu 0.7.0 drops every message while loggingOn is false (PyLogger::log), "
-    "so the FMI 2.0 plant cannot report why it failed without debug logging",
-)
 def test_the_fmi2_plant_reports_why_it_failed_without_debug_logging():
     messages = _run("2.0", debug_logging=False)
-    assert any(REASON in text for _, text in messages)
+    assert any(status >= 3 and REASON in text and "PlantParameterError" in text for status, text in messages)
 
 
-def test_a_failed_step_names_the_mismatch_and_atvsims_master_names_time_and_reason(tmp_path):
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_step_that_diverges_reports_why_without_debug_logging(version):
+    """A NaN drive torque (speed control off) from t = 0.03 s: the step's Newton iteration
+    diverges, Fatal; the logger of a plain simulate_fmu gets the PlantDivergedError."""
+    sig = np.array(
+        [(0.0, 0.0), (0.029, 0.0), (0.03, np.nan), (1.0, np.nan)],
+        dtype=[("time", np.float64), ("drive_torque", np.float64)],
+    )
+    messages: list[tuple[int, str]] = []
+
+    def fmi2(env, instance, status, category, message):
+        messages.append((status, message.decode()))
+
+    def fmi3(env, status, category, message):
+        messages.append((status, message.decode()))
+
+    with pytest.raises(Exception, match="DoStep failed with status 4"):
+        fmpy.simulate_fmu(
+            str(standard_fmu("plant", version)),
+            stop_time=0.1,
+            start_values={"speed_control": False},
+            input=sig,
+            debug_logging=False,
+            logger=fmi2 if version == "2.0" else fmi3,
+        )
+    assert messages and all(status == 4 for status, _ in messages), messages
+    reason = "PlantDivergedError('plant diverged in the step from t = 0.03 s"
+    assert any(reason in m for _, m in messages), messages
+
+
+@pytest.mark.parametrize("logging_on", [True, False], ids=["logging-on", "logging-off"])
+def test_a_failed_step_names_the_mismatch_and_atvsims_master_names_time_and_reason(tmp_path, logging_on):
     """A step that does not start where the plant is (FMPy's FMU2Slave, called by hand):
-    Fatal, the plant's PlantUsageError in the log (debug logging on); and atvsim's master
-    puts the FMU's log into its error, with the function and the time."""
+    Fatal, the plant's PlantUsageError in the log, debug logging on or off; and atvsim's
+    master puts the FMU's log into its error, with the function and the time."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import (
         FMU2Slave,
@@ -103,7 +129,7 @@ def test_a_failed_step_names_the_mismatch_and_atvsims_master_names_time_and_reas
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="plant",
     )
-    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()

@@ -16,12 +16,16 @@ SCRIPT3 = Path(__file__).with_name("atvsim_plant3.py")
 
 def build_plant_fmu(dest: Path | str, fmi_version: str = "2.0") -> Path:
     """Build ``atvsim_plant.fmu`` (FMI 2.0) or ``atvsim_plant3.fmu`` (FMI 3.0) into
-    ``dest``, with ``plant_exudyn`` inside its resources."""
+    ``dest``, with ``plant_exudyn`` inside its resources. The FMI 2.0 plant gets the log
+    shim in front of pythonfmu's binary (``fmus.build.add_log_shim``), so that it says why
+    it failed to a master that turned debug logging off (docs/exchange.md)."""
     if fmi_version not in ("2.0", "3.0"):
         raise ValueError(f"unsupported FMI version {fmi_version!r}; use '2.0' or '3.0'")
     package = Path(plant_exudyn.__file__).resolve().parent
     script = SCRIPT if fmi_version == "2.0" else SCRIPT3
-    return build_python_fmu(script, dest, project_files=[package], handle_state=True)
+    return build_python_fmu(
+        script, dest, project_files=[package], handle_state=True, log_shim=fmi_version == "2.0"
+    )
 
 
 MODEL_IDENTIFIER = "atvsim_plant"
