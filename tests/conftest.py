@@ -18,6 +18,7 @@ by their sources and the compiler: a test run reuses what an earlier run, or the
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
 import sys
@@ -80,3 +81,30 @@ def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """name -> path of each example FMU (gain, integrator, fail, terminator)."""
     dest = tmp_path_factory.mktemp("fmus")
     return {p.stem.removeprefix("atvsim_"): p for p in build_examples(dest)}
+
+
+#: (callbacks, logger) that live as long as the process, for _fmpy_logger_proxy_stays_live
+_LIVE_FMPY_LOGGER: list = []
+
+
+@pytest.fixture(autouse=True)
+def _fmpy_logger_proxy_stays_live():
+    """FMPy's FMI 2.0 logger proxy (``fmpy/logging``, which formats the message) holds one
+    process-wide pointer: the logger of the last ``addLoggerProxy``, which
+    ``simulate_fmu(logger=...)`` makes its own and frees when it returns. An FMU
+    instantiated later with FMPy's default callbacks that logs then calls freed memory and
+    the whole test process dies (seen with the plant's log shim, which passes warnings and
+    errors with debug logging off). After each test, the proxy points at a logger that lives
+    as long as the process (FMPy's printer)."""
+    yield
+    proxy = sys.modules.get("fmpy.logging")
+    if proxy is None:
+        return
+    if not _LIVE_FMPY_LOGGER:
+        from fmpy.fmi1 import printLogMessage
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+        _LIVE_FMPY_LOGGER[:] = [fmi2CallbackFunctions(), fmi2CallbackLoggerTYPE(printLogMessage)]
+    callbacks, printer = _LIVE_FMPY_LOGGER
+    callbacks.logger = printer  # addLoggerProxy keeps the struct's logger, puts itself there
+    proxy.addLoggerProxy(ctypes.byref(callbacks))

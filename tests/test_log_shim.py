@@ -180,3 +180,45 @@ def test_set_debug_logging_chooses_the_categories_below_warning(built, tmp_path)
     assert step() == [(WARNING, "warning")]
     slave.terminate()
     slave.freeInstance()
+
+
+@pytest.mark.parametrize("shim", [True, False], ids=["shim", "pythonfmu"])
+def test_fmu_states_get_set_serialize_and_deserialize_through_the_shim(built, tmp_path, shim):
+    from fmpy import extract, read_model_description
+
+    fmu = str(built[shim])
+    md = read_model_description(fmu)
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(fmu, str(tmp_path / "x")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="state",
+    )
+    y = next(v.valueReference for v in md.modelVariables if v.name == "y")
+    messages: list[tuple[int, str]] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, cat, msg: messages.append((status, msg.decode()))
+    )
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    slave.instantiate(callbacks=callbacks, loggingOn=False)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    state = slave.getFMUstate()
+    data = slave.serializeFMUstate(state)
+    slave.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.2)
+    assert slave.getReal([y]) == [pytest.approx(0.3)]
+    slave.setFMUstate(state)
+    assert slave.getReal([y]) == [pytest.approx(0.1)]
+    slave.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.4)
+    restored = slave.deSerializeFMUstate(data)
+    slave.setFMUstate(restored)
+    assert slave.getReal([y]) == [pytest.approx(0.1)]
+    slave.freeFMUstate(restored)
+    slave.freeFMUstate(state)
+    slave.terminate()
+    slave.freeInstance()
+    assert [status for status, _ in messages] == ([WARNING] * 3 if shim else [])
