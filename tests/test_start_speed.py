@@ -48,6 +48,7 @@ def test_a_start_speed_is_steady_straight_motion_from_t_0():
     assert r["plant.x"][-1] == pytest.approx(2.0 * V0, abs=0.01)
 
 
+@pytest.mark.compiler  # scenario_system builds the plant FMU, which compiles its log shim
 def test_the_start_speed_reaches_the_plant_and_a_mismatch_is_a_note():
     scenario = parse_scenario(doc({"start_speed": V0}))
     plant = next(c for c in scenario_system(scenario).components if c.name == "plant")
