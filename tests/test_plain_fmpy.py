@@ -85,3 +85,20 @@ def test_every_plant_variable_says_what_it_is_and_the_fmu_has_a_default_experime
     assert (by_name["brake"].min, by_name["brake"].max) == ("0.0", "1.0")
     d = md.defaultExperiment
     assert (d.startTime, d.stopTime, d.stepSize) == ("0.0", "10.0", "0.01")
+
+
+@pytest.mark.compiler
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_every_variable_of_every_standard_fmu_says_what_it_is(fmi_version):
+    """Issue 26 §1: every variable of every FMU has a description and every Real a unit,
+    and every FMU a DefaultExperiment, in both FMI versions."""
+    from fmpy import read_model_description
+
+    from fmus.catalog import STANDARD, standard_fmu
+
+    for name in STANDARD:
+        md = read_model_description(str(standard_fmu(name, fmi_version)))
+        assert md.defaultExperiment is not None and md.defaultExperiment.stepSize, name
+        assert [v.name for v in md.modelVariables if not v.description] == [], name
+        reals = [v for v in md.modelVariables if v.type in ("Real", "Float64") and v.name != "time"]
+        assert [v.name for v in reals if not v.unit] == [], name

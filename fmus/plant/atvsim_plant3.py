@@ -32,7 +32,12 @@ class atvsim_plant3(FlatPlant, Fmi3Slave):
         self.time = 0.0
         self.register_variables(TYPES, Fmi3Causality, Fmi3Variability)
         self.register_variable(
-            Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous)
+            Float64(
+                "time",
+                causality=Fmi3Causality.independent,
+                variability=Fmi3Variability.continuous,
+                description="simulation time [s]",
+            )
         )
 
     def exit_initialization_mode(self):
