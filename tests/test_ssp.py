@@ -163,8 +163,10 @@ def test_fmpy_replays_the_exported_fig06_archive(tmp_path):
 #: LLT and the WSM's predicted LLT (docs/exchange.md, "Plain FMPy"); FMPy couples Jacobi
 #: (each FMU reads the others' outputs of the previous point: a step's delay per link of
 #: plant -> sensors -> estimator -> WSM) where atvsim's standard systems couple
-#: Gauss-Seidel. Measured 2026-12-20: 5.0e-4 and 2.4e-3.
-PLAIN_FMPY_TOLERANCE = {"plant.LLT": 0.002, "wsm.llt_predicted": 0.01}
+#: Gauss-Seidel. Measured 2026-12-20, the WSM sampling at its own 20 ms: 1.8e-4 and 7.3e-3.
+PLAIN_FMPY_TOLERANCE = {"plant.LLT": 0.002, "wsm.llt_predicted": 0.015}
+#: the first alarm within one WSM sample and one step per Jacobi link [s] (measured 0.02)
+PLAIN_FMPY_ALARM = 0.03
 
 
 @pytest.mark.exudyn
@@ -194,7 +196,8 @@ def test_plain_fmpy_simulate_ssp_reproduces_the_scenario(tmp_path):
         diff = np.abs(theirs[name][keep] - np.interp(t[keep], ours["time"], ours[name]))
         assert diff.max() <= tol, f"{name}: {diff.max():.3g} at t = {t[keep][diff.argmax()]:.2f} s"
     first = lambda time, alarm: time[np.flatnonzero(alarm)[0]]  # noqa: E731
-    assert abs(first(t, theirs["wsm.alarm"]) - first(ours["time"], ours["wsm.alarm"])) <= 2 * h + 1e-9
+    late = first(t, theirs["wsm.alarm"]) - first(ours["time"], ours["wsm.alarm"])
+    assert abs(late) <= PLAIN_FMPY_ALARM + 1e-9, late
 
 
 SSD_PARTNER = """<?xml version="1.0" encoding="UTF-8"?>
