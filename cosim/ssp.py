@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import atexit
 import json
+import math
+import re
 import shutil
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from .errors import Problems, SystemFileError
@@ -378,7 +380,8 @@ def load_ssp(
     path = Path(path)
     if not path.is_file():
         raise SystemFileError(f"{path}: no such SSP file")
-    if path.suffix.lower() == ".ssp":
+    archive = path.suffix.lower() == ".ssp"
+    if archive:
         base = _extract(path)
         ssd = base / "SystemStructure.ssd"
         if not ssd.is_file():
@@ -409,6 +412,7 @@ def load_ssp(
     steps = settings.get("steps", {})
     signals = settings.get("signals")  # the profiles as a component, for other tools
     components = []
+    usable: set[str] = set()  # the components whose FMU is in the archive
     for el in system.iterfind("ssd:Elements/ssd:Component", NS):
         name, source = el.get("name"), el.get("source")
         if name == signals:
@@ -418,9 +422,13 @@ def load_ssp(
         if kind != "application/x-fmu-sharedlibrary":
             p.add(where, f"has type {kind!r}; only FMUs are supported")
             continue
-        fmu = base / source
-        if not fmu.is_file():
+        fmu, outside = _inside(base, source or "", archive)
+        if outside:
+            p.add(where, f"source {source!r} {outside}")
+        elif not fmu.is_file():
             p.add(where, f"FMU {source!r} is not in the SSP")
+        else:
+            usable.add(name)
         params: dict[str, StartValue] = {}
         start: dict[str, StartValue] = {}
         for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
@@ -432,7 +440,10 @@ def load_ssp(
                 )
                 continue
             if b.get("source"):
-                ssv = base / b.get("source")
+                ssv, outside = _inside(base, b.get("source"), archive)
+                if outside:
+                    p.add(where, f"parameter file source {b.get('source')!r} {outside}")
+                    continue
                 if not ssv.is_file():
                     p.add(where, f"parameter file {ssv.name!r} is not in the SSP")
                     continue
@@ -456,6 +467,7 @@ def load_ssp(
                             f"{value.get('value')!r} is not a valid ssv:{kind} value",
                         )
         components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
+    components = _apply_system_parameters(system, components, usable, base, archive, path, p)
     delays = {tuple(d) for d in settings.get("delays", [])}
     connections = []
     for c in system.iterfind("ssd:Connections/ssd:Connection", NS):
@@ -542,6 +554,156 @@ def load_ssp(
     p.raise_if_any()
     record = RecordSpec(tuple(rec.get("variables", ("*",))), rec.get("interval"))
     return SystemSpec(components, sim, connections, inputs, record, source=str(path), notes=notes)
+
+
+#: how many unknown names, and how many bad values, of a system's parameter sets are listed
+MAX_LISTED = 20
+
+
+def _apply_system_parameters(
+    system: Any,
+    components: list[ComponentSpec],
+    usable: set[str],
+    base: Path,
+    archive: bool,
+    path: Path,
+    p: Problems,
+) -> list[ComponentSpec]:
+    """``components`` with the system's parameter bindings applied (atvsim's export writes
+    one, ``resources/parameters.ssv``; other tools read it, and may edit it).
+
+    A name is qualified, ``component.variable`` (SSP 1.0's hierarchical name; a binding's
+    ``prefix`` is removed first). As SSP 1.0 says, a system's bindings take precedence over
+    its components' own, and a later binding over an earlier one. The value goes where a
+    component binding put that variable (its parameters or its start values), else by the
+    variable's causality. The checks are those of an inline value, and stricter than SSP
+    1.0 (which ignores a name that matches nothing): an unknown component or variable, a
+    value that is not a finite number of the variable's type, a variable that cannot be
+    set, is a problem naming the file and the name (the first :data:`MAX_LISTED` of each).
+    Only the FMUs of ``usable`` components (in the archive) are opened to check names.
+    """
+    from .fmu import check_fmu
+    from .validation import _start_settable, _value_fits
+
+    where = "ssd:System ParameterBindings"
+    entries: dict[str, tuple[str, str | None, str]] = {}  # name -> (kind, text, the set's file)
+    for b in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        if b.find("ssd:ParameterMapping", NS) is not None:
+            p.add(where, "parameter mappings (.ssm) are not supported; name the values 'component.variable'")
+            continue
+        label = "the system's inline parameter set"
+        if b.get("source"):
+            label = b.get("source")
+            ssv, outside = _inside(base, label, archive)
+            if outside:
+                p.add(where, f"parameter file source {label!r} {outside}")
+                continue
+            if not ssv.is_file():
+                p.add(where, f"parameter file {label!r} is not in the SSP")
+                continue
+            sets = [_read_ssv(path, ssv)]
+        else:
+            sets = list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
+        prefix = b.get("prefix") or ""
+        for ps in sets:
+            for par in ps.iterfind("ssv:Parameters/ssv:Parameter", NS):
+                value = next(iter(par), None)
+                if value is not None:
+                    entries[par.get("name").removeprefix(prefix)] = (
+                        value.tag.split("}")[1],
+                        value.get("value"),
+                        label,
+                    )
+    if not entries:
+        return components
+    by_name = {c.name: c for c in components}
+    packages: dict[str, Any] = {}
+    params = {c.name: dict(c.parameters) for c in components}
+    start = {c.name: dict(c.start) for c in components}
+    unknown: list[tuple[str, str]] = []
+    bad: list[tuple[str, str]] = []
+    for qualified, (kind, text, label) in entries.items():
+        key = f"{label}: parameter {qualified!r}"
+        comp, dot, var = qualified.partition(".")
+        if not dot or not comp or not var:
+            unknown.append((key, "not a qualified name 'component.variable' (e.g. 'plant.mu')"))
+            continue
+        if comp not in by_name:
+            unknown.append((key, f"no component {comp!r} (components: {', '.join(sorted(by_name))})"))
+            continue
+        if comp not in packages:  # None: its problems are reported (missing, outside) or will be
+            packages[comp] = check_fmu(by_name[comp].fmu)[0] if comp in usable else None
+        package = packages[comp]
+        if package is None:
+            continue
+        variable = package.variables.get(var)
+        if variable is None and var not in package.arrays:
+            names = list(package.variables)
+            hint = f"its variables: {', '.join(names)}" if len(names) <= 12 else "`atvsim info` lists them"
+            unknown.append((key, f"component {comp!r} has no variable {var!r} ({hint})"))
+            continue
+        try:
+            parsed = _parse_value(kind, text)
+        except ValueError:
+            bad.append((key, f"{text!r} is not a valid ssv:{kind} value"))
+            continue
+        if isinstance(parsed, float) and not math.isfinite(parsed):
+            bad.append((key, f"{text} is not a finite number; give a finite ssv:Real"))
+            continue
+        into = params if var in params[comp] else start if var in start[comp] else None
+        if variable is not None:
+            if not _value_fits(variable, parsed):
+                bad.append((key, f"{text!r} does not fit the variable's type {variable.type}"))
+                continue
+            if into is None:
+                into = params if variable.causality in ("parameter", "structuralParameter") else start
+            if into is start and not _start_settable(variable):
+                settable = "settable are parameters, inputs and variables with initial exact or approx"
+                bad.append(
+                    (key, f"{var!r} has causality {variable.causality!r} and cannot be set; {settable}")
+                )
+                continue
+        into = into if into is not None else params
+        into[comp][var] = parsed
+    for found in (unknown, bad):
+        for key, what in found[:MAX_LISTED]:
+            p.add(key, what)
+    if len(unknown) > MAX_LISTED:
+        p.add(
+            where, f"and {len(unknown) - MAX_LISTED} more unknown names (of {len(entries)} system parameters)"
+        )
+    if len(bad) > MAX_LISTED:
+        p.add(where, f"and {len(bad) - MAX_LISTED} more bad values (of {len(entries)} system parameters)")
+    return [replace(c, parameters=params[c.name], start=start[c.name]) for c in components]
+
+
+#: a URI scheme (``file:``, ``http:``) or a drive letter (``C:``) at the start of a source
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+def _inside(base: Path, source: str, archive: bool) -> tuple[Path, str]:
+    """``source``, an SSD file reference, as a path inside ``base`` (the unpacked archive,
+    or an ``.ssd``'s folder), and ``""``; or, when it would lead out of ``base``, why not,
+    and what would be valid. An absolute path, a URI with a scheme, a ``..`` that climbs
+    out and a symlink that points out are refused: an archive carries its own files."""
+    within = "inside the SSP archive" if archive else f"inside the folder of its .ssd ({base})"
+    name = PurePosixPath(source.replace("\\", "/")).name or "model.fmu"
+    valid = f"give a path relative to the {'archive' if archive else 'folder'}, such as 'resources/{name}'"
+    target = base / source
+    if _SCHEME.match(source):
+        why = "is a URI with a scheme (or a drive letter)"
+    elif source.startswith(("/", "\\")):
+        why = "is an absolute path"
+    else:
+        resolved, root = target.resolve(), base.resolve()
+        if resolved.is_relative_to(root):
+            return target, ""
+        why = (
+            "climbs out with '..'"
+            if ".." in PurePosixPath(source.replace("\\", "/")).parts
+            else f"resolves to {resolved}, outside it (a symlink)"
+        )
+    return target, f"must lie {within}: it {why}; {valid}"
 
 
 def _first(*candidates: tuple[Any, str]) -> tuple[float | None, str]:
