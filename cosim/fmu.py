@@ -11,11 +11,13 @@ folder, which is removed at interpreter exit.
 from __future__ import annotations
 
 import atexit
+import functools
 import hashlib
 import itertools
 import math
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass, field, replace
@@ -397,16 +399,87 @@ def _extract(path: Path, where: str) -> tuple[Path | None, str, list[Problem]]:
     return target, digest, []
 
 
-def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str) -> Problem | None:
+#: ELF ``e_machine`` -> the machine's name (as ``uname -m`` gives it)
+ELF_MACHINES = {3: "i386", 8: "mips", 20: "ppc", 21: "ppc64", 22: "s390x", 40: "arm", 62: "x86_64",
+                183: "aarch64", 243: "riscv64", 258: "loongarch64"}  # fmt: skip
+
+
+def elf_machine(header: bytes) -> tuple[int, int] | None:
+    """``(EI_CLASS, e_machine)`` of an ELF file's first 20 bytes (class 1: 32-bit, 2:
+    64-bit), or None if they are not an ELF header."""
+    if len(header) < 20 or header[:4] != b"\x7fELF":
+        return None
+    return header[4], int.from_bytes(header[18:20], "big" if header[5] == 2 else "little")
+
+
+def _machine_name(machine: tuple[int, int]) -> str:
+    cls, number = machine
+    return f"{ELF_MACHINES.get(number, f'ELF machine {number}')}{' (32-bit)' if cls == 1 else ''}"
+
+
+@functools.cache
+def _host_machine() -> tuple[int, int] | None:
+    """This process's ``(EI_CLASS, e_machine)``, read from the interpreter's own ELF header
+    (None off Linux, or if it cannot be read): the machine a shared library must be for."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        with open(sys.executable, "rb") as f:
+            return elf_machine(f.read(20))
+    except OSError:
+        return None
+
+
+def _built_for(header: bytes) -> str:
+    """The machine, or the system, a shared library's first 20 bytes say it is for."""
+    found = elf_machine(header)
+    if found is not None:
+        return _machine_name(found)
+    if header[:2] == b"MZ":
+        return "Windows (a PE file, not ELF)"
+    if header[:4] in (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe"):
+        return "macOS (a Mach-O file, not ELF)"
+    return "no machine (not an ELF shared library)"
+
+
+def _binary_problem(md: ModelDescription, unzip_dir: Path, where: str, path: Path) -> Problem | None:
+    """Why the FMU cannot be loaded on this platform, or None: no binary in the folder this
+    platform needs (FMI 2.0: ``linux64``, FMI 3.0: ``x86_64-linux``), or one built for
+    another machine (on Linux, its ELF header's ``e_machine``, which ``dlopen`` would
+    refuse with "cannot open shared object file: No such file or directory")."""
     ident = (md.coSimulation or md.modelExchange).modelIdentifier
     sharedlib = {"linux": ".so", "darwin": ".dylib", "win32": ".dll"}
     suffix = next((s for key, s in sharedlib.items() if platform.startswith(key[:3])), ".so")
     folder = platform if md.fmiVersion.startswith("2") else platform_tuple
-    binary = unzip_dir / "binaries" / folder / f"{ident}{suffix}"
+    binaries = unzip_dir / "binaries"
+    binary = binaries / folder / f"{ident}{suffix}"
+    has = (
+        sorted(d.name for d in binaries.iterdir() if d.is_dir() and any(d.iterdir()))
+        if binaries.is_dir()
+        else []
+    )
+    host, header = _host_machine(), b""
     if binary.is_file():
-        return None
+        if host is None:
+            return None
+        with open(binary, "rb") as f:
+            header = f.read(20)
+        if elf_machine(header) == host:
+            return None
+        problem = (
+            f"binaries/{folder}/{ident}{suffix} is built for {_built_for(header)}, not for this "
+            f"machine ({_machine_name(host)})"
+        )
+    else:
+        needed = f"'binaries/{folder}/{ident}{suffix}'"
+        problem = f"no binary for this platform ({platform}, {platform_tuple}): expected {needed}"
+    listed = ", ".join(f"{d} ({_built_for(header)})" if d == folder and header else d for d in has)
+    if (unzip_dir / "sources").is_dir():
+        listed = f"{listed or 'none'} (and C sources, which atvsim does not compile)"
     return Problem(
-        where, f"no binary for this platform: expected 'binaries/{folder}/{ident}{suffix}' inside the FMU"
+        where,
+        f"the FMU '{path.name}' cannot run here: {problem}; it has binaries for: {listed or 'none'}. "
+        f"Use an FMU exported for {platform_tuple} (FMI 2.0: '{platform}')",
     )
 
 
@@ -463,7 +536,7 @@ def check_fmu(path: Path | str, where: str | None = None) -> tuple[FmuPackage | 
         return None, [Problem(where, f"invalid modelDescription.xml: {p}") for p in err.problems]
     except Exception as err:  # lxml schema errors and FMPy's own checks
         return None, [Problem(where, f"invalid modelDescription.xml: {err}")]
-    binary = _binary_problem(md, unzip_dir, where)
+    binary = _binary_problem(md, unzip_dir, where, path)
     if binary is not None:
         return None, [binary]
     clocks = [v.name for v in md.modelVariables if v.type == "Clock" and v.causality == "input"]

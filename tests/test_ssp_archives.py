@@ -7,6 +7,7 @@ machine, is refused by ``validate`` and before a run instantiates it."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import zipfile
@@ -25,6 +26,7 @@ from cosim import (
     simulate,
 )
 from cosim.errors import InvalidInputError
+from cosim.fmu import check_fmu
 from cosim.ssp import PARAMETERS_SSV, export_ssp, load_ssp
 
 from .fmu_tools import rezip
@@ -180,3 +182,38 @@ def test_many_bogus_system_parameters_are_refused_in_a_short_list(fmus, tmp_path
     done = _cli("validate", str(bad))
     assert done.returncode == 3 and "Traceback" not in done.stderr, done.stderr[-2000:]
     assert done.stderr.count("\n") < 40
+
+
+# ------------------------------------------------------------------ binaries for this platform
+def test_an_fmu_without_a_binary_for_this_platform_is_refused(fmus, tmp_path):
+    if not sys.platform.startswith("linux") or os.uname().machine != "x86_64":
+        pytest.skip("the FMUs are rewritten for another machine than x86_64 Linux")
+    win_only = rezip(
+        fmus["gain"], tmp_path / "win_only.fmu", drop=lambda n: n.startswith("binaries/linux64/")
+    )
+    _, problems = check_fmu(win_only)
+    (problem,) = problems
+    assert "win_only.fmu" in str(problem), problem
+    assert "no binary for this platform (linux64, x86_64-linux)" in str(problem), problem
+    assert "it has binaries for: win64" in str(problem), problem
+    # the binary is in linux64/, but built for another machine (an aarch64 ELF)
+    with zipfile.ZipFile(fmus["gain"]) as zf:
+        elf = bytearray(zf.read("binaries/linux64/atvsim_gain.so"))
+    assert elf[:4] == b"\x7fELF" and int.from_bytes(elf[18:20], "little") == 62  # x86_64
+    elf[18:20] = (183).to_bytes(2, "little")  # EM_AARCH64
+    arm = rezip(fmus["gain"], tmp_path / "arm.fmu", replace={"binaries/linux64/atvsim_gain.so": bytes(elf)})
+    _, problems = check_fmu(arm)
+    (problem,) = problems
+    assert "binaries/linux64/atvsim_gain.so is built for aarch64, not for this machine (x86_64)" in str(
+        problem
+    )
+    assert "it has binaries for: linux64 (aarch64), win64" in str(problem), problem
+    # validate and run: exit 3, no FMU instantiated, no traceback
+    done = _cli("validate", str(arm))
+    assert done.returncode == 3 and "aarch64" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    system = tmp_path / "system.toml"
+    system.write_text(f'[simulation]\nstep = 0.01\nstop = 0.1\n\n[components.g]\nfmu = "{arm.name}"\n')
+    done = _cli("run", str(system), "-o", str(tmp_path / "out"), "--no-progress")
+    assert done.returncode == 3, done.stderr
+    assert "component 'g'" in done.stderr and "aarch64" in done.stderr
+    assert "cannot open shared object" not in done.stderr and "Traceback" not in done.stderr
