@@ -66,7 +66,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.outputs import RESULT_FILES, hold_folder
 
     system = Path(args.system)
-    outdir = Path(args.output) if args.output else Path("out") / system.stem
+    outdir = run_outdir(args)
     if args.step_timeout is not None and not args.step_timeout > 0:
         print(
             f"atvsim: --step-timeout {args.step_timeout} must be > 0 (seconds of wall time)", file=sys.stderr
@@ -91,6 +91,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if held.note:
             print(f"atvsim: note: {held.note}", file=sys.stderr)
         return _run_into(args, system, outdir, scenario)
+
+
+def run_outdir(args: argparse.Namespace) -> Path:
+    """The output folder of ``atvsim run``: ``-o``, else ``out/<system name>``."""
+    return Path(args.output) if args.output else Path("out") / Path(args.system).stem
 
 
 def _run_into(args: argparse.Namespace, system: Path, outdir: Path, scenario) -> int:
@@ -466,6 +471,12 @@ def _parser() -> argparse.ArgumentParser:
         help="fail the run (exit 4, results kept) when one step takes more than S seconds of wall time",
     )
     run.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the FMUs in this process, unsupervised: an FMU's exit() or crash then ends "
+        "atvsim with no message and its own exit code (for a debugger; see docs/reliability.md)",
+    )
+    run.add_argument(
         "--pose",
         action="store_true",
         help="also record the plant's poses (pose_* variables), for `atvsim replay`",
@@ -572,11 +583,23 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM outside a run: unwinds as SIGINT does, so that nothing is left half written."""
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, supervise: bool = False) -> int:
+    """The command line ``argv`` (default ``sys.argv[1:]``); its exit code. ``supervise``
+    (the ``atvsim`` command's): ``run`` goes to a child process that a crashing FMU
+    cannot take this one down with (``atvsim.supervise``; not with ``--in-process``)."""
     import signal
 
+    from cosim import blackbox
+
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     args = parser.parse_args(argv)
+    supervised = blackbox.install() is not None  # this process is a supervised run
+    if supervise and not supervised and args.command == "run" and not args.in_process:
+        from . import supervise as supervisor
+
+        if supervisor.available():
+            return supervisor.supervise(argv, run_outdir(args))
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)  # a run installs its own for its steps
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.WARNING,
@@ -625,11 +648,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The ``atvsim`` command: :func:`main`, then an exit that skips the shared libraries'
-    destructors (``atvsim.exit``: pythonfmu's FMU wrapper reads freed memory in one)."""
+    """The ``atvsim`` command: :func:`main` (``run`` supervised), then an exit that skips
+    the shared libraries' destructors (``atvsim.exit``: pythonfmu's FMU wrapper reads freed
+    memory in one)."""
+    from cosim.blackbox import mark_ended
+
     from .exit import exit_without_destructors
 
-    exit_without_destructors(main())
+    try:
+        code = main(supervise=True)
+    except SystemExit as err:  # argparse's usage error, a library's sys.exit
+        code = err.code if isinstance(err.code, int) else 0 if err.code is None else 1
+        if not isinstance(err.code, int | None):
+            print(err.code, file=sys.stderr)
+    mark_ended(code)  # under a supervisor: this process ends by itself
+    exit_without_destructors(code)
 
 
 if __name__ == "__main__":

@@ -42,7 +42,32 @@ typedef struct {
     int has_pending;
     int status;      /* worst status returned in this macro step */
     int failed_call; /* the call that returned it (CALL_*)      */
+    int box_id;      /* the component's index in the black box  */
 } atv_node;
+
+/* The black box of a supervised run (cosim/blackbox.py, class Box): written before each
+ * FMI call, so that the supervisor can name the call when an FMU ends the process. */
+typedef struct {
+    int state; /* 1 while a call is under way */
+    int component;
+    int call;
+    int ended;
+    double time;
+    long long k;
+    int code;
+    int calls;
+} atv_box;
+
+#define ENTER(NODE, CALL, T)                                                                                  \
+    if (box) {                                                                                                \
+        box->component = (NODE)->box_id;                                                                      \
+        box->call = (CALL);                                                                                   \
+        box->time = (T);                                                                                      \
+        box->state = box->calls = 1;                                                                          \
+    }
+#define LEAVE()                                                                                               \
+    if (box)                                                                                                  \
+        box->state = 0;
 
 static void note(atv_node *node, int status, int call) {
     if (status > node->status) {
@@ -51,8 +76,10 @@ static void note(atv_node *node, int status, int call) {
     }
 }
 
-/* One macro step k -> k+1 of every due node; returns the worst status. */
-int atv_step(atv_node *nodes, long long n, long long k, double t0, double h, int gauss_seidel) {
+/* One macro step k -> k+1 of every due node; returns the worst status. box: the black
+ * box (NULL in process). */
+int atv_step(atv_node *nodes, long long n, long long k, double t0, double h, int gauss_seidel,
+             volatile atv_box *box) {
     const double t = t0 + (double)k * h;
     int worst = 0;
     for (long long i = 0; i < n; i++) {
@@ -76,13 +103,17 @@ int atv_step(atv_node *nodes, long long n, long long k, double t0, double h, int
                 const double v = (node->delayed[j] ? src->at_start : src->published)[node->src_pos[j]];
                 node->in_val[j] = v * node->gain[j] + node->offset[j];
             }
+            ENTER(node, CALL_SET, t)
             int s = node->set_real(node->component, node->in_vr, (size_t)node->n_in, node->in_val);
+            LEAVE()
             note(node, s, CALL_SET);
             if (s > 1)
                 goto done;
         }
         {
+            ENTER(node, CALL_STEP, t)
             int s = node->do_step(node->component, t, (double)node->factor * h, 1);
+            LEAVE()
             note(node, s, CALL_STEP);
             if (s > 2)
                 goto done;
@@ -90,7 +121,9 @@ int atv_step(atv_node *nodes, long long n, long long k, double t0, double h, int
         if (node->n_out) {
             const int now = gauss_seidel && node->factor == 1;
             double *dest = now ? node->published : node->pending;
+            ENTER(node, CALL_GET, t)
             int s = node->get_real(node->component, node->out_vr, (size_t)node->n_out, dest);
+            LEAVE()
             note(node, s, CALL_GET);
             if (!now) {
                 node->has_pending = 1;

@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from . import kernel
+from . import blackbox, kernel
 from .algorithm import Algorithm, Coupling, python_algorithm
 from .errors import CosimError, FmuCallError, OutputWriteError, Problems, Status, StepFailedError
 from .fmu import FmuPackage
@@ -238,6 +238,7 @@ class Execution:
         self.reason = ""
         self._started = False
         self._moved = ""  # the summary's note on an earlier run's files moved aside
+        self._box: blackbox.BlackBox | None = None  # a supervised run's (initialize)
         self._wall0 = time.monotonic()
 
     @property
@@ -267,8 +268,36 @@ class Execution:
             )
 
     def initialize(self) -> None:
-        """Instantiate every slave, set start values, initialize, start the observers."""
+        """Instantiate every slave, set start values, initialize, start the observers.
+
+        Under a supervisor (:func:`cosim.blackbox.current`), each FMI call is marked in the
+        black box, each recorded row reaches the OS before the next call, and each event
+        is appended to ``events.jsonl`` as it happens: what the supervisor needs to complete
+        the outputs of a process an FMU ended (``atvsim.supervise``)."""
         sim = self.spec.simulation
+        box = self._box = blackbox.current()
+        if box is not None:
+            box.t0 = self.t0
+            self.recorder.FLUSH_SECONDS = 0.0  # every row, as it is recorded
+        if self.outdir is not None:  # replaced when the run ends; a killed run leaves this
+            flush = self.recorder.FLUSH_SECONDS
+            kept = (
+                "every row recorded"
+                if box is not None
+                else f"the rows up to its last flush (at most {flush:g} s of wall time old)"
+            )
+            self._write_summary_file(
+                {
+                    "system": self.spec.source,
+                    "status": "incomplete",
+                    "reason": f"the run has not finished, or was killed: results.csv holds {kept}",
+                    "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                    "algorithm": self.algorithm.description,
+                    "provenance": self.run_provenance,
+                }
+            )
+            if box is not None:
+                self.events.stream(self.outdir / "events.jsonl")
         for comp in self.spec.components:
             slave = make_slave(comp.name, self.resolved.packages[comp.name], on_log=self._on_log)
             self.slaves[comp.name] = slave
@@ -309,17 +338,6 @@ class Execution:
         for o in self.observers:
             o.start(self.view)
         self._started = True
-        if self.outdir is not None:  # replaced when the run ends; a killed run leaves this
-            self._write_summary_file(
-                {
-                    "system": self.spec.source,
-                    "status": "incomplete",
-                    "reason": "the run has not finished, or was killed: results.csv holds the rows "
-                    f"up to its last flush (at most {self.recorder.FLUSH_SECONDS:g} s of wall time old)",
-                    "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                    "provenance": self.run_provenance,
-                }
-            )
 
     def step(self) -> None:
         """One step of the algorithm, k -> k + the base steps it reports: manipulators,
@@ -328,6 +346,8 @@ class Execution:
         for m in self.manipulators:
             m.before_step(self.k, t)
         self._stepping = (time.monotonic(), t, self._who)
+        if self._box is not None:
+            self._box.box.k = self.k
         outcome = self.algorithm.do_step(self.k)
         self._stepping = None
         self.k += outcome.steps
@@ -465,6 +485,7 @@ class Execution:
                     self._write_summary(result)
             sys.stderr.write(f"atvsim: run failed: {reason}\n")
             sys.stderr.flush()
+            blackbox.mark_ended(4)  # a supervisor: the outputs are complete
             os._exit(4)
 
     def _interrupted(self) -> None:

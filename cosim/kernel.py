@@ -26,6 +26,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from . import blackbox
 from .algorithm import ONE_STEP, Coupling, FixedStep, Node, StepOutcome
 from .errors import FmuCallError, StepFailedError
 from .fmu import FmuPackage
@@ -66,6 +67,7 @@ class CNode(ctypes.Structure):
         ("has_pending", ctypes.c_int),
         ("status", ctypes.c_int),
         ("failed_call", ctypes.c_int),
+        ("box_id", ctypes.c_int),
     ]
 
 
@@ -131,6 +133,7 @@ def library() -> ctypes.CDLL | None:
                 ctypes.c_double,
                 ctypes.c_double,
                 ctypes.c_int,
+                ctypes.c_void_p,
             ]
             lib.atv_step.restype = ctypes.c_int
             _LIB = lib
@@ -172,9 +175,10 @@ class KernelPlan:
     def _fill(self, node: CNode, pn: Node) -> None:
         slave = pn.slave
         node.component = slave.handle
-        node.do_step = _fn_address(slave.function("fmi2DoStep"))
-        node.set_real = _fn_address(slave.function("fmi2SetReal"))
-        node.get_real = _fn_address(slave.function("fmi2GetReal"))
+        node.do_step = _fn_address(slave.raw_function("fmi2DoStep"))
+        node.set_real = _fn_address(slave.raw_function("fmi2SetReal"))
+        node.get_real = _fn_address(slave.raw_function("fmi2GetReal"))
+        node.box_id = slave.box_id  # the component's index in the black box, if any
         node.factor = pn.factor
         links = pn.links
         node.n_in = len(links)
@@ -238,12 +242,14 @@ class KernelFixedStep(FixedStep):
         if lib is None:
             raise RuntimeError(f"the C kernel is unavailable: {unavailable_reason()}")
         self._lib, self.plan = lib, KernelPlan(self.nodes)
+        box = blackbox.current()  # a supervised run: the kernel marks each call in it
+        self._box = box.address if box is not None else None
 
     def do_step(self, k: int) -> StepOutcome:
         """One base step from t(k) in C (``_kernel.c``): the outcome's ``steps`` is 1;
         statuses are handled here."""
         plan = self.plan
-        worst = self._lib.atv_step(plan.nodes, plan.count, k, self.t0, self.h, self.GAUSS_SEIDEL)
+        worst = self._lib.atv_step(plan.nodes, plan.count, k, self.t0, self.h, self.GAUSS_SEIDEL, self._box)
         if worst == 0:
             return ONE_STEP
         t = self.t0 + k * self.h

@@ -116,19 +116,46 @@ class EventLog:
     def __init__(self, echo: Callable[[Event], None] | None = None) -> None:
         self.events: list[Event] = []
         self.echo = echo
+        self._stream: int | None = None  # the fd events are appended to as they happen
+
+    @staticmethod
+    def _line(e: Event) -> str:
+        return json.dumps({**asdict(e), "kind": e.kind.value}) + "\n"
+
+    def stream(self, path: Path) -> None:
+        """Append each event to ``path`` through the OS as it is added (a supervised run:
+        the file holds them if the process dies); :meth:`write` replaces it at the end.
+        An OS error stops the stream (:meth:`write` reports the file)."""
+        try:
+            self._stream = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o666)
+            os.write(self._stream, "".join(map(self._line, self.events)).encode())
+        except OSError:
+            self._close_stream()
+
+    def _close_stream(self) -> None:
+        if self._stream is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._stream)
+            self._stream = None
 
     def add(self, time: float | None, kind: EventKind, component: str | None, message: str) -> None:
         """``time``: rounded to 1e-12 s, so that t0 + k h prints as the step's time (13.37, not
         13.370000000000001)."""
         event = Event(None if time is None else round(time, 12), kind, component, message)
         self.events.append(event)
+        if self._stream is not None:
+            try:
+                os.write(self._stream, self._line(event).encode())
+            except OSError:
+                self._close_stream()
         if self.echo is not None:
             self.echo(event)
 
     def write(self, path: Path) -> None:
+        self._close_stream()
         with atomic_write(path) as f:
             for e in self.events:
-                f.write(json.dumps({**asdict(e), "kind": e.kind.value}) + "\n")
+                f.write(self._line(e))
 
 
 class Recorder:

@@ -30,6 +30,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .blackbox import supervisor_pid
 from .errors import OutputFolderError, OutputFolderInUseError, OutputWriteError
 
 try:
@@ -99,7 +100,9 @@ def _lock(folder: Path, what: str) -> int | None:
     except OSError as err:
         os.close(fd)
         raise OutputWriteError(lock, err) from err
-    info = {"pid": os.getpid(), "command": _command(), "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    # under a supervisor (atvsim run), the process the user started is the one to name
+    pid = supervisor_pid() or os.getpid()
+    info = {"pid": pid, "command": _command(), "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     with contextlib.suppress(OSError):  # a full disk: the lock holds, only its holder's name is missing
         os.ftruncate(fd, 0)
         os.write(fd, json.dumps(info).encode())
@@ -212,6 +215,24 @@ def hold_folder(
         del _HELD[key]
         if fd is not None:
             os.close(fd)  # releases the lock
+
+
+@contextmanager
+def take_over(folder: Path | str) -> Iterator[bool]:
+    """Hold ``folder``'s lock (not moving anything) while a supervisor completes the
+    outputs of its child, which the child's death released: True if held, False if
+    another process took the folder meanwhile (its files are then not touched)."""
+    folder = Path(folder)
+    try:
+        fd = _lock(folder, "output folder") if folder.is_dir() else None
+    except (OutputFolderInUseError, OutputWriteError):
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        if fd is not None:
+            os.close(fd)
 
 
 def held_note(folder: Path | str) -> str:

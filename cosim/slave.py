@@ -36,6 +36,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi2 import defaultCallbacks as _fmi2_default_callbacks
 from fmpy.fmi3 import FMU3Slave
 
+from . import blackbox
 from .errors import FmuCallError, Status
 from .fmu import FmuPackage, Variable
 
@@ -263,13 +264,22 @@ class FmuSlave:
         self.on_log = on_log
         self.log: deque[str] = deque(maxlen=self.LOG_LINES)
         self.time: float | None = None
+        #: the black box of a supervised run (:mod:`cosim.blackbox`): each FMI call of this
+        #: slave is marked in it; None in process
+        self.box = blackbox.current()
+        self.box_id = self.box.component_id(name) if self.box is not None else -1
         md = package.model_description
         try:
-            self.fmu = self.FMPY_CLASS(
-                guid=md.guid,
-                unzipDirectory=str(package.unzip_dir),
-                modelIdentifier=package.model_identifier,
-                instanceName=name,
+            # loading runs the library's constructors: the FMU's code, marked as such
+            self.fmu = self._call(
+                "load shared library",
+                lambda: self.FMPY_CLASS(
+                    guid=md.guid,
+                    unzipDirectory=str(package.unzip_dir),
+                    modelIdentifier=package.model_identifier,
+                    instanceName=name,
+                ),
+                plain=True,
             )
         except Exception as err:
             raise FmuCallError(name, "load shared library", None, None, detail=str(err)) from err
@@ -282,10 +292,17 @@ class FmuSlave:
         #: any instance of this FMU, including fmi2FreeInstance (so it is not freed).
         self.fatal = False
 
+    def raw_function(self, name: str) -> Any:
+        """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers."""
+        return self.fmu._functions[name]
+
     def function(self, name: str) -> Any:
-        """The FMU's raw ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for C callers;
-        wrapped to log each call once :meth:`trace` is on."""
+        """The FMU's ctypes function ``name`` (e.g. ``"fmi2DoStep"``), for Python callers:
+        marked in the black box around each call under a supervisor (:mod:`cosim.blackbox`),
+        and wrapped to log each call once :meth:`trace` is on."""
         raw = self.fmu._functions[name]
+        if self.box is not None:
+            raw = self.box.wrap(self.box_id, name, raw, lambda: self.time)
         if self._tracer is None:
             return raw
 
@@ -329,15 +346,28 @@ class FmuSlave:
             self.fatal = True
         return FmuCallError(self.name, function, status, self.time, self.log, detail=detail)
 
-    def _call(self, function: str, call: Callable[[], Any]) -> Any:
+    def _call(self, function: str, call: Callable[[], Any], plain: bool = False) -> Any:
+        """``call()``, an FMPy call of the FMI function ``function``, with its failure as
+        :class:`FmuCallError` (unless ``plain``); marked in the black box, if any."""
+        box = self.box
+        if box is not None:
+            name = function if function.startswith(("fmi", "load")) else self.PREFIX + function
+            box.enter(self.box_id, box.function_id(name), self.time)
         try:
             return call()
         except FMICallException as err:
+            if plain:
+                raise
             raise self.error(function, err.status) from err
         except FmuCallError:
             raise
         except Exception as err:
+            if plain:
+                raise
             raise FmuCallError(self.name, function, None, self.time, self.log, detail=str(err)) from err
+        finally:
+            if box is not None:
+                box.leave()
 
     def setup(self, start_time: float, stop_time: float | None) -> None:
         """Declare the experiment: start and stop time [s]."""
@@ -443,7 +473,7 @@ class FmuSlave:
         if self._instantiated and not self.fatal:
             self._instantiated = False
             try:
-                self.fmu.freeInstance()
+                self._call(f"{self.PREFIX}FreeInstance", self.fmu.freeInstance, plain=True)
             except Exception as err:  # the instance is gone either way; keep the cause in the log
                 self.log.append(f"[ERROR] atvsim: freeInstance failed: {err}")
 
@@ -457,7 +487,7 @@ class Fmi2Slave(FmuSlave):
 
     def __init__(self, name: str, package: FmuPackage, on_log: LogListener | None = None) -> None:
         super().__init__(name, package, on_log)
-        self._do_step = self.fmu._functions.get("fmi2DoStep")
+        self._do_step = self.function("fmi2DoStep") if "fmi2DoStep" in self.fmu._functions else None
 
     def _type_key(self, variable: Variable) -> str:
         return variable.kind
