@@ -17,6 +17,13 @@ Masters, all run in this one process:
   ecospy     ``EcosSimulationStructure`` + ``EcosSimulation``; ``step(n)``
   atvsim     ``run_atvsim`` below (pending: raises NotImplementedError -> n/a)
 
+Supervision (issue 27, item 1): the chain of N = 3 C blocks, every step recorded into
+results.csv, its step loop timed in this process without and with a black box installed
+(what a supervised ``atvsim run`` child does: a mark per FMI call, each row written to the
+OS), on the C kernel and on the Python algorithm, alternately; the ratio is supervised /
+in process. The fixed cost of the second process: the wall time of the ``atvsim run``
+command, ``--in-process`` and supervised. ``--no-supervision`` skips these rows.
+
 Timed: the n macro steps only, after loading, instantiating and (except for
 libcosim, which initializes lazily inside its first step) initialization;
 garbage collection is off while timing.  Each (master, kind, N) is run
@@ -446,6 +453,136 @@ def run_benchmark(
     return {"n_steps": n_steps, "step": step, "repeat": repeat, "machine": machine_info(), "rows": rows}
 
 
+SUPERVISED_N = 3  #: blocks in the chain of the supervision rows
+
+
+def _timed_run(fmu: Path, n_steps: int, step: float, outdir: Path, use_kernel: bool, box) -> float:
+    """The step loop [s] of the chain of SUPERVISED_N blocks, every step recorded into
+    ``outdir`` (results.csv streamed), with the black box ``box`` installed or None."""
+    from cosim import (
+        ComponentSpec,
+        Connection,
+        Execution,
+        SimulationSpec,
+        SystemSpec,
+        blackbox,
+        validate_system,
+    )
+    from cosim.execution import make_algorithm
+
+    n = SUPERVISED_N
+    spec = SystemSpec(
+        components=[ComponentSpec(f"b{i}", fmu) for i in range(n)],
+        connections=[Connection(f"b{i}.{Y}", f"b{i + 1}.{U}") for i in range(n - 1)],
+        simulation=SimulationSpec(step=step, stop=n_steps * step),
+    )
+    resolved = validate_system(spec)
+    previous = blackbox.use(box)
+    try:
+        execution = Execution(resolved, outdir, algorithm=make_algorithm(resolved, use_kernel=use_kernel))
+        execution.initialize()
+        try:
+
+            def loop() -> None:
+                while not execution.done:
+                    execution.step()
+
+            seconds = _timed(loop)
+        finally:
+            execution.close()
+    finally:
+        blackbox.use(previous)
+    return seconds
+
+
+def _command_wall(fmu: Path, step: float, folder: Path, in_process: bool) -> float:
+    """The wall time [s] of the ``atvsim run`` command on the chain for 10 steps."""
+    import subprocess
+
+    links = ", ".join(f'"b{i}.{Y} -> b{i + 1}.{U}"' for i in range(SUPERVISED_N - 1))
+    blocks = "".join(f'[components.b{i}]\nfmu = "{fmu}"\n' for i in range(SUPERVISED_N))
+    system = folder / "chain.toml"
+    system.write_text(
+        f"connections = [{links}]\n[simulation]\nstep = {step!r}\nstop = {10 * step!r}\n{blocks}"
+    )
+    cmd = [sys.executable, "-m", "atvsim.cli", "run", str(system), "-o", str(folder / "cmd"), "--no-progress"]
+    t0 = time.perf_counter()
+    subprocess.run(
+        [*cmd, *(["--in-process"] if in_process else [])], cwd=REPO, check=True, capture_output=True
+    )
+    return time.perf_counter() - t0
+
+
+def run_supervision(n_steps: int, step: float, repeat: int) -> list[dict]:
+    """The supervision rows: per algorithm, µs per step both ways and the command's fixed cost."""
+    from cosim import blackbox
+    from fmus.native import build_bench_block
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="atvsim-bench-sup-") as tmp:
+        fmu = build_bench_block(Path(tmp))
+        path = blackbox.create()
+        try:
+            box = blackbox.BlackBox(path)
+            for label, kernel in (("C kernel", True), ("Python algorithm", False)):
+                best = {False: float("inf"), True: float("inf")}
+                for _ in range(repeat):  # alternately, so that machine noise hits both alike
+                    for supervised in (False, True):
+                        seconds = _timed_run(
+                            fmu, n_steps, step, Path(tmp) / "run", kernel, box if supervised else None
+                        )
+                        best[supervised] = min(best[supervised], seconds)
+                rows.append(
+                    {
+                        "algorithm": label,
+                        "n_steps": n_steps,
+                        "in_process_us_per_step": best[False] / n_steps * 1e6,
+                        "supervised_us_per_step": best[True] / n_steps * 1e6,
+                        "ratio": best[True] / best[False],
+                    }
+                )
+        finally:
+            path.unlink(missing_ok=True)
+        walls = {False: float("inf"), True: float("inf")}
+        for _ in range(repeat):
+            for supervised in (False, True):
+                walls[supervised] = min(
+                    walls[supervised], _command_wall(fmu, step, Path(tmp), not supervised)
+                )
+        for row in rows:
+            row["command_in_process_s"], row["command_supervised_s"] = walls[False], walls[True]
+            print(
+                f"  supervision {row['algorithm']:16s} {row['in_process_us_per_step']:7.1f} -> "
+                f"{row['supervised_us_per_step']:7.1f} µs/step (x{row['ratio']:.3f}); the command "
+                f"{walls[False]:.2f} -> {walls[True]:.2f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+    return rows
+
+
+def render_supervision(rows: list[dict], step: float) -> str:
+    r0 = rows[0]
+    lines = [
+        "",
+        f"Supervision of `atvsim run` (issue 27 §1): the chain of {SUPERVISED_N} C blocks, {r0['n_steps']} "
+        f"steps of {step:g} s, every step recorded to results.csv; the step loop, best of the repeats, "
+        "in process and with the black box a supervised child writes (a mark per FMI call, each row to "
+        "the OS). The command: `atvsim run` of 10 steps, wall time, `--in-process` and supervised "
+        f"(the second process): {r0['command_in_process_s']:.2f} s and {r0['command_supervised_s']:.2f} s "
+        f"({r0['command_supervised_s'] - r0['command_in_process_s']:+.2f} s per run).",
+        "",
+        "| algorithm | in process [µs/step] | supervised [µs/step] | ratio |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['algorithm']} | {r['in_process_us_per_step']:.1f} | {r['supervised_us_per_step']:.1f} "
+            f"| {r['ratio']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=5000, help="macro steps per run (5000)")
@@ -471,6 +608,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="pin the process to these CPUs first, e.g. 0 (default: all); "
         "TBB (ecos) and libcosim size their thread pools from this",
     )
+    parser.add_argument(
+        "--no-supervision", action="store_true", help="skip the supervised vs in-process rows"
+    )
+    parser.add_argument(
+        "--only-supervision", action="store_true", help="run the supervised vs in-process rows only"
+    )
     args = parser.parse_args(argv)
     if args.cpus:
         os.sched_setaffinity(0, {int(c) for c in args.cpus.split(",")})
@@ -480,16 +623,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--masters must include {BASELINE} and only {sorted(MASTERS)}")
 
     start = time.perf_counter()
-    results = run_benchmark(
-        args.steps,
-        args.repeat,
-        args.step,
-        [int(s) for s in args.sizes.split(",")],
-        [k for k in args.kinds.split(",") if k],
-        masters,
-    )
+    if args.only_supervision:
+        results = {"rows": [], "machine": machine_info()}
+        report = ""
+    else:
+        results = run_benchmark(
+            args.steps,
+            args.repeat,
+            args.step,
+            [int(s) for s in args.sizes.split(",")],
+            [k for k in args.kinds.split(",") if k],
+            masters,
+        )
+        report = render_markdown(results, args.steps, args.step, args.repeat)
+    if not args.no_supervision:
+        results["supervision"] = run_supervision(args.steps, args.step, args.repeat)
+        report += render_supervision(results["supervision"], args.step)
     results["wall_seconds"] = time.perf_counter() - start
-    report = render_markdown(results, args.steps, args.step, args.repeat)
     print(report)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(report, encoding="utf-8")

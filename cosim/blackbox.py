@@ -152,6 +152,14 @@ def supervisor_pid() -> int | None:
     return _SUPERVISOR
 
 
+def use(box: BlackBox | None) -> BlackBox | None:
+    """Make ``box`` this process's black box (None: none); the one before. For a benchmark
+    or a test that measures a supervised run's cost in process."""
+    global _CURRENT
+    previous, _CURRENT = _CURRENT, box
+    return previous
+
+
 def install() -> BlackBox | None:
     """Map the black box named by ``ATVSIM_BLACK_BOX``, if any, as :func:`current`. The
     variables are taken out of the environment, so that no process this one starts (a

@@ -196,6 +196,8 @@ class Recorder:
         self._csv_size = 0  # its size [bytes]: the header and whole rows only
         self._csv_failed: OutputWriteError | None = None  # a write failed: no more rows go there
         self._written = 0  # rows already in it
+        self._buf = io.StringIO()  # one row at a time, as csv formats it
+        self._writer = csv.writer(self._buf)
         self._flushed_at = 0.0
 
     def start(self, view: ExecutionView) -> None:
@@ -235,8 +237,7 @@ class Recorder:
         disk, a file past the process's size limit) the file is cut back to the last whole
         row that reached it, and no more rows go there: :class:`~cosim.errors.OutputWriteError`,
         saying what it keeps."""
-        buf = io.StringIO()
-        writer = csv.writer(buf)
+        buf, writer = self._buf, self._writer
         parts = []
         for row in rows:
             buf.seek(0)
@@ -244,7 +245,7 @@ class Recorder:
             writer.writerow(row)
             parts.append(buf.getvalue().encode("utf-8"))
         ends = list(itertools.accumulate(map(len, parts)))  # the byte offset after each row
-        data = b"".join(parts)
+        data = parts[0] if len(parts) == 1 else b"".join(parts)
         done = 0
         try:
             while done < len(data):

@@ -301,13 +301,12 @@ class FmuSlave:
         marked in the black box around each call under a supervisor (:mod:`cosim.blackbox`),
         and wrapped to log each call once :meth:`trace` is on."""
         raw = self.fmu._functions[name]
-        if self.box is not None:
-            raw = self.box.wrap(self.box_id, name, raw, lambda: self.time)
+        call = raw if self.box is None else self.box.wrap(self.box_id, name, raw, lambda: self.time)
         if self._tracer is None:
-            return raw
+            return call
 
         def traced(*args: Any) -> Any:
-            res = raw(*args)
+            res = call(*args)
             self.fmu._log_fmi_args(name, raw.argnames, raw.argtypes, args, raw.restype, res)
             return res
 

@@ -48,7 +48,16 @@ def _valgrind(code: str, tmp_path: Path) -> str:
     if shutil.which("valgrind") is None:
         pytest.skip("valgrind is not installed (.ci/run installs it): the exit check cannot run")
     (tmp_path / "short.toml").write_text(SCENARIO)
-    cmd = ["valgrind", "--leak-check=no", "--error-exitcode=0", sys.executable, "-c", code]
+    # the command runs its run in a child process (atvsim.supervise): valgrind follows it
+    cmd = [
+        "valgrind",
+        "--trace-children=yes",
+        "--leak-check=no",
+        "--error-exitcode=0",
+        sys.executable,
+        "-c",
+        code,
+    ]
     done = subprocess.run(
         cmd, capture_output=True, text=True, cwd=ROOT, timeout=900, env={"PYTHONMALLOC": "malloc", **_env()}
     )
