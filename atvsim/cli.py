@@ -599,7 +599,8 @@ def main(argv: Sequence[str] | None = None, supervise: bool = False) -> int:
         from . import supervise as supervisor
 
         if supervisor.available():
-            return supervisor.supervise(argv, run_outdir(args))
+            timeout = args.step_timeout if args.step_timeout and args.step_timeout > 0 else None
+            return supervisor.supervise(argv, run_outdir(args), timeout)
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)  # a run installs its own for its steps
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.WARNING,

@@ -78,9 +78,14 @@ def _die_with_parent(parent: int) -> None:
         os._exit(128 + signal.SIGKILL)
 
 
-def supervise(argv: Sequence[str], outdir: Path) -> int:
+def supervise(argv: Sequence[str], outdir: Path, step_timeout: float | None = None) -> int:
     """Run ``atvsim <argv>`` (a ``run`` command writing into ``outdir``) in a child
-    process; its exit code, or 4 with the outputs completed when an FMU ended it."""
+    process; its exit code, or 4 with the outputs completed when an FMU ended it.
+
+    ``step_timeout`` (``--step-timeout``): the child's watchdog ends a step past it. When
+    the watchdog cannot run (an FMU hangs holding the Python interpreter, as a C
+    extension may), the parent ends the child once the step has lasted
+    :func:`backstop` seconds, and reports it as the watchdog would."""
     box = blackbox.create()
     parent = os.getpid()
     env = {**os.environ, blackbox.ENV: str(box), blackbox.SUPERVISOR_ENV: str(parent)}
@@ -109,7 +114,8 @@ def supervise(argv: Sequence[str], outdir: Path) -> int:
         for signum in received:  # a signal before the child existed
             with contextlib.suppress(ProcessLookupError):
                 os.kill(child.pid, signum)
-        returncode = child.wait()
+        stuck = _wait(child, box, step_timeout)
+        returncode = child.returncode
     finally:
         if child is not None and child.poll() is None:  # the parent fails: no orphan
             child.kill()
@@ -122,12 +128,51 @@ def supervise(argv: Sequence[str], outdir: Path) -> int:
         box.unlink(missing_ok=True)
     if record.ended:
         return record.code
+    if stuck is not None:
+        return _report_death(record, returncode, outdir, stuck)
     if received and returncode in (-received[0], 128 + received[0]):
         # stopped by the signal forwarded before the child could take it (it was starting)
         name = signal.Signals(received[0]).name
         print(f"atvsim: interrupted ({name}) before the run started", file=sys.stderr)
         return 128 + received[0]
     return _report_death(record, returncode, outdir)
+
+
+def backstop(step_timeout: float) -> float:
+    """How long [s] a step may last before the parent ends the child: past the child's
+    own watchdog, with time for it to write the outputs."""
+    return 2 * step_timeout + 2.0
+
+
+def _wait(child: subprocess.Popen, box: Path, step_timeout: float | None) -> str | None:
+    """Wait for the child; with ``step_timeout``, end it (SIGKILL) if one step lasts past
+    :func:`backstop`. The reason then, as the watchdog says it; else None."""
+    if step_timeout is None:
+        child.wait()
+        return None
+    seen, since = None, time.monotonic()
+    while True:
+        try:
+            child.wait(timeout=0.1)
+            return None
+        except subprocess.TimeoutExpired:
+            pass
+        record = blackbox.read(box)
+        now = (record.steps, record.stepping)
+        if now != seen:
+            seen, since = now, time.monotonic()
+        elif record.stepping and time.monotonic() - since > backstop(step_timeout):
+            child.kill()
+            child.wait()
+            where = f" of '{record.component}'" if record.component else ""
+            call = (
+                f" (in {record.function}: the FMU held the Python interpreter, so that no watchdog could run)"
+            )
+            return (
+                f"the step from t = {record.time:.6g} s{where} has run {time.monotonic() - since:.1f} s of "
+                f"wall time, past --step-timeout {step_timeout:g} s{call if record.in_call else ''}: "
+                "the process was stopped"
+            )
 
 
 def _cause(returncode: int) -> str:
@@ -140,12 +185,15 @@ def _cause(returncode: int) -> str:
     return f"exit({returncode})"
 
 
-def _report_death(record: blackbox.Record, returncode: int, outdir: Path) -> int:
-    """The child died without ending by itself: say where, complete its outputs, exit 4."""
+def _report_death(record: blackbox.Record, returncode: int, outdir: Path, stuck: str | None = None) -> int:
+    """The child died without ending by itself (or was ended, ``stuck``: why): say where,
+    complete its outputs, exit 4."""
     cause = _cause(returncode)
     t = record.time
     started = _started(outdir)
-    if record.in_call and record.component is not None:
+    if stuck is not None:
+        what, component = stuck, record.component if record.in_call else None
+    elif record.in_call and record.component is not None:
         fmus = (started.get("provenance") or {}).get("fmus") or []
         fmu = next((Path(f["path"]).name for f in fmus if f.get("component") == record.component), None)
         what = (

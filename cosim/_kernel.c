@@ -56,6 +56,8 @@ typedef struct {
     long long k;
     int code;
     int calls;
+    int stepping;
+    int pad;
 } atv_box;
 
 #define ENTER(NODE, CALL, T)                                                                                  \

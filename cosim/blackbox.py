@@ -60,6 +60,8 @@ class Box(ctypes.Structure):
         ("k", ctypes.c_longlong),  #: the step counter when the step under way began
         ("code", ctypes.c_int),  #: the child's own exit code (with ``ended``)
         ("calls", ctypes.c_int),  #: 1 once any FMI call began
+        ("stepping", ctypes.c_int),  #: 1 while a macro step is under way (the step counter ``k``'s)
+        ("_pad", ctypes.c_int),
     ]
 
 
@@ -76,6 +78,7 @@ class BlackBox:
             raise ValueError(f"{path}: not an atvsim black box")
         self.box = Box.from_buffer(self._map, 8)
         self.box.component = -1
+        self.box.k = -1
         self.components: list[str] = []
         self.functions: list[str] = list(KERNEL_CALLS)
         self._ids: dict[str, int] = {f: i for i, f in enumerate(self.functions) if f}
@@ -201,6 +204,7 @@ class Record:
     function: str | None
     time: float
     steps: int
+    stepping: bool  #: a macro step was under way
     ended: bool
     code: int
 
@@ -223,7 +227,8 @@ def read(path: Path | str) -> Record:
         component=component,
         function=function or None,
         time=box.time if math.isfinite(box.time) else 0.0,
-        steps=int(box.k),
+        steps=max(int(box.k), 0),
+        stepping=bool(box.stepping),
         ended=bool(box.ended),
         code=int(box.code),
     )

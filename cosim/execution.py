@@ -346,9 +346,14 @@ class Execution:
         for m in self.manipulators:
             m.before_step(self.k, t)
         self._stepping = (time.monotonic(), t, self._who)
-        if self._box is not None:
-            self._box.box.k = self.k
-        outcome = self.algorithm.do_step(self.k)
+        box = self._box.box if self._box is not None else None
+        if box is not None:  # what the supervisor watches: the step under way
+            box.k, box.stepping = self.k, 1
+        try:
+            outcome = self.algorithm.do_step(self.k)
+        finally:
+            if box is not None:
+                box.stepping = 0
         self._stepping = None
         self.k += outcome.steps
         self._stamp_pending()

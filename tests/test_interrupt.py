@@ -216,3 +216,32 @@ def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path)
     assert summary["status"] == "failed" and "--step-timeout" in summary["reason"]
     rows = _rows(out / "results.csv")
     assert float(rows[-1][0]) == pytest.approx(0.5) and len(rows) == 52  # header, t = 0 ... 0.5
+
+
+def test_a_step_holding_the_interpreter_past_the_step_timeout_is_ended_by_the_supervisor(tmp_path):
+    """The step hangs in C with the Python interpreter held, so that the run's own watchdog
+    cannot run: the supervisor of ``atvsim run`` ends it (issue 27, item 1), exit 4, with
+    the step's time, the component and the call, and the rows before."""
+    from atvsim.supervise import backstop
+    from fmus.build import build_python_fmu
+
+    fmu = build_python_fmu(ROOT / "tests" / "fmus_py" / "atvsim_test_hang.py", tmp_path / "fmus")
+    system = tmp_path / "hang.toml"
+    system.write_text(
+        f'[simulation]\nstep = 0.01\nstop = 10.0\n[components.stuck]\nfmu = "{fmu}"\n'
+        "parameters = { hang_at = 0.5, hold_gil = true }\n"
+    )
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    done = subprocess.run(
+        [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "0.5"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 4, (done.stdout, done.stderr)
+    assert backstop(0.5) <= time.monotonic() - t0 < 60
+    assert "the step from t = 0.5 s of 'stuck' has run" in done.stderr, done.stderr
+    assert "past --step-timeout 0.5 s (in fmi2DoStep" in done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and "--step-timeout" in summary["reason"]
+    rows = _rows(out / "results.csv")
+    assert float(rows[-1][0]) == pytest.approx(0.5) and len(rows) == 52  # header, t = 0 ... 0.5
