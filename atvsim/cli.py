@@ -47,7 +47,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from controllers.indicator import ParameterFileError
+from controllers.errors import ParameterFileError
 from cosim.errors import CosimError, InvalidInputError, OutputWriteError
 from plant_exudyn.errors import PlantError
 

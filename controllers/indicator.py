@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from . import wsm
+from .errors import ParameterFileError
 from .ranges import Range, number_text, range_problems
 
 MAX_LOAD_POINTS = 3  #: network points beyond LLT 0 per class (WSM_MAX_LOAD in wsm_core.h)
@@ -531,12 +532,6 @@ def step(
         allowance=margin,
     )
     return new_state, outputs
-
-
-class ParameterFileError(ValueError):
-    """A WSM parameter file that cannot be read or whose content is wrong (the message
-    names the file and every problem). ``controllers`` is a bottom layer with its own
-    errors; the application reports this one as invalid input (``atvsim.cli``)."""
 
 
 def load_params(path: Path | str) -> IndicatorParams:
