@@ -201,9 +201,11 @@ def is_scenario_file(path: Path) -> bool:
     """A scenario file has no [components] table (a system file must have one)."""
     import tomllib
 
-    try:
-        return "components" not in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+    from cosim.files import read_text
+
+    try:  # a regular file of bounded size: /dev/zero or a FIFO is not read here (cosim.files)
+        return "components" not in tomllib.loads(read_text(path, "scenario"))
+    except (CosimError, tomllib.TOMLDecodeError, RecursionError):
         return False  # let the system loader report the problem
 
 
@@ -277,8 +279,10 @@ def scenario_files(targets: Sequence[str]) -> list[Path]:
         if target.is_dir():
             import tomllib
 
+            from cosim.files import read_text
+
             for f in sorted(target.rglob("*.toml")):
-                if is_scenario_file(f) and "expect" in tomllib.loads(f.read_text(encoding="utf-8")):
+                if is_scenario_file(f) and "expect" in tomllib.loads(read_text(f, "scenario")):
                     out.append(f)
         else:
             out.append(target)

@@ -28,6 +28,7 @@ from fmpy.model_description import ModelDescription, ModelVariable, ValidationEr
 from fmpy.model_description import read_model_description as _fmpy_read
 
 from .errors import InvalidSystemError, Problem
+from .files import file_problem
 
 ValueKind = Literal["real", "int", "bool", "string"]
 
@@ -309,6 +310,16 @@ class ArchiveLimits:
         )
 
 
+def archive_file_limit() -> int:
+    """The largest archive file (an FMU, an SSP) read: the unpacked limit (an archive holds
+    no more than it unpacks to); the default when ``ATVSIM_MAX_UNPACKED`` is malformed
+    (the extraction then says so)."""
+    try:
+        return ArchiveLimits.from_environment().max_unpacked
+    except ValueError:
+        return ArchiveLimits().max_unpacked
+
+
 def _size(n: float) -> str:
     for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
         if n >= scale:
@@ -375,18 +386,23 @@ def extract_archive(path: Path, target: Path, limits: ArchiveLimits | None = Non
 
 def _extract(path: Path, where: str) -> tuple[Path | None, str, list[Problem]]:
     """Extract ``path`` once per content hash; return the folder, the hash and any problems."""
-    if not path.is_file():
+    limit = archive_file_limit()
+    if not path.is_file() or path.stat().st_size > limit:
         what = (
             "is a folder, not an FMU file (an FMU is a .fmu zip archive)"
             if path.is_dir()
-            else "is not a regular file (a device, a pipe or a socket): expected a .fmu file"
-            if path.exists()
             else "does not exist (expected a .fmu file)"
+            if not path.exists()
+            else file_problem(path, "FMU", limit) or "is not a regular file"
         )
         return None, "", [Problem(where, f"FMU file '{path}' {what}")]
     if not zipfile.is_zipfile(path):
         return None, "", [Problem(where, f"'{path}' is not a zip archive: an FMU is a zip file")]
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    sha = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            sha.update(chunk)
+    digest = sha.hexdigest()
     if digest in _EXTRACTED:
         return _EXTRACTED[digest], digest, []
     target = _tmp_root() / digest[:16]

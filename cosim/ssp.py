@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import Problems, SystemFileError
-from .fmu import extract_archive, open_fmu
+from .files import check_file
+from .fmu import archive_file_limit, extract_archive, open_fmu
 from .system import (
     ComponentSpec,
     Connection,
@@ -373,8 +374,7 @@ def load_ssp(
     """
 
     path = Path(path)
-    if not path.is_file():
-        raise SystemFileError(f"{path}: no such SSP file")
+    check_file(path, "SSP", archive_file_limit())  # regular, bounded (cosim.files)
     if path.suffix.lower() == ".ssp":
         base = _extract(path)
         ssd = base / "SystemStructure.ssd"

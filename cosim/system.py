@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import NameFormatError, Problems, SystemFileError
+from .files import read_text
 
 StartValue = float | int | bool | str
 
@@ -348,15 +349,13 @@ def system_from_dict(doc: Mapping[str, Any], source: str = "<dict>", base: Path 
 def read_toml(path: Path | str, kind: str) -> dict[str, Any]:
     """The document of the TOML file ``path`` (a ``kind`` file: "system", "scenario", ...).
 
-    Raises SystemFileError: the file is missing, unreadable or not valid TOML.
+    Raises SystemFileError: the file is missing, not a regular file (a device, a FIFO),
+    larger than ``cosim.files.MAX_TEXT_BYTES``, unreadable or not valid TOML.
     """
     path = Path(path)
+    text = read_text(path, kind)  # a regular file of bounded size (cosim.files), else SystemFileError
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise SystemFileError(f"{path}: no such {kind} file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise SystemFileError(f"{path}: cannot be read: {err}") from err
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SystemFileError(f"{path}: not valid TOML: {err}") from err
 

@@ -62,7 +62,7 @@ def test_the_output_check_runs_before_anything(fmus, tmp_path):
     "path, expected",
     [
         ("dir", "is a folder, not an FMU file"),
-        ("/dev/null", "is not a regular file"),
+        ("/dev/null", "is a character device, not a regular file"),
         ("nowhere.fmu", "does not exist"),
     ],
 )
