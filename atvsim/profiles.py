@@ -8,7 +8,15 @@ them. Adding a kind means one class here, added to :data:`KINDS`, with its line 
 ``docs/scenarios.md`` and a test; nothing else changes.
 
 Units: ``unit = "deg"`` scales the values by pi/180, ``"km/h"`` by 1/3.6, any unit of
-:data:`UNITS` by its factor to SI; without one, values are SI.
+:data:`UNITS` by its factor to SI; without one, values are SI. A file's column may say its
+unit itself (``speed [km/h]``), and its time column's unit is converted to seconds
+(``time [min]``). A profile's unit must have the dimension of the input it drives: the
+scenario checks its named inputs (``atvsim.scenario``), the master every profile against
+its target's declared unit (``cosim.system.InputProfile.unit``).
+
+Size: no profile holds more than :data:`MAX_SAMPLES` points, a table's, a file's rows
+(a file is refused at the row past it, a Parquet file on its footer before any data is
+read) or a sampled kind's over the run.
 """
 
 from __future__ import annotations
@@ -22,10 +30,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cosim.errors import Problems
+from cosim.files import file_problem
 from cosim.system import Interpolation
-from cosim.units import KNOWN, unit_of
+from cosim.units import KNOWN, conversion, unit_of
 
 Table = tuple[tuple[float, ...], tuple[float, ...], Interpolation]
+#: the most points any profile may have: a table's, a file's rows, or one sampled at the
+#: base step over the run (``Profile.SAMPLED``, a lean): 2e6 points, five and a half hours
+#: at 10 ms, some 130 MB as the tables hold them
+MAX_SAMPLES = 2_000_000
 #: A profile's ``unit``: ``"si"`` (the default: values as the FMUs take them) or any unit
 #: of ``cosim.units.KNOWN`` that is a pure scale (``"deg"``, ``"km/h"``, ``"deg/s"``, ...)
 UNITS = ("si", *(name for name, u in KNOWN.items() if u.offset == 0.0))
@@ -37,12 +50,7 @@ def _same_unit(a: str, b: str) -> bool:
     return (
         ua is not None
         and ub is not None
-        and (ua.dimension, ua.factor, ua.offset)
-        == (
-            ub.dimension,
-            ub.factor,
-            ub.offset,
-        )
+        and (ua.exponents, ua.factor, ua.offset) == (ub.exponents, ub.factor, ub.offset)
     )
 
 
@@ -58,6 +66,12 @@ class Profile:
     #: sampled at the base step over the whole run (its table grows with stop / step)
     SAMPLED: ClassVar[bool] = False
     unit: str = field(default="si", kw_only=True)
+
+    @property
+    def declared_unit(self) -> str | None:
+        """The unit the profile's values were given in (the scenario's ``unit``, or the
+        file's), or None when they were given in SI without a unit."""
+        return None if self.unit == "si" else self.unit
 
     @property
     def scale(self) -> float:
@@ -121,6 +135,13 @@ class Points(Profile):
         if points is None:
             return None
         t, v = points
+        if len(t) > MAX_SAMPLES:
+            problems.add(
+                Problems.join(key, "times"),
+                f"{len(t)} points, more than the limit of {MAX_SAMPLES:.0e} points of a profile "
+                "(MAX_SAMPLES): thin the table out, or give it as a file cut to the run",
+            )
+            return None
         return cls(tuple(t), tuple(v), unit=table.get("unit", "si")) if len(problems) == before else None
 
     def table(self, stop: float, dt: float) -> Table:
@@ -191,65 +212,117 @@ def _split_unit(name: str) -> tuple[str, str | None]:
     return name, None
 
 
+def _time_scale(path: Path, time_column: str, unit: str | None) -> tuple[float, float]:
+    """(factor, offset) to seconds of the time column's ``unit`` (None: seconds); raises
+    ValueError when the unit is unknown or not a time."""
+    if unit is None:
+        return 1.0, 0.0
+    known = unit_of(unit)
+    seconds = KNOWN["s"]
+    factors = None if known is None else conversion(known, seconds)
+    if factors is None:
+        times = ", ".join(repr(n) for n, u in KNOWN.items() if u.exponents == seconds.exponents)
+        what = "is not a unit atvsim knows" if known is None else f"is {known.dimension()}, not a time"
+        raise ValueError(
+            f"{path}: the time column '{time_column}' has the unit {unit!r}, which {what}; give {times}"
+        )
+    return factors
+
+
+def _read_parquet(path: Path, time_column: str, column: str) -> tuple[dict, dict]:
+    """The two columns of a Parquet file and every field's unit; refused on its footer's
+    row count past :data:`MAX_SAMPLES`, before any data is read."""
+    import pyarrow.parquet as pq
+
+    try:
+        file = pq.ParquetFile(path)
+        rows, schema = file.metadata.num_rows, file.schema_arrow
+    except Exception as err:
+        raise ValueError(f"{path}: not a readable Parquet file ({err})") from err
+    if rows > MAX_SAMPLES:
+        raise ValueError(_too_many(path, f"{rows} rows"))
+    try:
+        table = file.read(columns=[n for n in dict.fromkeys((time_column, column)) if n in schema.names])
+    except Exception as err:
+        raise ValueError(f"{path}: not a readable Parquet file ({err})") from err
+    units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() or None for f in schema}
+    columns = {
+        n: np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float) for n in table.column_names
+    }
+    return columns, units
+
+
+def _too_many(path: Path, what: str) -> str:
+    return (
+        f"{path}: {what}, more than the limit of {MAX_SAMPLES:.0e} points of a profile (MAX_SAMPLES): "
+        "thin the file out, or cut it to the run"
+    )
+
+
+def _read_csv(path: Path, time_column: str, column: str) -> tuple[dict, dict]:
+    """The two columns of a CSV file, read row by row (only they are kept), and every
+    column's unit; refused at the row past :data:`MAX_SAMPLES`."""
+    import csv
+
+    try:
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            head = next(reader, None)
+            if head is None:
+                raise ValueError(
+                    f"{path}: empty; expected a header row of column names, then rows of numbers"
+                )
+            header = [_split_unit(h) for h in head]
+            index = {name: i for i, (name, _) in enumerate(header)}
+            units = {name: unit for name, unit in header}
+            wanted = {name: index[name] for name in (time_column, column) if name in index}
+            out: dict[str, list[float]] = {name: [] for name in wanted}
+            for r, row in enumerate(reader, start=2):
+                if r - 1 > MAX_SAMPLES:
+                    raise ValueError(_too_many(path, f"more than {MAX_SAMPLES} rows"))
+                for name, i in wanted.items():
+                    try:
+                        out[name].append(float(row[i]))
+                    except (IndexError, ValueError):
+                        cell = row[i] if i < len(row) else "(missing)"
+                        raise ValueError(
+                            f"{path}: row {r}, column '{name}': {cell!r} is not a number"
+                        ) from None
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise ValueError(f"{path}: cannot be read ({err})") from err
+    sidecar = path.with_suffix(".units.json")  # atvsim's results.csv keeps its units there
+    if sidecar.is_file():
+        import json
+
+        try:
+            declared = json.loads(sidecar.read_text())
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{sidecar}: not a JSON object of column units ({err})") from err
+        units = {n: u if u is not None else declared.get(n) for n, u in units.items()}
+    return {name: np.array(values) for name, values in out.items()}, units
+
+
 def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray, np.ndarray, str | None]:
     """(times [s], values, unit or None) of two columns of a CSV or Parquet file.
 
     CSV: a header row of names, each optionally ``name [unit]``, then rows of numbers
     (comma-separated); units missing from the header may come from a ``<stem>.units.json``
     beside it (``{"column": "unit"}``, what ``atvsim run`` writes beside results.csv).
-    Parquet: the columns by name, the unit in each field's metadata (``unit``). Raises
-    ValueError naming the file and, where it applies, the row and the column: a missing
-    column, a cell that is not a number, a NaN or infinite value, time not increasing,
-    fewer than one row.
+    Parquet: the columns by name, the unit in each field's metadata (``unit``). The time
+    column's unit (``time [min]``, ``[ms]``) is converted to seconds; one that is not a time
+    is refused. Raises ValueError naming the file and, where it applies, the row and the
+    column: not a regular file (a device, a FIFO), more than :data:`MAX_SAMPLES` rows
+    (refused before the data is read, or at the row past it), a missing column, a cell
+    that is not a number, a NaN or infinite value, time not increasing, no rows.
     """
+    why = file_problem(path, "profile")
+    if why is not None:
+        raise ValueError(f"{path}: {why}")
     if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        try:
-            table = pq.read_table(path)
-        except Exception as err:
-            raise ValueError(f"{path}: not a readable Parquet file ({err})") from err
-        units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() or None for f in table.schema}
-        columns = {
-            n: np.asarray(table.column(n).to_numpy(zero_copy_only=False), dtype=float)
-            for n in table.column_names
-            if n in (time_column, column)
-        }
+        columns, units = _read_parquet(path, time_column, column)
         first_row = 0
     else:
-        import csv
-
-        try:
-            with open(path, newline="") as f:
-                rows = list(csv.reader(f))
-        except (OSError, UnicodeDecodeError) as err:
-            raise ValueError(f"{path}: cannot be read ({err})") from err
-        if not rows:
-            raise ValueError(f"{path}: empty; expected a header row of column names, then rows of numbers")
-        header = [_split_unit(h) for h in rows[0]]
-        index = {name: i for i, (name, _) in enumerate(header)}
-        units = {name: unit for name, unit in header}
-        sidecar = path.with_suffix(".units.json")  # atvsim's results.csv keeps its units there
-        if sidecar.is_file():
-            import json
-
-            try:
-                declared = json.loads(sidecar.read_text())
-            except (OSError, ValueError) as err:
-                raise ValueError(f"{sidecar}: not a JSON object of column units ({err})") from err
-            units = {n: u if u is not None else declared.get(n) for n, u in units.items()}
-        columns = {}
-        for name in (time_column, column):
-            if name not in index:
-                continue
-            i, out = index[name], []
-            for r, row in enumerate(rows[1:], start=2):
-                try:
-                    out.append(float(row[i]))
-                except (IndexError, ValueError):
-                    cell = row[i] if i < len(row) else "(missing)"
-                    raise ValueError(f"{path}: row {r}, column '{name}': {cell!r} is not a number") from None
-            columns[name] = np.array(out)
+        columns, units = _read_csv(path, time_column, column)
         first_row = 2
     for name in (time_column, column):
         if name not in columns:
@@ -263,6 +336,9 @@ def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray
         if len(bad):
             row, value = bad[0] + first_row, float(a[bad[0]])
             raise ValueError(f"{path}: row {row}, column '{name}': {value!r} is not a finite number")
+    factor, offset = _time_scale(path, time_column, units.get(time_column))
+    if (factor, offset) != (1.0, 0.0):
+        t = t * factor + offset
     steps = np.flatnonzero(np.diff(t) <= 0)
     if len(steps):
         r = steps[0] + 1
@@ -293,6 +369,12 @@ class Measured(Profile):
     interpolation: str = "linear"
     times: tuple[float, ...] = ()
     values: tuple[float, ...] = ()
+    #: the column's unit as the file gives it (its values are converted to SI), or None
+    file_unit: str | None = None
+
+    @property
+    def declared_unit(self) -> str | None:
+        return self.file_unit or super().declared_unit
 
     @classmethod
     def parse(cls, table: Mapping[str, Any], problems: Problems, key: str) -> Profile | None:
@@ -347,6 +429,7 @@ class Measured(Profile):
             table.get("interpolation", "linear"),
             tuple(map(float, t)),
             tuple(map(float, v)),
+            file_unit or None,
             unit=unit,
         )
 

@@ -44,11 +44,12 @@ from cosim.system import (
     load_system,
     read_toml,
 )
+from cosim.units import si_name, unit_of
 from fmus.catalog import STANDARD as STANDARD_FMUS
 
 from .expectations import Expectation, parse_expectations, variables_needed
 from .profiles import KINDS as PROFILE_KINDS
-from .profiles import Profile, Table, parse_profile
+from .profiles import MAX_SAMPLES, Profile, Table, parse_profile
 
 MORPHOLOGIES = {"ISM": 0, "SISM": 1}
 DRIVES = {"2WD": 2, "4WD": 4}
@@ -383,6 +384,8 @@ def _parse_values(p: Problems, table: Mapping[str, Any], k: str, key: str) -> di
     for name, value in values.items():
         if not isinstance(value, bool | int | float | str):
             p.add(f"{key}.{k}.{name}", f"must be a number, boolean or string, got {value!r}")
+        elif isinstance(value, float) and not math.isfinite(value):
+            p.add(f"{key}.{k}.{name}", f"{value!r} is not a finite number: give a finite value")
     return dict(values)
 
 
@@ -566,11 +569,6 @@ def _parse_outputs(p: Problems, doc: Mapping[str, Any]) -> Outputs:
     )
 
 
-#: the most points a profile sampled at the base step may have (``Profile.SAMPLED``, a lean):
-#: 2e6 points, five and a half hours at 10 ms, some 130 MB as the tables hold them
-MAX_SAMPLES = 2_000_000
-
-
 #: Each named input's SI unit (a profile's ``unit`` must have its dimension) and the
 #: largest magnitude a quad bike gives it, with the unit a value past it was probably
 #: written in: 30 m/s (108 km/h) is past any quad bike's top speed; the front wheels lock
@@ -587,20 +585,12 @@ def _check_profiles(p: Problems, scenario: Scenario) -> list[str]:
     (:data:`INPUT_LIMITS`), with a hint at the unit meant ("steering reaches 229 deg; did
     you mean unit = "deg"?"); a file profile that ends before ``stop`` is a note (its last
     value is held). Returns the notes."""
-    from cosim.units import unit_of
-
     notes = []
     for name, profile in scenario.inputs.items():
         key = f"inputs.{name}"
         limit = INPUT_LIMITS.get(name)
-        if limit is not None and profile.unit != "si":
-            want, have = unit_of(limit[0]), unit_of(profile.unit)
-            if want is not None and have is not None and want.exponents != have.exponents:
-                p.add(
-                    f"{key}.unit",
-                    f"{profile.unit!r} is not a unit of {name}; give {limit[0]} or a unit of its kind",
-                )
-                continue
+        if _unit_problem(p, key, name, profile):
+            continue
         too_long = profile.SAMPLED and scenario.stop / scenario.step > MAX_SAMPLES  # refused apart
         if scenario.stop > 0 and limit is not None and not too_long:
             _, values = (np.asarray(a, dtype=float) for a in profile.table(scenario.stop, scenario.step)[:2])
@@ -627,6 +617,35 @@ def _check_profiles(p: Problems, scenario: Scenario) -> list[str]:
                 "its last value is held to the end"
             )
     return notes
+
+
+def _unit_problem(p: Problems, key: str, name: str, profile: Profile) -> bool:
+    """Whether the unit ``profile``'s values were given in (its ``unit``, or its file
+    column's) has another dimension than the plant input it drives (the plant's declared
+    unit: ``plant_exudyn.interface.units``), adding the problem, naming both."""
+    from plant_exudyn.interface import units as plant_units
+
+    declared = profile.declared_unit
+    comp, _, var = NAMED_INPUTS.get(name, name).partition(".")
+    want_name = plant_units().get(var) if comp == "plant" else None
+    want, have = unit_of(want_name), unit_of(declared)
+    if want is None or have is None or want.exponents == have.exponents:
+        return False
+    file = getattr(profile, "file_unit", None)
+    target = f"plant.{var} is in {want_name!r} ({want.dimension()})"
+    if file:
+        p.add(
+            f"{key}.column",
+            f"{profile.path}'s column '{profile.column}' is in {file!r} ({have.dimension()}), not a unit "
+            f"of {name}: {target}; give the column in {want_name} or a unit of its dimension",
+        )
+    else:
+        p.add(
+            f"{key}.unit",
+            f"{declared!r} is not a unit of {name}; give {want_name} or a unit of its kind "
+            f"({declared!r} is {have.dimension()}; {target})",
+        )
+    return True
 
 
 def _check_sampled_size(p: Problems, scenario: Scenario) -> None:
@@ -1017,7 +1036,8 @@ def scenario_system(scenario: Scenario) -> SystemSpec:
     named = {**NAMED_INPUTS, **(SYSTEMS[scenario.system].inputs if scenario.standard else {})}
     for name, profile in scenario.inputs.items():
         table = profile.table(stop, dt)
-        inputs.append(InputProfile(named.get(name, name), *table))
+        declared = unit_of(profile.declared_unit)  # values in SI: the master checks the dimension
+        inputs.append(InputProfile(named.get(name, name), *table, unit=declared and si_name(declared)))
         if name == "steering":
             steering = table
     if steering is not None:

@@ -10,7 +10,6 @@ Manipulator protocol, called by the execution::
 
 from __future__ import annotations
 
-import bisect
 from typing import Protocol
 
 import numpy as np
@@ -27,23 +26,44 @@ class Manipulator(Protocol):
 class ProfileDriver:
     """Drives one input from an :class:`~cosim.system.InputProfile` time table.
 
-    Before the first point the first value holds, after the last the last value.
-    The input is set only at the communication points the execution reaches
-    (``before_step``) where its component steps (``k`` divisible by its factor).
+    Before the first point the first value holds, after the last the last value; between
+    points the value is linear (exactly ``numpy.interp``'s) or the last point's passed
+    (``previous``). The input is set only at the communication points the execution
+    reaches (``before_step``) where its component steps (``k`` divisible by its factor).
+
+    The table is held as arrays and evaluated at an index that advances with time, so a
+    step costs O(1) whatever the table's length (O(log n) if time goes back).
     """
 
     def __init__(self, profile: InputProfile) -> None:
         self.profile = profile
-        self._times = list(profile.times)
+        self._times = np.asarray(profile.times, dtype=float)
         self._values = np.asarray(profile.values, dtype=float)
+        self._previous = profile.interpolation is Interpolation.PREVIOUS
+        self._i = 0  #: the last point at or before the time last asked for (or 0)
+
+    def _index(self, t: float) -> int:
+        """The last i with times[i] <= t, or -1 when t is before the first point."""
+        times, i = self._times, self._i
+        if times[i] > t:  # time went back (or before the first point): search
+            return int(np.searchsorted(times, t, side="right")) - 1
+        n = len(times)
+        while i + 1 < n and times[i + 1] <= t:
+            i += 1
+        self._i = i
+        return i
 
     def value(self, t: float) -> float:
         """The profile's value at ``t`` [s]."""
-        p = self.profile
-        if p.interpolation is Interpolation.PREVIOUS:
-            i = bisect.bisect_right(self._times, t + 1e-12) - 1
-            return float(self._values[max(i, 0)])
-        return float(np.interp(t, self._times, self._values))
+        if self._previous:
+            return float(self._values[max(self._index(t + 1e-12), 0)])
+        i = self._index(t)
+        if i < 0:
+            return float(self._values[0])
+        if i + 1 >= len(self._times):
+            return float(self._values[-1])
+        # the two points around t, through numpy.interp itself: the same bits as over the whole table
+        return float(np.interp(t, self._times[i : i + 2], self._values[i : i + 2]))
 
     def start(self, view: ExecutionView) -> None:
         """Make the target's writer and set its value at the view's time (t0)."""

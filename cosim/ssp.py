@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import atexit
 import json
+import math
 import shutil
 import tempfile
 import zipfile
@@ -78,12 +79,27 @@ def _value_element(value: StartValue) -> tuple[str, str]:
 
 
 def _parse_value(kind: str, text: str | None) -> StartValue:
+    """The value of an ``ssv:Real``/``Integer``/``Boolean``/``String`` element's ``value``.
+
+    Raises ValueError saying what is wrong: a Real that is not a finite number (NaN and
+    INF are refused), an Integer that is not an integer, a Boolean not true/false/1/0."""
     text = text or ""
     if kind == "Real":
-        return float(text)
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"Real {text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ValueError(f"Real {text!r} is not a finite number: give a finite value")
+        return value
     if kind == "Integer":
-        return int(text)
+        try:
+            return int(text)
+        except ValueError:
+            raise ValueError(f"Integer {text!r} is not an integer") from None
     if kind == "Boolean":
+        if text.strip() not in ("true", "false", "1", "0"):
+            raise ValueError(f"Boolean {text!r} is not one of true, false, 1, 0")
         return text.strip() in ("true", "1")
     return text
 
@@ -444,7 +460,11 @@ def load_ssp(
                     if value is None:
                         continue
                     var = par.get("name").removeprefix(prefix)
-                    into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
+                    try:
+                        into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
+                    except ValueError as err:
+                        file = f"{b.get('source')}, " if b.get("source") else ""
+                        p.add(f"{where}, {file}parameter {par.get('name')!r}", str(err))
         components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
     delays = {tuple(d) for d in settings.get("delays", [])}
     connections = []

@@ -20,6 +20,7 @@ FMUs themselves is :func:`cosim.validation.validate_system`.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -122,12 +123,18 @@ class Connection:
 
 @dataclass(frozen=True)
 class InputProfile:
-    """A time table driving one input: ``target`` takes ``values`` at ``times`` [s]."""
+    """A time table driving one input: ``target`` takes ``values`` at ``times`` [s].
+
+    ``unit`` is the unit of ``values`` (a name of ``cosim.units.KNOWN`` or of the target
+    FMU's ``UnitDefinitions``); None means the target's own. Validation refuses a unit
+    whose dimension is not the target's, and converts one of its dimension into the
+    target's unit."""
 
     target: str
     times: tuple[float, ...]
     values: tuple[float, ...]
     interpolation: Interpolation = Interpolation.LINEAR
+    unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -192,7 +199,7 @@ _TOP_KEYS = {"simulation", "components", "connections", "inputs", "record", "des
 _SIM_KEYS = {"step", "start", "stop", "algorithm", "extrapolation", "stop_when", "watch"}
 _COMP_KEYS = {"fmu", "parameters", "start", "step"}
 _CONN_KEYS = {"from", "to", "gain", "offset", "delay"}
-_INPUT_KEYS = {"target", "times", "values", "interpolation"}
+_INPUT_KEYS = {"target", "times", "values", "interpolation", "unit"}
 _RECORD_KEYS = {"variables", "interval", "header_units"}
 
 
@@ -229,7 +236,9 @@ def _read_values(r: Problems, table: Any, key: str) -> dict[str, StartValue]:
         return {}
     out = {}
     for name, value in table.items():
-        if isinstance(value, bool | int | float | str):
+        if isinstance(value, float) and not math.isfinite(value):
+            r.add(f"{key}.{name}", f"{value!r} is not a finite number: give a finite value")
+        elif isinstance(value, bool | int | float | str):
             out[name] = value
         else:
             r.add(f"{key}.{name}", f"must be a number, boolean or string, got {value!r}")
@@ -300,8 +309,12 @@ def _read_inputs(r: Problems, doc: Mapping[str, Any]) -> list[InputProfile]:
             r.add(f"{key}.target", "missing: the input to drive, 'component.variable'")
             continue
         interp = r.enum(item, "interpolation", key, Interpolation, Interpolation.LINEAR)
+        unit = item.get("unit")
+        if unit is not None and (not isinstance(unit, str) or not unit):
+            r.add(f"{key}.unit", "must be a unit name such as 'deg' or 'km/h' (the values' unit)")
+            unit = None
         result.append(
-            InputProfile(item["target"], tuple(map(float, times)), tuple(map(float, values)), interp)
+            InputProfile(item["target"], tuple(map(float, times)), tuple(map(float, values)), interp, unit)
         )
     return result
 

@@ -116,3 +116,16 @@ def display(unit: str | None, angle_unit: str | None) -> tuple[str | None, float
     if converted is None or converted[1] != 0.0:
         return unit, 1.0
     return dst.name, converted[0]
+
+
+def si_name(unit: Unit) -> str | None:
+    """The name in :data:`KNOWN` of the coherent SI unit of ``unit``'s dimension (factor 1,
+    offset 0): ``"m/s"`` for km/h, ``"K"`` for degC, ``"rad"`` for deg; None if it has none."""
+    return next(
+        (
+            u.name
+            for u in KNOWN.values()
+            if u.exponents == unit.exponents and (u.factor, u.offset) == (1.0, 0.0)
+        ),
+        None,
+    )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import fnmatch
+import math
 from collections import defaultdict
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -67,6 +68,8 @@ class _Checker(Problems):
         self.packages: dict[str, FmuPackage] = {}
         #: (source, target) -> (gain, offset) converting the source's unit to the target's
         self.conversions: dict[tuple[str, str], tuple[float, float]] = {}
+        #: input profile index -> (gain, offset) converting its values to its target's unit
+        self.input_conversions: dict[int, tuple[float, float]] = {}
 
     def multiple(self, value: float, what: str, where: str) -> int:
         base = self.spec.simulation.step
@@ -162,6 +165,8 @@ class _Checker(Problems):
             return
         if not _value_fits(var, value):
             self.add(where, f"{value!r} does not fit the variable's type {var.type}")
+        elif isinstance(value, float) and not math.isfinite(value):
+            self.add(where, f"{value!r} is not a finite number: give '{name}' a finite value")
         elif var.kind in ("real", "int") and not _in_range(var, value):
             lo = "-inf" if var.minimum is None else f"{var.minimum:g}"
             hi = "inf" if var.maximum is None else f"{var.maximum:g}"
@@ -216,6 +221,8 @@ class _Checker(Problems):
                     )
                 if dst[1].kind not in ("real", "int"):
                     self.add(where, f"'{profile.target}' is {dst[1].type}; profiles drive numeric inputs")
+                elif profile.unit is not None:
+                    self.profile_unit(i, profile.unit, dst, where)
         for target, srcs in sources.items():
             if len(srcs) > 1:
                 self.add(
@@ -274,6 +281,29 @@ class _Checker(Problems):
             "add gain/offset to convert (any transform accepts the units as given)",
         )
 
+    def profile_unit(self, i: int, unit: str, dst: tuple[str, Variable], where: str) -> None:
+        """An input profile's values in ``unit``: refused unless ``unit`` has the dimension
+        of the target's unit; converted into it (:attr:`input_conversions`) when it differs."""
+        comp, var = dst
+        a = unit_of(unit, self.packages[comp])
+        if a is None:
+            self.add(
+                where, f"the unit '{unit}' is not defined in the FMU nor one atvsim knows (cosim/units.py)"
+            )
+            return
+        b = unit_of(var.unit, self.packages[comp])
+        if b is None:  # the target declares no unit (or one of its own without a BaseUnit)
+            return
+        factors = conversion(a, b)
+        if factors is None:
+            self.add(
+                where,
+                f"the profile's unit '{unit}' is {a.dimension()}, but '{comp}.{var.name}' is in "
+                f"'{var.unit}', {b.dimension()}: give its values in '{var.unit}' or a unit of its dimension",
+            )
+        elif factors != (1.0, 0.0):
+            self.input_conversions[i] = factors
+
     # ----------------------------------------------------------------- structure
     def loops_and_order(self) -> list[str]:
         names = [c.name for c in self.spec.components if c.name in self.packages]
@@ -306,6 +336,7 @@ class _Checker(Problems):
 
     def recorded(self) -> list[str]:
         out: list[str] = []
+        seen: set[str] = set()
         for pattern in self.spec.record.variables:
             wildcard = any(ch in pattern for ch in "*?[")
             hits = []
@@ -323,7 +354,9 @@ class _Checker(Problems):
                     f"record.variables '{pattern}'",
                     "matches no variable (wildcards match outputs; name other variables exactly)",
                 )
-            out.extend(h for h in hits if h not in out)
+            fresh = [h for h in hits if h not in seen]  # a set: 200 000 outputs stay linear
+            seen.update(fresh)
+            out.extend(fresh)
         return out
 
     def watched(self) -> list[str]:
@@ -392,6 +425,14 @@ def validate_system(spec: SystemSpec) -> ResolvedSystem:
         connections.append(
             c if gain_offset is None else replace(c, gain=gain_offset[0], offset=gain_offset[1])
         )
+    if checker.input_conversions:  # a profile's unit becomes its target's
+        inputs = [
+            p
+            if (gain_offset := checker.input_conversions.get(i)) is None
+            else replace(p, values=tuple(gain_offset[0] * v + gain_offset[1] for v in p.values), unit=None)
+            for i, p in enumerate(spec.inputs)
+        ]
+        spec = replace(spec, inputs=inputs)
     return ResolvedSystem(
         spec, checker.packages, factors, n_steps, every, order, recorded, conditions, connections, watched
     )

@@ -43,3 +43,32 @@ def run_alone(fmu: Path, outputs: Iterable[str], stop: float, h: float, start: M
         record=RecordSpec(tuple(f"c.{o}" for o in outputs)),
     )
     return simulate(spec)
+
+
+def many_outputs_fmu(dest: Path, n: int, unit: str | None = None) -> Path:
+    """An FMI 2.0 co-simulation FMU ``many`` with one input ``u`` and ``n`` Real outputs
+    ``y0`` ... (unit ``unit``), for validation only: its binary is an empty file (nothing
+    is instantiated by validation)."""
+    from fmpy import platform
+
+    unit_attr = f' unit="{unit}"' if unit else ""
+    variables = [f'<ScalarVariable name="u" valueReference="0" causality="input"><Real start="0"{unit_attr}/>'
+                 "</ScalarVariable>"]  # fmt: skip
+    variables += [
+        f'<ScalarVariable name="y{i}" valueReference="{i + 1}" causality="output" variability="continuous">'
+        f"<Real{unit_attr}/></ScalarVariable>"
+        for i in range(n)
+    ]
+    outputs = "".join(f'<Unknown index="{i + 2}" dependencies=""/>' for i in range(n))
+    xml = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<fmiModelDescription fmiVersion="2.0" modelName="many" guid="{many}" numberOfEventIndicators="0">'
+        '<CoSimulation modelIdentifier="many"/>'
+        f"<ModelVariables>{''.join(variables)}</ModelVariables>"
+        f"<ModelStructure><Outputs>{outputs}</Outputs></ModelStructure>"
+        "</fmiModelDescription>"
+    )
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", xml)
+        z.writestr(f"binaries/{platform}/many.so", b"")
+    return dest

@@ -7,13 +7,17 @@ FIFO) of the probes fails the test instead of the machine."""
 from __future__ import annotations
 
 import os
+import re
 import resource
 import subprocess
 import sys
+import threading
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from atvsim.scenario import parse_scenario
 from cosim import ComponentSpec, SimulationSpec, SystemSpec
 from cosim.errors import InvalidSystemError, SystemFileError
 from cosim.files import MAX_TEXT_BYTES, file_problem
@@ -22,6 +26,7 @@ from cosim.system import load_system
 from cosim.validation import validate_system
 
 ROOT = Path(__file__).resolve().parents[1]
+FIG06 = ROOT / "scenarios" / "paper" / "fig06_rollover_high_grip.toml"
 ZERO = Path("/dev/zero")
 pytestmark = pytest.mark.skipif(not ZERO.is_char_device() or not hasattr(os, "mkfifo"), reason="POSIX only")
 
@@ -98,11 +103,30 @@ def test_an_fmu_that_is_a_symlink_to_dev_zero_or_a_fifo_is_refused(tmp_path):
     assert "component 'b'" in msg and "is a FIFO (named pipe), not a regular file" in msg
 
 
+def _at_once(call) -> BaseException | None:
+    """What ``call()`` raised, within 10 s (a thread: a blocked open fails the test, not the run)."""
+    raised: list[BaseException | None] = []
+
+    def target() -> None:
+        try:
+            call()
+            raised.append(None)
+        except BaseException as err:  # handed to the test
+            raised.append(err)
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(10.0)
+    assert raised, "blocked: still opening the FIFO after 10 s"
+    return raised[0]
+
+
 def test_a_system_file_that_is_a_fifo_is_refused(tmp_path):
     fifo = tmp_path / "system.toml"
     os.mkfifo(fifo)
-    with pytest.raises(SystemFileError, match=r"system.toml: is a FIFO \(named pipe\), not a regular file"):
-        load_system(fifo)  # opened without blocking: no writer is needed to refuse it
+    err = _at_once(lambda: load_system(fifo))  # opened without blocking: no writer is needed
+    assert isinstance(err, SystemFileError)
+    assert "system.toml: is a FIFO (named pipe), not a regular file" in str(err)
 
 
 def test_a_text_file_past_its_limit_is_refused_before_it_is_read(tmp_path):
@@ -112,6 +136,16 @@ def test_a_text_file_past_its_limit_is_refused_before_it_is_read(tmp_path):
     with pytest.raises(SystemFileError, match=r"big.toml: is 64.0 MiB, more than the limit of 64.0 MiB"):
         load_system(big)
     _refused(atvsim("validate", big), "big.toml: is 64.0 MiB, more than the limit of 64.0 MiB")
+
+
+def test_a_file_profile_that_is_a_fifo_is_refused(tmp_path):
+    os.mkfifo(tmp_path / "ride.csv")
+    doc = tomllib.loads(FIG06.read_text())
+    doc["__source__"] = str(tmp_path / "s.toml")
+    doc["inputs"]["speed"] = {"kind": "file", "path": "ride.csv", "column": "speed"}
+    err = _at_once(lambda: parse_scenario(doc))
+    assert isinstance(err, InvalidSystemError)
+    assert re.search(r"inputs.speed.path: .*ride.csv: is a FIFO \(named pipe\)", str(err)), str(err)
 
 
 def test_a_regular_file_has_no_problem_and_a_missing_one_says_so(tmp_path):

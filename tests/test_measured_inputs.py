@@ -91,7 +91,7 @@ def test_bad_data_is_refused_naming_the_file_the_row_and_the_column(tmp_path, ro
 
 def test_a_missing_file_is_refused_before_anything_runs(tmp_path):
     path = scenario(tmp_path, 'kind = "file"\npath = "nowhere.csv"\ncolumn = "steer"')
-    with pytest.raises(InvalidSystemError, match=r"nowhere\.csv: cannot be read"):
+    with pytest.raises(InvalidSystemError, match=r"nowhere\.csv: no such profile file"):
         load_scenario(path)
 
 
