@@ -31,8 +31,9 @@ class ProfileDriver:
     (``previous``). The input is set only at the communication points the execution
     reaches (``before_step``) where its component steps (``k`` divisible by its factor).
 
-    The table is held as arrays and evaluated at an index that advances with time, so a
-    step costs O(1) whatever the table's length (O(log n) if time goes back).
+    The table is held as arrays and evaluated at an index that advances with time: a step
+    costs O(1) when it passes at most one point, else a binary search, O(log n); never a
+    copy of the table.
     """
 
     def __init__(self, profile: InputProfile) -> None:
@@ -44,13 +45,16 @@ class ProfileDriver:
 
     def _index(self, t: float) -> int:
         """The last i with times[i] <= t, or -1 when t is before the first point."""
-        times, i = self._times, self._i
-        if times[i] > t:  # time went back (or before the first point): search
-            return int(np.searchsorted(times, t, side="right")) - 1
-        n = len(times)
-        while i + 1 < n and times[i + 1] <= t:
-            i += 1
-        self._i = i
+        times, i, n = self._times, self._i, len(self._times)
+        if times[i] <= t:  # the usual case: time stays or moves one point on
+            if i + 1 >= n or times[i + 1] > t:
+                return i
+            if i + 2 >= n or times[i + 2] > t:
+                self._i = i + 1
+                return i + 1
+        # more than one point passed (a dense table), or time went back: a binary search
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        self._i = max(i, 0)
         return i
 
     def value(self, t: float) -> float:

@@ -31,13 +31,13 @@ ROOT = Path(__file__).resolve().parents[1]
 FIG06 = ROOT / "scenarios" / "paper" / "fig06_rollover_high_grip.toml"
 
 
-def _before(driver: ProfileDriver, t: float) -> float:
+def _before(p: InputProfile):
     """The evaluation before issue 27: numpy.interp over the whole table, or bisect."""
-    p = driver.profile
+    times, values = list(p.times), np.asarray(p.values, dtype=float)
     if p.interpolation is Interpolation.PREVIOUS:
-        i = bisect.bisect_right(list(p.times), t + 1e-12) - 1
-        return float(p.values[max(i, 0)])
-    return float(np.interp(t, list(p.times), np.asarray(p.values, dtype=float)))
+        return lambda t: float(values[max(bisect.bisect_right(times, t + 1e-12) - 1, 0)])
+    xp = np.asarray(times)  # what numpy.interp made of the list, once
+    return lambda t: float(np.interp(t, xp, values))
 
 
 def _tables(rng: np.random.Generator):
@@ -46,6 +46,8 @@ def _tables(rng: np.random.Generator):
         times += rng.uniform(-1.0, 1.0)
         values = rng.normal(size=n) * 10.0 ** rng.integers(-8, 8, size=n)
         yield tuple(times), tuple(values)
+    dense = np.cumsum(rng.choice([0.0, 1e-4, 3e-3], size=3000))  # many points a step: searched
+    yield tuple(dense), tuple(rng.normal(size=3000))
 
 
 @pytest.mark.parametrize("interpolation", list(Interpolation))
@@ -54,11 +56,12 @@ def test_the_driver_gives_numpy_interps_bits_at_every_time(interpolation):
     for times, values in _tables(rng):
         lo, hi = times[0] - 0.5, times[-1] + 0.5
         at = np.concatenate([np.arange(lo, hi, 0.01), times, np.nextafter(times, -np.inf), [lo, hi]])
-        driver = ProfileDriver(InputProfile("c.u", times, values, interpolation))
+        profile = InputProfile("c.u", times, values, interpolation)
+        driver, before = ProfileDriver(profile), _before(profile)
         forward = [driver.value(float(t)) for t in np.sort(at)]  # as a run asks: time advances
-        assert forward == [_before(driver, float(t)) for t in np.sort(at)]
+        assert forward == [before(float(t)) for t in np.sort(at)]
         shuffled = rng.permutation(at)  # and when time goes back
-        assert [driver.value(float(t)) for t in shuffled] == [_before(driver, float(t)) for t in shuffled]
+        assert [driver.value(float(t)) for t in shuffled] == [before(float(t)) for t in shuffled]
 
 
 def test_a_step_of_a_long_table_costs_no_copy_of_it():
