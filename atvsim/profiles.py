@@ -15,8 +15,8 @@ scenario checks its named inputs (``atvsim.scenario``), the master every profile
 its target's declared unit (``cosim.system.InputProfile.unit``).
 
 Size: no profile holds more than :data:`MAX_SAMPLES` points, a table's, a file's rows
-(a file is refused at the row past it, a Parquet file on its footer before any data is
-read) or a sampled kind's over the run.
+(a CSV file is refused on its line count, a Parquet file on its footer, before any data
+is read) or a sampled kind's over the run.
 """
 
 from __future__ import annotations
@@ -259,12 +259,24 @@ def _too_many(path: Path, what: str) -> str:
     )
 
 
+def _check_line_count(path: Path) -> None:
+    """Refuse a CSV file of more lines than a header and :data:`MAX_SAMPLES` rows, counting
+    its newlines (1 MiB at a time, up to the first past the limit) before any row is parsed."""
+    lines = 0
+    with open(path, "rb") as f:
+        while lines <= MAX_SAMPLES + 1 and (chunk := f.read(1 << 20)):
+            lines += chunk.count(b"\n")
+    if lines > MAX_SAMPLES + 1:
+        raise ValueError(_too_many(path, f"more than {MAX_SAMPLES} rows"))
+
+
 def _read_csv(path: Path, time_column: str, column: str) -> tuple[dict, dict]:
     """The two columns of a CSV file, read row by row (only they are kept), and every
-    column's unit; refused at the row past :data:`MAX_SAMPLES`."""
+    column's unit; refused past :data:`MAX_SAMPLES` rows before any row is parsed."""
     import csv
 
     try:
+        _check_line_count(path)
         with open(path, newline="") as f:
             reader = csv.reader(f)
             head = next(reader, None)
@@ -312,7 +324,7 @@ def read_measured(path: Path, time_column: str, column: str) -> tuple[np.ndarray
     column's unit (``time [min]``, ``[ms]``) is converted to seconds; one that is not a time
     is refused. Raises ValueError naming the file and, where it applies, the row and the
     column: not a regular file (a device, a FIFO), more than :data:`MAX_SAMPLES` rows
-    (refused before the data is read, or at the row past it), a missing column, a cell
+    (refused before the data is read), a missing column, a cell
     that is not a number, a NaN or infinite value, time not increasing, no rows.
     """
     why = file_problem(path, "profile")

@@ -103,9 +103,9 @@ def test_a_parquet_profile_past_the_limit_is_refused_on_its_footer(tmp_path):
     assert f"{n} rows, more than the limit of 2e+06 points of a profile (MAX_SAMPLES)" in msg
 
 
-def test_a_csv_profile_past_the_limit_is_refused_at_the_row_past_it(tmp_path, monkeypatch):
+def test_a_csv_profile_past_the_limit_is_refused_before_its_rows_are_parsed(tmp_path, monkeypatch):
     monkeypatch.setattr(atvsim.profiles, "MAX_SAMPLES", 100)  # the limit, made small to write
-    rows = "".join(f"{k * 0.01},5\n" for k in range(150)) + "not,numbers\n"  # never read
+    rows = "".join(f"{k * 0.01},5\n" for k in range(150)) + "not,numbers\n"  # never parsed
     (tmp_path / "ride.csv").write_text("time,speed\n" + rows)
     msg = _problems(_doc(tmp_path, {"kind": "file", "path": "ride.csv", "column": "speed"}))
     assert "ride.csv: more than 100 rows, more than the limit of 1e+02 points" in msg
