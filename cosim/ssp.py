@@ -262,6 +262,10 @@ def export_ssp(
     from lxml import etree
 
     dest = Path(dest)
+    if any(p.unit is not None for p in spec.inputs):  # the profiles in their targets' units, as they run
+        from .validation import validate_system
+
+        spec = replace(spec, inputs=validate_system(spec).spec.inputs)
     with tempfile.TemporaryDirectory(prefix="atvsim-ssp-export-") as tmp:
         spec, signal_name = _with_signals(spec, signals, Path(tmp))
         resources: dict[str, str] = {}

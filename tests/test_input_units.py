@@ -202,3 +202,12 @@ def test_finite_ssp_parameters_are_read_as_before(fmus, tmp_path):
     spec = load_ssp(_partner_ssp(fmus, tmp_path / "ok.ssp"), step=0.01)
     assert spec.component("gain").parameters == {"k": -0.5}
     assert np.isfinite(spec.component("integ").parameters["x0"])
+
+
+def test_an_ssp_export_carries_a_profile_in_its_targets_unit(fmus, tmp_path):
+    from cosim.ssp import export_ssp
+
+    spec = _integrator_system(fmus, "km/h")
+    back = load_ssp(export_ssp(spec, tmp_path / "s.ssp"))
+    assert back.inputs[0].values == (10.0, 20.0)  # converted once, on export: it runs as it did
+    assert validate_system(back).spec.inputs[0].values == (10.0, 20.0)
