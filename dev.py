@@ -3,7 +3,7 @@
 
     python3 dev.py demo     # the main job: build the FMUs, run the Fig. 6-8 quad-bike scenario
     python3 dev.py test     # lint and run the default test tier (--fast, --slow, --all: other tiers)
-    python3 dev.py bench    # run the benchmarks (installs the comparison masters)
+    python3 dev.py bench    # run the benchmarks (installs the comparison masters), then validation's
     python3 dev.py ride     # the ten-minute ride, four vehicles (CI runs it once): docs/performance.md
     python3 dev.py exchange # other masters (FMPy, libcosim, ecos) run our FMUs: docs/exchange.md
 
@@ -131,7 +131,8 @@ def ensure_libtbb() -> None:
 def bench(args: list[str]) -> int:
     ensure_env("test,bench")
     ensure_libtbb()
-    return _run(PY, "benchmarks/bench_master.py", *args)
+    master = _run(PY, "benchmarks/bench_master.py", *args)
+    return _run(PY, "benchmarks/bench_validation.py") or master  # validation time against N variables
 
 
 def ride(args: list[str]) -> int:
