@@ -135,6 +135,7 @@ def _settings(spec: SystemSpec, signals: str | None = None) -> dict[str, Any]:
                 "times": list(p.times),
                 "values": list(p.values),
                 "interpolation": str(p.interpolation),
+                **({"unit": p.unit} if p.unit is not None else {}),
             }
             for p in spec.inputs
         ],
@@ -529,6 +530,7 @@ def load_ssp(
                     tuple(item["times"]),
                     tuple(item["values"]),
                     Interpolation(item["interpolation"]),
+                    item.get("unit"),
                 )
             )
         except (KeyError, TypeError, ValueError) as err:
