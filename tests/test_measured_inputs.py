@@ -117,7 +117,8 @@ def test_a_logged_ride_drives_the_plant(tmp_path):
 def test_results_carry_their_units_and_replay_as_a_measured_input(tmp_path):
     """A run's results.parquet has each field's unit (the FMUs' declared ones) in its
     metadata, results.units.json the CSV's; a file profile reads results.csv back with
-    those units (rad/s here, SI: unchanged)."""
+    those units (rad here, SI: unchanged; a column of another dimension, as the yaw rate's
+    rad/s, is refused for the steering)."""
     import json
 
     from cosim import ComponentSpec, RecordSpec, SimulationSpec, SystemSpec, simulate
@@ -128,16 +129,33 @@ def test_results_carry_their_units_and_replay_as_a_measured_input(tmp_path):
         [ComponentSpec("wsm", fmu, start={"v": 5.0, "delta": 0.05})],
         SimulationSpec(step=0.02, stop=0.2),
         [],
-        record=RecordSpec(("wsm.yaw_rate", "wsm.llt", "wsm.alarm"), 0.02),
+        record=RecordSpec(("wsm.yaw_rate", "wsm.llt", "wsm.alarm", "wsm.delta"), 0.02),
     )
     simulate(spec, tmp_path / "run")
     schema = pq.read_schema(tmp_path / "run" / "results.parquet")
     units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
-    assert units == {"time": "s", "wsm.yaw_rate": "rad/s", "wsm.llt": "1", "wsm.alarm": ""}, units
+    assert units == {
+        "time": "s",
+        "wsm.yaw_rate": "rad/s",
+        "wsm.llt": "1",
+        "wsm.alarm": "",
+        "wsm.delta": "rad",
+    }
     sidecar = json.loads((tmp_path / "run" / "results.units.json").read_text())
-    assert sidecar == {"time": "s", "wsm.yaw_rate": "rad/s", "wsm.llt": "1", "wsm.alarm": None}
-    path = scenario(tmp_path, 'kind = "file"\npath = "run/results.csv"\ncolumn = "wsm.yaw_rate"')
+    assert sidecar == {
+        "time": "s",
+        "wsm.yaw_rate": "rad/s",
+        "wsm.llt": "1",
+        "wsm.alarm": None,
+        "wsm.delta": "rad",
+    }
+    path = scenario(tmp_path, 'kind = "file"\npath = "run/results.csv"\ncolumn = "wsm.delta"')
     times, values, _ = steering_table(path)
     recorded = pq.read_table(tmp_path / "run" / "results.parquet")
     assert times == tuple(recorded.column("time").to_pylist())
-    assert values == tuple(recorded.column("wsm.yaw_rate").to_pylist())
+    assert values == tuple(recorded.column("wsm.delta").to_pylist())
+    yaw = scenario(tmp_path, 'kind = "file"\npath = "run/results.csv"\ncolumn = "wsm.yaw_rate"')
+    with pytest.raises(
+        InvalidSystemError, match=r"column 'wsm.yaw_rate' is in 'rad/s' \(s-1.rad\), not a unit"
+    ):
+        load_scenario(yaw)
