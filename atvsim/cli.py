@@ -240,9 +240,11 @@ def is_scenario_file(path: Path) -> bool:
     """A scenario file has no [components] table (a system file must have one)."""
     import tomllib
 
-    try:
-        return "components" not in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError):
+    from cosim.files import read_text
+
+    try:  # a regular file of bounded size: /dev/zero or a FIFO is not read here (cosim.files)
+        return "components" not in tomllib.loads(read_text(path, "scenario"))
+    except (CosimError, OSError, tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError):
         return False  # let the system loader report the problem
 
 

@@ -33,7 +33,8 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 
 from .errors import Problems, SystemFileError
-from .fmu import extract_archive, open_fmu
+from .files import check_file
+from .fmu import archive_file_limit, extract_archive, open_fmu
 from .system import (
     ComponentSpec,
     Connection,
@@ -79,12 +80,27 @@ def _value_element(value: StartValue) -> tuple[str, str]:
 
 
 def _parse_value(kind: str, text: str | None) -> StartValue:
+    """The value of an ``ssv:Real``/``Integer``/``Boolean``/``String`` element's ``value``.
+
+    Raises ValueError saying what is wrong: a Real that is not a finite number (NaN and
+    INF are refused), an Integer that is not an integer, a Boolean not true/false/1/0."""
     text = text or ""
     if kind == "Real":
-        return float(text)
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"Real {text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ValueError(f"Real {text!r} is not a finite number: give a finite value")
+        return value
     if kind == "Integer":
-        return int(text)
+        try:
+            return int(text)
+        except ValueError:
+            raise ValueError(f"Integer {text!r} is not an integer") from None
     if kind == "Boolean":
+        if text.strip() not in ("true", "false", "1", "0"):
+            raise ValueError(f"Boolean {text!r} is not one of true, false, 1, 0")
         return text.strip() in ("true", "1")
     return text
 
@@ -120,6 +136,7 @@ def _settings(spec: SystemSpec, signals: str | None = None) -> dict[str, Any]:
                 "times": list(p.times),
                 "values": list(p.values),
                 "interpolation": str(p.interpolation),
+                **({"unit": p.unit} if p.unit is not None else {}),
             }
             for p in spec.inputs
         ],
@@ -247,6 +264,10 @@ def export_ssp(
     from lxml import etree
 
     dest = Path(dest)
+    if any(p.unit is not None for p in spec.inputs):  # the profiles in their targets' units, as they run
+        from .validation import validate_system
+
+        spec = replace(spec, inputs=validate_system(spec).spec.inputs)
     with tempfile.TemporaryDirectory(prefix="atvsim-ssp-export-") as tmp:
         spec, signal_name = _with_signals(spec, signals, Path(tmp))
         resources: dict[str, str] = {}
@@ -378,8 +399,7 @@ def load_ssp(
     """
 
     path = Path(path)
-    if not path.is_file():
-        raise SystemFileError(f"{path}: no such SSP file")
+    check_file(path, "SSP", archive_file_limit())  # regular, bounded (cosim.files)
     archive = path.suffix.lower() == ".ssp"
     if archive:
         base = _extract(path)
@@ -458,14 +478,11 @@ def load_ssp(
                     if value is None:
                         continue
                     var = par.get("name").removeprefix(prefix)
-                    kind = value.tag.split("}")[1]
                     try:
-                        into[var] = _parse_value(kind, value.get("value"))
-                    except ValueError:
-                        p.add(
-                            f"{where}: parameter {par.get('name')!r}",
-                            f"{value.get('value')!r} is not a valid ssv:{kind} value",
-                        )
+                        into[var] = _parse_value(value.tag.split("}")[1], value.get("value"))
+                    except ValueError as err:
+                        file = f"{b.get('source')}, " if b.get("source") else ""
+                        p.add(f"{where}, {file}parameter {par.get('name')!r}", str(err))
         components.append(ComponentSpec(name, fmu, params, start, steps.get(name)))
     components = _apply_system_parameters(system, components, usable, base, archive, path, p)
     delays = {tuple(d) for d in settings.get("delays", [])}
@@ -544,6 +561,7 @@ def load_ssp(
                     tuple(item["times"]),
                     tuple(item["values"]),
                     Interpolation(item["interpolation"]),
+                    item.get("unit"),
                 )
             )
         except (KeyError, TypeError, ValueError) as err:
