@@ -661,12 +661,9 @@ def _apply_system_parameters(
             unknown.append((key, f"component {comp!r} has no variable {var!r} ({hint})"))
             continue
         try:
-            parsed = _parse_value(kind, text)
-        except ValueError:
-            bad.append((key, f"{text!r} is not a valid ssv:{kind} value"))
-            continue
-        if isinstance(parsed, float) and not math.isfinite(parsed):
-            bad.append((key, f"{text} is not a finite number; give a finite ssv:Real"))
+            parsed = _parse_value(kind, text)  # refuses NaN and INF as inline values are
+        except ValueError as err:
+            bad.append((key, str(err)))
             continue
         into = params if var in params[comp] else start if var in start[comp] else None
         if variable is not None:

@@ -147,8 +147,8 @@ def test_the_system_parameter_file_is_applied_over_component_bindings(fmus, tmp_
 
 
 BAD_SYSTEM_SSV = [
-    ([("gain.k", "Real", "NaN")], r"parameters\.ssv: parameter 'gain\.k': NaN is not a finite number"),
-    ([("gain.k", "Real", "-INF")], r"parameter 'gain\.k': -INF is not a finite number"),
+    ([("gain.k", "Real", "NaN")], r"parameters\.ssv: parameter 'gain\.k': Real 'NaN' is not a finite number"),
+    ([("gain.k", "Real", "-INF")], r"parameter 'gain\.k': Real '-INF' is not a finite number"),
     ([("gain.k", "Real", "fast")], r"(?s)parameters\.ssv is not a valid SSP parameter set.*'fast'"),
     ([("gain.k", "String", "fast")], r"parameter 'gain\.k': 'fast' does not fit the variable's type Real"),
     ([("gain.y", "Real", "1.0")], r"parameter 'gain\.y': 'y' has causality 'output'"),
