@@ -382,7 +382,7 @@ def test_a_non_numeric_ssp_parameter_exits_3_naming_the_file_and_key(fmus, tmp_p
     ssp = _partner_ssp(fmus, tmp_path / "loop.ssp", SSD_PARTNER.replace('value="-0.5"', 'value="abc"'))
     done = _atvsim("run", ssp, "--step", "0.01", "-o", tmp_path / "o")
     assert done.returncode == 3, done.stderr
-    assert f"{ssp}: component 'gain': parameter 'k': 'abc' is not a valid ssv:Real value" in done.stderr
+    assert f"{ssp}: component 'gain', parameter 'k': Real 'abc' is not a number" in done.stderr
     _clean(done)
 
 
