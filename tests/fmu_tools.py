@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -47,8 +48,8 @@ def run_alone(fmu: Path, outputs: Iterable[str], stop: float, h: float, start: M
 
 def many_outputs_fmu(dest: Path, n: int, unit: str | None = None) -> Path:
     """An FMI 2.0 co-simulation FMU ``many`` with one input ``u`` and ``n`` Real outputs
-    ``y0`` ... (unit ``unit``), for validation only: its binary is an empty file (nothing
-    is instantiated by validation)."""
+    ``y0`` ... (unit ``unit``), for validation only: its binary is this interpreter's ELF
+    header alone, for this machine as validation checks (nothing is instantiated)."""
     from fmpy import platform
 
     unit_attr = f' unit="{unit}"' if unit else ""
@@ -70,5 +71,5 @@ def many_outputs_fmu(dest: Path, n: int, unit: str | None = None) -> Path:
     )
     with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml)
-        z.writestr(f"binaries/{platform}/many.so", b"")
+        z.writestr(f"binaries/{platform}/many.so", Path(sys.executable).resolve().read_bytes()[:64])
     return dest

@@ -51,6 +51,7 @@ def test_a_file_column_of_another_dimension_is_refused_naming_both(tmp_path, uni
     assert f"column 'speed' is in {unit!r}" in msg and "plant.speed_ref is in 'm/s' (m.s-1)" in msg
 
 
+@pytest.mark.compiler  # scenario_system names the standard FMUs: the plant's build compiles its shim
 def test_a_file_column_of_the_inputs_dimension_is_converted(tmp_path):
     s = parse_scenario(_scenario(tmp_path, "time,speed [km/h]\n0,36\n1,72\n"))
     assert s.inputs["speed"].values == (10.0, 20.0)
