@@ -4,7 +4,9 @@ Tiers (``pytest --tier NAME``; ``python3 dev.py test`` runs ``default``, ``--fas
 ``--slow`` the others; an explicit ``-m`` wins over the tier):
 
 - ``fast``: what needs neither Exudyn nor a C compiler nor a Dask cluster (markers
-  ``exudyn``, ``compiler``, ``cluster``).
+  ``exudyn``, ``compiler``, ``cluster``) and takes less than half a second of CPU (marker
+  ``heavy`` otherwise: most start the ``atvsim`` command in a subprocess, which the
+  supervisor makes two interpreters).
   Exudyn and the compiler are made unavailable (``tests/tiers/``), so a test that needs
   one and lacks its marker fails at once, saying which marker it lacks.
 - ``default``: everything but the ``slow`` tests.
@@ -31,7 +33,7 @@ from fmus.build import build_examples
 HERE = Path(__file__).resolve().parent
 FAST_BLOCKERS = HERE / "tiers" / "fast"
 TIERS = {
-    "fast": "not slow and not exudyn and not compiler and not cluster",
+    "fast": "not slow and not exudyn and not compiler and not cluster and not heavy",
     "default": "not slow",
     "slow": "slow",
     "all": "",

@@ -84,6 +84,7 @@ def test_stop_when_takes_one_string_or_a_list():
     assert len(parse_scenario(doc).stop_when) == 2
 
 
+@pytest.mark.heavy
 def test_a_file_that_is_not_utf8_is_refused_with_exit_3(tmp_path):
     bad = tmp_path / "latin1.toml"
     bad.write_bytes(b'stop = 1.0\ndescription = "\xff\xfe"\n')
@@ -95,6 +96,7 @@ def test_a_file_that_is_not_utf8_is_refused_with_exit_3(tmp_path):
     assert done.returncode == 3 and "latin1.toml" in done.stderr and "internal error" not in done.stderr
 
 
+@pytest.mark.heavy
 def test_nan_in_a_table_fails_on_the_terminal_before_the_run(tmp_path):
     doc = FIG06.read_text().replace("values = [0.0, 0.0, 3.0", "values = [0.0, nan, 3.0")
     scenario = tmp_path / "nan.toml"

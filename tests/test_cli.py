@@ -53,6 +53,7 @@ parameters = {{ fail_time = {fail_time} }}
     return path
 
 
+@pytest.mark.heavy
 def test_run_succeeds_and_writes_results(fmus, tmp_path):
     out = tmp_path / "out"
     p = atvsim("run", system_file(tmp_path, fmus), "-o", out)
@@ -62,17 +63,20 @@ def test_run_succeeds_and_writes_results(fmus, tmp_path):
         assert (out / name).is_file()
 
 
+@pytest.mark.heavy
 def test_invalid_system_exits_3_without_traceback(fmus, tmp_path):
     p = atvsim("run", system_file(tmp_path, fmus, extra='stop_when = ["gain.nope > 1"]'))
     assert p.returncode == 3
     assert "no variable 'nope'" in p.stderr and "Traceback" not in p.stderr
 
 
+@pytest.mark.heavy
 def test_missing_file_exits_3(tmp_path):
     p = atvsim("run", tmp_path / "absent.toml")
     assert p.returncode == 3 and "no such system file" in p.stderr and "Traceback" not in p.stderr
 
 
+@pytest.mark.heavy
 def test_failed_run_exits_4_with_partial_results(fmus, tmp_path):
     out = tmp_path / "out"
     p = atvsim("run", system_file(tmp_path, fmus, fail_time=0.45), "-o", out)
@@ -81,16 +85,19 @@ def test_failed_run_exits_4_with_partial_results(fmus, tmp_path):
     assert (out / "results.csv").read_text().strip().splitlines()[-1].startswith("0.4")
 
 
+@pytest.mark.heavy
 def test_debug_shows_the_traceback(tmp_path):
     p = atvsim("--debug", "run", tmp_path / "absent.toml")
     assert p.returncode != 0 and "Traceback" in p.stderr
 
 
+@pytest.mark.heavy
 def test_usage_error_exits_2():
     assert atvsim("frobnicate").returncode == 2
     assert atvsim().returncode == 2
 
 
+@pytest.mark.heavy
 def test_validate_fmu_and_system(fmus, tmp_path):
     ok = atvsim("validate", fmus["gain"], system_file(tmp_path, fmus))
     assert ok.returncode == 0 and ok.stdout.count("OK") == 2
@@ -113,6 +120,7 @@ def test_missing_fmu_exits_3(args, tmp_path):
     assert p.returncode == 3 and "does not exist" in p.stderr
 
 
+@pytest.mark.heavy
 def test_run_writes_a_plot_of_recorded_variables(fmus, tmp_path):
     out = tmp_path / "out"
     p = atvsim("run", system_file(tmp_path, fmus), "-o", out, "--plot", "integrator.y", "--plot", "gain.y")

@@ -50,6 +50,7 @@ def test_max_safe_speed_is_where_the_steady_llt_meets_the_limit():
 DEFAULT_VECTORS = ("steps and a class change", "left-hand ramp on a rough slope")
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("case", split(VECTORS["cases"], DEFAULT_VECTORS, lambda c: c["name"]))
 def test_python_reference_reproduces_the_vectors(case):
     state, rows = lim.initial_state(PARAMS), []

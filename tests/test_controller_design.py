@@ -32,6 +32,7 @@ def test_speed_loops_have_margins(report):
     assert report.outer_peak < 1.0  # small-gain: the limiter's loop cannot destabilise
 
 
+@pytest.mark.heavy
 def test_pfc_reference_is_the_zoh_discretised_lag():
     assert design.pfc_matches_zoh_lag(0.02, 1.0) < 1e-12
     assert design.pfc_lambda(0.02, 1.0) ** 50 == pytest.approx(math.exp(-3.0))  # 95 % in T_close

@@ -34,6 +34,7 @@ WRITE_ALL = textwrap.dedent(
 )
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("umask, expected", [("022", 0o644), ("027", 0o640), ("077", 0o600)])
 def test_results_take_the_users_umask(tmp_path, umask, expected):
     done = subprocess.run(

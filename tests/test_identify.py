@@ -39,6 +39,7 @@ def steady_points(ground: ind.GroundClass) -> tuple[list[identify.SteadyPoint], 
     return points, sliding
 
 
+@pytest.mark.heavy
 def test_a_known_ground_classes_network_is_recovered_where_the_data_slide():
     points, sliding = steady_points(TRUE)
     assert len(points) >= 20 and len(sliding) >= 5 and max(sliding) - min(sliding) > 0.2, sliding
@@ -53,6 +54,7 @@ def test_a_known_ground_classes_network_is_recovered_where_the_data_slide():
     assert flat.rms["steady_llt"] > 2 * fit.rms["steady_llt"], (flat.rms, fit.rms)
 
 
+@pytest.mark.heavy
 def test_the_nsm_parameters_are_recovered_from_their_own_runs():
     """A roll frame above a roll centre whose stiffness falls beyond a wheel's lift
     (h_rc, h, k_r, b_r, phi_lift, k_lift known) comes back from its own steady states,

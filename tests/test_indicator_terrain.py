@@ -58,6 +58,7 @@ def test_a_bump_is_not_taken_for_a_steady_bank():
     assert out[:, 1].max() < 0.1 and not out[:, 3].any()
 
 
+@pytest.mark.heavy
 def test_a_slope_entered_or_a_turning_bank_leaves_no_lasting_roughness():
     """A ramp of the input leaves no second-order high-pass: the cross slope of a bank
     turning with the heading leaves none; a slope entered over 2 s leaves the curvature of
@@ -84,6 +85,7 @@ def test_lasting_roughness_gives_the_allowance_its_rms_times_the_gain(sigma):
     assert np.abs(out[t > 12, 0] - 0.1).max() < 3 * sigma  # the steady bank is the slope's
 
 
+@pytest.mark.heavy
 def test_the_allowance_raises_the_alarm_where_the_ground_leaves_no_margin():
     """On a 0.3 rad slope (a predicted LLT near 0.5), smooth: no alarm; as rough as ISO
     8608 class D gives the plant (0.004 rad of excitation RMS): an alarm before any bump."""
@@ -98,6 +100,7 @@ def test_the_allowance_raises_the_alarm_where_the_ground_leaves_no_margin():
     assert not no_gain[late, 3].any()
 
 
+@pytest.mark.heavy
 def test_the_limiter_lowers_its_admissible_speed_on_rough_ground():
     p = lim.LimiterParams(indicator=PARAMS)
     rng = np.random.default_rng(3)

@@ -52,6 +52,7 @@ def _refused(p: subprocess.CompletedProcess, *words: str) -> None:
         assert w in p.stderr, p.stderr
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("command", ["run", "validate"])
 def test_a_scenario_that_is_a_symlink_to_dev_zero_is_refused_at_once(tmp_path, command):
     # the probe: read until MemoryError (3.4 GB)
@@ -61,6 +62,7 @@ def test_a_scenario_that_is_a_symlink_to_dev_zero_is_refused_at_once(tmp_path, c
     _refused(p, "ride.toml", "is a character device (/dev/zero), not a regular file")
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("command", ["run", "validate"])
 def test_a_scenario_that_is_a_fifo_is_refused_at_once(tmp_path, command):
     # the probe: blocked forever (here: until the timeout, which fails the test)

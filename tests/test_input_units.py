@@ -157,6 +157,7 @@ def _atvsim(*args) -> subprocess.CompletedProcess:
 INLINE_K = '<ssv:Real value="-0.5"/>'
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize(
     "value, what",
     [("NaN", "Real 'NaN' is not a finite number"), ("INF", "Real 'INF' is not a finite number")],

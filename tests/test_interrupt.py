@@ -189,6 +189,7 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
     assert 2 <= done < 60
 
 
+@pytest.mark.heavy
 def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path):
     """A component whose step never returns: ``--step-timeout 0.5`` ends the run 0.5 s into
     that step, exit 4, naming the step's time and the components, with the rows before."""
@@ -218,6 +219,7 @@ def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path)
     assert float(rows[-1][0]) == pytest.approx(0.5) and len(rows) == 52  # header, t = 0 ... 0.5
 
 
+@pytest.mark.heavy
 def test_a_step_holding_the_interpreter_past_the_step_timeout_is_ended_by_the_supervisor(tmp_path):
     """The step hangs in C with the Python interpreter held, so that the run's own watchdog
     cannot run: the supervisor of ``atvsim run`` ends it (issue 27, item 1), exit 4, with

@@ -76,6 +76,7 @@ def libcosim() -> dict[str, np.ndarray]:
     return libcosim_run(STOP)
 
 
+@pytest.mark.heavy
 def test_atvsim_run_equals_libcosim_within_the_tolerance(libcosim, tmp_path):
     out = tmp_path / "out"
     done = subprocess.run(
@@ -132,6 +133,7 @@ def test_on_libcosims_time_grid_atvsim_equals_libcosim_bit_for_bit(libcosim):
         np.testing.assert_array_equal(r[name][1:], libcosim[name], err_msg=name)
 
 
+@pytest.mark.heavy
 def test_gauss_seidel_is_refused_naming_the_loop_and_the_remedy(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "atvsim.cli", "run", str(DEMO), "--stop", "0.01", "--algorithm",

@@ -88,6 +88,7 @@ def _wait_for(path: Path, proc: subprocess.Popen, rows: int = 2, timeout: float 
 # --------------------------------------------------------------------------- section 2
 
 
+@pytest.mark.heavy
 def test_a_second_run_into_a_held_folder_is_refused_naming_the_holder(fmus, tmp_path):
     out = tmp_path / "out"
     first = _start([*ATVSIM, "run", str(_long_system(tmp_path, fmus)), "-o", str(out), "--no-progress"])
@@ -140,6 +141,7 @@ def test_one_process_may_hold_a_folder_twice_and_the_lock_is_released(fmus, tmp_
         assert c.depth == 1
 
 
+@pytest.mark.heavy
 def test_an_earlier_runs_files_are_moved_aside_and_the_summary_says_so(fmus, tmp_path):
     out = tmp_path / "out"
     ok = _atvsim("run", system_file(tmp_path, fmus), "-o", out, "--plot", "gain.y")
@@ -167,6 +169,7 @@ def test_an_earlier_runs_files_are_moved_aside_and_the_summary_says_so(fmus, tmp
     assert json.loads((out / "previous" / "summary.json").read_text())["status"] == "failed"
 
 
+@pytest.mark.heavy
 def test_a_run_whose_input_lies_in_its_output_folder_is_refused(fmus, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -188,6 +191,7 @@ def test_a_file_profile_reading_the_output_folders_results_is_refused(fmus, tmp_
     assert (out / "results.csv").read_bytes() == before and not (out / "previous").exists()
 
 
+@pytest.mark.heavy
 def test_a_scenario_file_profile_in_the_output_folder_is_refused_by_the_command(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
@@ -255,6 +259,7 @@ SET_LIMIT = textwrap.dedent(
 )
 
 
+@pytest.mark.heavy
 def test_a_file_past_the_process_size_limit_exits_6_with_whole_rows(fmus, tmp_path):
     """A real OS error, no injection: RLIMIT_FSIZE stops results.csv mid-write (EFBIG)."""
     out = tmp_path / "out"
@@ -306,6 +311,7 @@ def test_a_folder_that_turns_read_only_mid_run_exits_6_naming_the_file(fmus, tmp
     assert len(_whole_rows(out / "results.csv")) == 12  # header, t = 0 ... 1
 
 
+@pytest.mark.heavy
 def test_an_output_name_too_long_exits_6_naming_it(fmus, tmp_path):
     out = tmp_path / ("o" * 300)
     done = _atvsim("run", system_file(tmp_path, fmus), "-o", out)
@@ -367,6 +373,7 @@ def test_a_corrupt_store_index_exits_3_naming_it(tmp_path):
         CampaignStore(store)
 
 
+@pytest.mark.heavy
 def test_deeply_nested_toml_exits_3_naming_the_file(tmp_path):
     deep = tmp_path / "deep.toml"
     deep.write_text("x = " + "[" * 50_000 + "]" * 50_000 + "\n")

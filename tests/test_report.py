@@ -86,6 +86,7 @@ def _store(root: Path, points: list[dict], metric) -> None:
         store.record(out, r.parameters)
 
 
+@pytest.mark.heavy
 def test_a_grip_by_steering_sweep_gets_a_heat_map_with_units_and_no_none(tmp_path):
     from atvsim.report import write_report
 

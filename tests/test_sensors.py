@@ -247,6 +247,7 @@ def test_a_presets_gyro_at_rest_gives_back_its_noise_density_at_1_s(preset):
     assert adev[0] / g.noise_density == pytest.approx(1.0, abs=0.1)
 
 
+@pytest.mark.heavy
 def test_a_gyro_at_rest_gives_back_its_noise_density_and_bias_instability():
     """A gyro of the automotive preset's noise density whose bias instability, 30 deg/h,
     reaches its flat minimum within two hours at 100 Hz (the presets' own lie beyond:
@@ -282,6 +283,7 @@ def test_the_automotive_gyro_gives_back_its_bias_instability_over_two_days():
     assert b == pytest.approx(1.0, abs=0.1)
 
 
+@pytest.mark.heavy
 def test_the_vectorised_record_equals_the_steps():
     """channel_samples (for the long records) against step, sample by sample."""
     params = only(s.AUTOMOTIVE, "gyro", rate=100.0, latency=0.0, bias_random_walk=1e-5)

@@ -367,6 +367,7 @@ SSD_OSP = SSD_PARTNER.replace(
 )
 
 
+@pytest.mark.heavy
 def test_another_tools_step_annotation_is_read_and_stop_and_algorithm_are_given(fmus, tmp_path):
     ssp = _partner_ssp(fmus, tmp_path / "osp.ssp", SSD_OSP)
     with pytest.raises(InvalidSystemError, match=r"no stopTime .*pass stop= \(CLI: --stop\)"):

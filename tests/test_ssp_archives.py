@@ -168,6 +168,7 @@ def test_a_bad_system_parameter_is_refused_by_name(fmus, tmp_path, entries, mess
         load_ssp(bad)
 
 
+@pytest.mark.heavy
 def test_many_bogus_system_parameters_are_refused_in_a_short_list(fmus, tmp_path):
     ssp = export_ssp(_loop(fmus), tmp_path / "loop.ssp")
     n = 200_000
@@ -185,6 +186,7 @@ def test_many_bogus_system_parameters_are_refused_in_a_short_list(fmus, tmp_path
 
 
 # ------------------------------------------------------------------ binaries for this platform
+@pytest.mark.heavy
 def test_an_fmu_without_a_binary_for_this_platform_is_refused(fmus, tmp_path):
     if not sys.platform.startswith("linux") or os.uname().machine != "x86_64":
         pytest.skip("the FMUs are rewritten for another machine than x86_64 Linux")

@@ -130,6 +130,7 @@ def _line_psd(z: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     return np.fft.rfftfreq(n, spacing), spectrum.mean(axis=0)
 
 
+@pytest.mark.heavy
 def test_iso8608_roughness_has_the_class_psd_along_any_line():
     """The PSD of the profiles along x (2048 rows of a 102.4 m class C field) against ISO
     8608's Gd(n) = Gd(n0) (n / n0)^-2, averaged in octave bands over 0.05-2.8 cycle/m:
@@ -156,6 +157,7 @@ def test_iso8608_roughness_has_the_class_psd_along_any_line():
         )
 
 
+@pytest.mark.heavy
 def test_the_left_and_right_tracks_have_the_coherence_of_an_isotropic_surface():
     """Two tracks 0.95 m apart: their coherence, estimated over the field, against the one an
     isotropic surface of the same PSD gives (computed from the 2D PSD by integration):
