@@ -74,8 +74,8 @@ def test_an_error_status_stops_the_run_with_the_fmus_log(block, tmp_path):
         [ComponentSpec("lag", unbounded, parameters={"T": -1.0})], SimulationSpec(step=0.1, stop=1.0)
     )
     with pytest.raises(FmuCallError) as info:
-        simulate(spec, outdir=tmp_path)
+        simulate(spec, outdir=tmp_path / "out")
     err = info.value
     assert err.component == "lag" and err.function == "fmi2SetReal" and err.status == 3
     assert "Error" in str(err) and err.log, "the FMU's own log lines are carried"
-    assert err.result.status is RunStatus.FAILED and (tmp_path / "summary.json").is_file()
+    assert err.result.status is RunStatus.FAILED and (tmp_path / "out" / "summary.json").is_file()

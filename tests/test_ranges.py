@@ -273,6 +273,8 @@ def _python_accepts(case: Case) -> bool:
         params = BUILDS[case.fmu].params_from_values(values)
     except ValueError:  # a negative count: the model has no such table
         return False
+    if not all(n in values for n in sampling.RANGES):  # no sample-and-hold (the estimator)
+        return params.problems() == []
     # the sample-and-hold's parameters are the device wrapper's (controllers.sampling)
     device = sampling.Sampling(**{n: values[n] for n in sampling.RANGES})
     return params.problems() == [] and device.problems() == []
