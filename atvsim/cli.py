@@ -358,10 +358,19 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import write_report
+    from .report import damaged_runs, read_campaign, write_report
 
     path = write_report(Path(args.campaign), args.output, metric=args.metric)
     print(f"report: {path}")
+    if damaged := damaged_runs(read_campaign(Path(args.campaign))):
+        names = ", ".join(f"runs/{r.id}.parquet" for r in damaged[:3]) + (" ..." if len(damaged) > 3 else "")
+        print(
+            f"atvsim report: {len(damaged)} run(s) of {args.campaign} are damaged (the index says done, "
+            f"the results file cannot be read: {names}); the report leaves them out; "
+            "`atvsim campaign run` on the same store redoes them",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID
     return EXIT_OK
 
 

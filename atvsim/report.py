@@ -31,7 +31,7 @@ import math
 import sqlite3
 from collections import defaultdict
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +69,34 @@ def read_campaign(root: Path) -> list[CampaignRun]:
         raise SystemFileError(f"{index}: the campaign index cannot be read ({err})") from err
     finally:
         db.close()
-    return [CampaignRun(rid, json.loads(p), st, sim, metrics.get(rid, {})) for rid, p, st, sim in rows]
+    runs = [CampaignRun(rid, json.loads(p), st, sim, metrics.get(rid, {})) for rid, p, st, sim in rows]
+    # a run the index calls done, whose results file is gone or cut short
+    return [
+        replace(r, status=DAMAGED)
+        if r.status == "done" and not _readable(root / "runs" / f"{r.id}.parquet")
+        else r
+        for r in runs
+    ]
+
+
+#: the report's status of a run the index calls done but whose Parquet file cannot be read
+#: (a truncated or missing file): counted apart, left out of the plots, redone by a resume
+DAMAGED = "damaged"
+
+
+def _readable(path: Path) -> bool:
+    """Whether ``path`` is a Parquet file whose footer reads (what the store's
+    ``is_complete`` trusts)."""
+    try:
+        pq.read_metadata(path)
+    except (OSError, pa.ArrowException):
+        return False
+    return True
+
+
+def damaged_runs(runs: list[CampaignRun]) -> list[CampaignRun]:
+    """The runs :func:`read_campaign` found damaged."""
+    return [r for r in runs if r.status == DAMAGED]
 
 
 def _numeric(runs: list[CampaignRun], key: str) -> bool:
@@ -415,6 +442,15 @@ def write_report(
         f"{sum(r.sim_status == 'terminated' for r in done)} ended by the plant (rollover).",
         "",
     ]
+    if damaged := damaged_runs(runs):
+        lines += [
+            f"**{len(damaged)} run(s) damaged**: the index says done, but the results file cannot be "
+            "read (cut short or missing), so they are left out below; `atvsim campaign run` on the "
+            "same store redoes them: "
+            + ", ".join(f"`runs/{r.id}.parquet`" for r in damaged[:10])
+            + (f" and {len(damaged) - 10} more" if len(damaged) > 10 else ""),
+            "",
+        ]
     base = _read_toml(root / "base.toml")  # the base scenario as run: its profiles' units
     if x and y:
         png = _heatmaps(groups, x, y, metric, out / f"{root.name}_{metric}.png", base, label)

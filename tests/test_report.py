@@ -168,3 +168,25 @@ def test_a_runs_parquet_keeps_each_columns_unit_for_the_time_plots(tmp_path):
     (run,) = (tmp_path / "c" / "runs").glob("*.parquet")
     schema = pq.read_schema(run)
     assert [column_unit(schema, n) for n in ("time", "plant.LLT", "plant.roll")] == ["s", "1", "rad"]
+
+
+@pytest.mark.heavy
+def test_a_run_whose_results_file_is_cut_short_is_reported_damaged_with_exit_3(tmp_path):
+    """Issue 27's probe: a truncated run Parquet in a store made `atvsim report` exit 0
+    and count it done. It is counted apart, left out of the plots, named, and the command
+    exits 3 (a resume redoes it: the store's is_complete reads the same footer)."""
+    from atvsim.campaign.store import CampaignStore
+
+    root = tmp_path / "c"
+    _store(root, [{"ground.mu": mu} for mu in (0.4, 0.6, 0.8)], lambda p: p["ground.mu"])
+    cut = sorted((root / "runs").glob("*.parquet"))[0]
+    cut.write_bytes(cut.read_bytes()[:100])
+    rep = subprocess.run(
+        [sys.executable, "-m", "atvsim.cli", "report", str(root)], capture_output=True, text=True, timeout=120
+    )
+    assert rep.returncode == 3, rep.stderr
+    assert "1 run(s) of" in rep.stderr and cut.name in rep.stderr and "campaign run" in rep.stderr
+    md = (root / "report" / "report.md").read_text()
+    assert "3 runs: 2 done, 0 failed" in md and "1 run(s) damaged" in md and cut.name in md
+    with CampaignStore(root) as store:
+        assert not store.is_complete(cut.stem)  # a resume runs it again
