@@ -73,3 +73,41 @@ def many_outputs_fmu(dest: Path, n: int, unit: str | None = None) -> Path:
         z.writestr("modelDescription.xml", xml)
         z.writestr(f"binaries/{platform}/many.so", Path(sys.executable).resolve().read_bytes()[:64])
     return dest
+
+
+def logging_slave(fmu: Path | str, folder: Path, instance: str, logging_on: bool):
+    """FMPy's ``FMU2Slave`` of ``fmu`` extracted into ``folder``, instantiated with
+    ``loggingOn`` and a logger that keeps every message as ``(status, text)``, and
+    initialised: ``(slave, messages)``, the FMI calls made by hand as a partner's master
+    would."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
+
+    md = read_model_description(str(fmu))
+    messages: list[tuple[int, str]] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, cat, msg: messages.append((status, msg.decode()))
+    )
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmu), str(folder)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=instance,
+    )
+    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
+    slave._atvsim_callbacks = callbacks  # kept alive as long as the slave
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    return slave, messages

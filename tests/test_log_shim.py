@@ -14,6 +14,8 @@ import pytest
 from fmus.build import SHIM_SOURCE, build_python_fmu
 from fmus.native import compile_shared_library
 
+from .fmu_tools import logging_slave
+
 fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi2 import (  # noqa: E402
     FMU2Slave,
@@ -139,27 +141,7 @@ def test_with_debug_logging_on_the_shim_passes_what_pythonfmu_passes(built):
 def test_set_debug_logging_chooses_the_categories_below_warning(built, tmp_path):
     """fmi2SetDebugLogging (FMU2Slave called by hand): the master's categories choose the
     OK messages; warnings pass whatever it chose; logging off again drops the OK ones."""
-    from fmpy import extract, read_model_description
-
-    fmu = str(built[True])
-    md = read_model_description(fmu)
-    messages: list[tuple[int, str]] = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(
-        lambda env, name, status, cat, msg: messages.append((status, msg.decode()))
-    )
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    slave = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(fmu, str(tmp_path / "x")),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="log",
-    )
-    slave.instantiate(callbacks=callbacks, loggingOn=False)
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
+    slave, messages = logging_slave(built[True], tmp_path / "x", "log", logging_on=False)
     t = 0.0
 
     def step() -> list[tuple[int, str]]:

@@ -18,6 +18,8 @@ import pytest
 
 from fmus.catalog import standard_fmu
 
+from .fmu_tools import logging_slave
+
 fmpy = pytest.importorskip("fmpy")
 
 pytestmark = pytest.mark.exudyn
@@ -100,42 +102,14 @@ def test_a_failed_step_names_the_mismatch_and_atvsims_master_names_time_and_reas
     """A step that does not start where the plant is (FMPy's FMU2Slave, called by hand):
     Fatal, the plant's PlantUsageError in the log, debug logging on or off; and atvsim's
     master puts the FMU's log into its error, with the function and the time."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import (
-        FMU2Slave,
-        calloc,
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-        free,
-    )
-
     from cosim import ComponentSpec, SimulationSpec, SystemSpec, simulate
     from cosim.errors import CosimError
 
     fmu = str(standard_fmu("plant"))
-    md = read_model_description(fmu)
-    messages: list[str] = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(
-        lambda env, name, status, cat, msg: messages.append(msg.decode())
-    )
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    slave = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(fmu, str(tmp_path / "x")),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="plant",
-    )
-    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
+    slave, messages = logging_slave(fmu, tmp_path / "x", "plant", logging_on)
     with pytest.raises(Exception, match="status 4"):
         slave.doStep(currentCommunicationPoint=5.0, communicationStepSize=0.01)
-    assert any("PlantUsageError('step(t=5.0, h=0.01) but the plant is at t = 0.0')" in m for m in messages)
+    assert any("PlantUsageError('step(t=5.0, h=0.01) but the plant is at t = 0.0')" in m for _, m in messages)
 
     spec = SystemSpec(
         [ComponentSpec("plant", standard_fmu("plant"), parameters=FAULT)],
