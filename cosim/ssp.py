@@ -452,24 +452,11 @@ def load_ssp(
         params: dict[str, StartValue] = {}
         start: dict[str, StartValue] = {}
         for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            if b.find("ssd:ParameterMapping", NS) is not None:
-                p.add(
-                    where,
-                    "parameter mappings (.ssm) are not supported; give the values under the FMU's own "
-                    "variable names",
-                )
+            sets = _binding_sets(
+                b, base, archive, path, p, where, "give the values under the FMU's own variable names"
+            )
+            if sets is None:
                 continue
-            if b.get("source"):
-                ssv, outside = _inside(base, b.get("source"), archive)
-                if outside:
-                    p.add(where, f"parameter file source {b.get('source')!r} {outside}")
-                    continue
-                if not ssv.is_file():
-                    p.add(where, f"parameter file {ssv.name!r} is not in the SSP")
-                    continue
-                sets = [_read_ssv(path, ssv)]
-            else:
-                sets = list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
             for ps in sets:
                 into = start if ps.get("name") == START_SET else params
                 prefix = b.get("prefix") or ""
@@ -606,22 +593,10 @@ def _apply_system_parameters(
     where = "ssd:System ParameterBindings"
     entries: dict[str, tuple[str, str | None, str]] = {}  # name -> (kind, text, the set's file)
     for b in system.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-        if b.find("ssd:ParameterMapping", NS) is not None:
-            p.add(where, "parameter mappings (.ssm) are not supported; name the values 'component.variable'")
+        sets = _binding_sets(b, base, archive, path, p, where, "name the values 'component.variable'")
+        if sets is None:
             continue
-        label = "the system's inline parameter set"
-        if b.get("source"):
-            label = b.get("source")
-            ssv, outside = _inside(base, label, archive)
-            if outside:
-                p.add(where, f"parameter file source {label!r} {outside}")
-                continue
-            if not ssv.is_file():
-                p.add(where, f"parameter file {label!r} is not in the SSP")
-                continue
-            sets = [_read_ssv(path, ssv)]
-        else:
-            sets = list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
+        label = b.get("source") or "the system's inline parameter set"
         prefix = b.get("prefix") or ""
         for ps in sets:
             for par in ps.iterfind("ssv:Parameters/ssv:Parameter", NS):
@@ -743,6 +718,27 @@ def _coupling_reason(scheme: CouplingScheme, given: str | None, osp: bool) -> st
         f"jacobi, {why}: every connection reads the previous communication point "
         "(--algorithm gauss-seidel for the other)"
     )
+
+
+def _binding_sets(b: Any, base: Path, archive: bool, path: Path, p: Problems, where: str, mapping_hint: str):
+    """The parameter sets of the ``ssd:ParameterBinding`` ``b``: those of its ``.ssv``
+    file (``source``, which must lie inside the archive) or its inline ones; None, with
+    the problem added under ``where``, for a parameter mapping or a source outside or
+    missing. ``mapping_hint`` says what to give instead of a mapping."""
+    if b.find("ssd:ParameterMapping", NS) is not None:
+        p.add(where, f"parameter mappings (.ssm) are not supported; {mapping_hint}")
+        return None
+    source = b.get("source")
+    if not source:
+        return list(b.iterfind("ssd:ParameterValues/ssv:ParameterSet", NS))
+    ssv, outside = _inside(base, source, archive)
+    if outside:
+        p.add(where, f"parameter file source {source!r} {outside}")
+        return None
+    if not ssv.is_file():
+        p.add(where, f"parameter file {source!r} is not in the SSP")
+        return None
+    return [_read_ssv(path, ssv)]
 
 
 def _parse(path: Path, member: Path, schema: str, invalid: str):
