@@ -189,24 +189,30 @@ def test_an_interrupted_campaign_exits_130_without_a_traceback(tmp_path):
     assert 2 <= done < 60
 
 
-@pytest.mark.heavy
-def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path):
-    """A component whose step never returns: ``--step-timeout 0.5`` ends the run 0.5 s into
-    that step, exit 4, naming the step's time and the components, with the rows before."""
+def _run_hanging(tmp_path, out, parameters: str) -> subprocess.CompletedProcess:
+    """``atvsim run --step-timeout 0.5`` of one component whose step never returns
+    (``tests/fmus_py/atvsim_test_hang.py`` with ``parameters``), into ``out``."""
     from fmus.build import build_python_fmu
 
     fmu = build_python_fmu(ROOT / "tests" / "fmus_py" / "atvsim_test_hang.py", tmp_path / "fmus")
     system = tmp_path / "hang.toml"
     system.write_text(
         f'[simulation]\nstep = 0.01\nstop = 10.0\n[components.stuck]\nfmu = "{fmu}"\n'
-        "parameters = { hang_at = 0.5 }\n"
+        f"parameters = {{ {parameters} }}\n"
     )
-    out = tmp_path / "out"
-    t0 = time.monotonic()
-    done = subprocess.run(
+    return subprocess.run(
         [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "0.5"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
+
+
+@pytest.mark.heavy
+def test_a_step_past_the_step_timeout_fails_the_run_and_keeps_the_rows(tmp_path):
+    """A component whose step never returns: ``--step-timeout 0.5`` ends the run 0.5 s into
+    that step, exit 4, naming the step's time and the components, with the rows before."""
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    done = _run_hanging(tmp_path, out, "hang_at = 0.5")
     assert done.returncode == 4, (done.stdout, done.stderr)
     assert 0.5 <= time.monotonic() - t0 < 60
     assert (
@@ -225,20 +231,10 @@ def test_a_step_holding_the_interpreter_past_the_step_timeout_is_ended_by_the_su
     cannot run: the supervisor of ``atvsim run`` ends it (issue 27, item 1), exit 4, with
     the step's time, the component and the call, and the rows before."""
     from atvsim.supervise import backstop
-    from fmus.build import build_python_fmu
 
-    fmu = build_python_fmu(ROOT / "tests" / "fmus_py" / "atvsim_test_hang.py", tmp_path / "fmus")
-    system = tmp_path / "hang.toml"
-    system.write_text(
-        f'[simulation]\nstep = 0.01\nstop = 10.0\n[components.stuck]\nfmu = "{fmu}"\n'
-        "parameters = { hang_at = 0.5, hold_gil = true }\n"
-    )
     out = tmp_path / "out"
     t0 = time.monotonic()
-    done = subprocess.run(
-        [*ATVSIM, "run", str(system), "-o", str(out), "--no-progress", "--step-timeout", "0.5"],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    done = _run_hanging(tmp_path, out, "hang_at = 0.5, hold_gil = true")
     assert done.returncode == 4, (done.stdout, done.stderr)
     assert backstop(0.5) <= time.monotonic() - t0 < 60
     assert "the step from t = 0.5 s of 'stuck' has run" in done.stderr, done.stderr
