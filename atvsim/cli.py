@@ -360,9 +360,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import damaged_runs, read_campaign, write_report
 
-    path = write_report(Path(args.campaign), args.output, metric=args.metric)
+    runs = read_campaign(Path(args.campaign))
+    path = write_report(Path(args.campaign), args.output, metric=args.metric, runs=runs)
     print(f"report: {path}")
-    if damaged := damaged_runs(read_campaign(Path(args.campaign))):
+    if damaged := damaged_runs(runs):
         names = ", ".join(f"runs/{r.id}.parquet" for r in damaged[:3]) + (" ..." if len(damaged) > 3 else "")
         print(
             f"atvsim report: {len(damaged)} run(s) of {args.campaign} are damaged (the index says done, "

@@ -408,13 +408,18 @@ def improvement_table(
 
 
 def write_report(
-    root: Path | str, outdir: Path | str | None = None, metric: str | None = None, variable: str = "plant.LLT"
+    root: Path | str,
+    outdir: Path | str | None = None,
+    metric: str | None = None,
+    variable: str = "plant.LLT",
+    runs: list[CampaignRun] | None = None,
 ) -> Path:
     """Write ``report.md``, its PNGs and ``runs.csv`` for the campaign directory ``root``.
     ``metric``: one of the campaign's (default its first declared one; another is refused,
-    :class:`ReportError`, naming them)."""
+    :class:`ReportError`, naming them). ``runs``: :func:`read_campaign`'s, if the caller
+    has read them already."""
     root = Path(root)
-    runs = read_campaign(root)
+    runs = read_campaign(root) if runs is None else runs
     metric = choose_metric(root, runs, metric)
     label = metric_label(root, metric)
     out = Path(outdir) if outdir else root / "report"
