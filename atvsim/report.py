@@ -42,6 +42,7 @@ import pyarrow.parquet as pq
 from cosim.errors import SystemFileError
 from cosim.observers import atomic_write
 
+from .campaign.store import parquet_readable
 from .plotting import pyplot, save_png
 
 
@@ -73,7 +74,7 @@ def read_campaign(root: Path) -> list[CampaignRun]:
     # a run the index calls done, whose results file is gone or cut short
     return [
         replace(r, status=DAMAGED)
-        if r.status == "done" and not _readable(root / "runs" / f"{r.id}.parquet")
+        if r.status == "done" and not parquet_readable(root / "runs" / f"{r.id}.parquet")
         else r
         for r in runs
     ]
@@ -82,16 +83,6 @@ def read_campaign(root: Path) -> list[CampaignRun]:
 #: the report's status of a run the index calls done but whose Parquet file cannot be read
 #: (a truncated or missing file): counted apart, left out of the plots, redone by a resume
 DAMAGED = "damaged"
-
-
-def _readable(path: Path) -> bool:
-    """Whether ``path`` is a Parquet file whose footer reads (what the store's
-    ``is_complete`` trusts)."""
-    try:
-        pq.read_metadata(path)
-    except (OSError, pa.ArrowException):
-        return False
-    return True
 
 
 def damaged_runs(runs: list[CampaignRun]) -> list[CampaignRun]:

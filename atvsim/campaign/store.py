@@ -151,6 +151,17 @@ def write_parquet_atomic(
         pq.write_table(table, f)
 
 
+def parquet_readable(path: Path) -> bool:
+    """Whether ``path`` is a Parquet file whose footer reads: a run's file that a killed
+    writer did not leave cut short (what :meth:`CampaignStore.is_complete` trusts, and
+    ``atvsim report`` checks)."""
+    try:
+        pq.read_metadata(path)
+    except (OSError, pa.ArrowException):
+        return False
+    return True
+
+
 class CampaignStore:
     """The index and run files of one campaign directory. Not thread-safe: one writer."""
 
@@ -223,11 +234,7 @@ class CampaignStore:
             row = self.db.execute("SELECT status FROM runs WHERE id = ?", (run_id,)).fetchone()
         if row is None or row[0] != Status.DONE.value:
             return False
-        try:
-            pq.read_metadata(self.parquet_path(run_id))
-        except (OSError, pa.ArrowException):
-            return False
-        return True
+        return parquet_readable(self.parquet_path(run_id))
 
     def attempts(self, run_id: str) -> int:
         """How many attempts earlier campaign invocations recorded for this run."""
