@@ -586,19 +586,12 @@ def with_starts(
 ) -> dict[str, float | int]:
     """``base`` (every parameter's start value) with ``starts`` over it: the start values
     of an FMU specialised to a component's parameters (``fmus.catalog.specialized_fmu``).
-    Raises ValueError naming a name that is not a parameter of ``model``, or a value of
-    the wrong type; a value outside its range is refused by :func:`vars_source`."""
-    kinds = {v.name: v.type for v in model.variables if v.causality == "parameter"}
-    out = dict(base)
-    for name, value in starts.items():
-        if name not in kinds:
-            raise ValueError(f"{model.identifier}: {name!r} is not one of its parameters")
-        kind = kinds[name]
-        if isinstance(value, str) or (kind != "Real" and float(value) != int(value)):
-            article = "an" if kind == "Integer" else "a"
-            raise ValueError(f"{model.identifier}: {name} = {value!r} is not {article} {kind}")
-        out[name] = float(value) if kind == "Real" else int(value)
-    return out
+    Raises ValueError with every problem :func:`parameter_problems` finds (a name that is
+    not a parameter of ``model``, a value of the wrong type or outside its range)."""
+    if problems := parameter_problems(model, starts):
+        raise ValueError("; ".join(f"{name}: {problem}" for name, problem in problems))
+    kinds = {v.name: v.type for v in model.variables}
+    return {**base, **{k: float(v) if kinds[k] == "Real" else int(v) for k, v in starts.items()}}
 
 
 def _sets_source(model: TableModel) -> list[str]:

@@ -400,7 +400,7 @@ def test_an_exported_fmus_start_values_are_checked():
 
     base = _default_starts()
     assert with_starts(MODEL, base, {"threshold": 0.7})["threshold"] == 0.7
-    with pytest.raises(ValueError, match="'nope' is not one of its parameters"):
+    with pytest.raises(ValueError, match="nope: the atvsim_wsm FMU has no parameter 'nope'"):
         with_starts(MODEL, base, {"nope": 1.0})
-    with pytest.raises(ValueError, match=r"substeps = 1\.5 is not an Integer"):
+    with pytest.raises(ValueError, match=r"substeps: 1\.5 is not an Integer"):
         with_starts(MODEL, base, {"substeps": 1.5})
