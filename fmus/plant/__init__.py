@@ -37,9 +37,15 @@ def build(dest: Path | str, fmi_version: str = "2.0", starts: Mapping[str, Any] 
     """The standard FMU's build (``fmus.catalog``): :func:`build_plant_fmu`; with
     ``starts`` (variable name -> value), those become its start values, in its model
     description and applied by its slave (``fmus.build.set_python_fmu_starts``)."""
-    fmu = build_plant_fmu(dest, fmi_version)
-    if starts:
-        set_python_fmu_starts(fmu, starts)
+    if not starts:
+        return build_plant_fmu(dest, fmi_version)
+    import shutil
+
+    from fmus.catalog import standard_fmu
+
+    cached = standard_fmu("plant", fmi_version)  # the same build: copied, not made again
+    fmu = Path(shutil.copyfile(cached, Path(dest) / cached.name))
+    set_python_fmu_starts(fmu, starts)
     return fmu
 
 
